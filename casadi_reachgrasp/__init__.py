@@ -1,0 +1,1 @@
+"""casadi_reachgrasp: choose which grasp to take while optimising how to reach it."""

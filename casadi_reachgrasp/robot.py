@@ -1,0 +1,268 @@
+"""Robot loading: example-robot-data or a URDF, parsed by Pinocchio.
+
+The motion problem uses an *active model*: the URDF with its finger joints
+locked at an open preshape, and the floating base replaced by six virtual
+joints ``base_x, base_y, base_z, base_roll, base_pitch, base_yaw`` with
+R = Rz(yaw) Ry(pitch) Rx(roll). A configuration ``q`` of the active model is
+therefore ``[base (6), URDF joints (n)]``; :meth:`Robot.to_pinocchio` maps it
+to Pinocchio's ``[x y z, quaternion, joints]`` for reference computations.
+"""
+
+from __future__ import annotations
+
+import fnmatch
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .exceptions import ProblemError, UnknownNameError
+
+BASE_JOINT_NAMES = ("base_x", "base_y", "base_z", "base_roll", "base_pitch", "base_yaw")
+ONE_DOF_JOINTS = {
+    "JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned",
+    "JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned",
+}
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """What the motion problem needs to know about a robot beyond its URDF."""
+
+    hand_frames: dict[str, str]  # side -> palm frame
+    feet_frames: tuple[str, str]
+    locked_joints: tuple[str, ...] = ()  # fnmatch patterns, e.g. finger joints
+    preshape: dict[str, float] = field(default_factory=dict)  # locked joint -> [rad]
+    posture: dict[str, float] = field(default_factory=dict)  # initial joint -> [rad]
+    srdf_posture: str | None = None  # reference configuration name in the SRDF
+    sole_height_m: float = 0.0  # height of the foot frames above the ground
+    grasp_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)  # in the palm frame
+
+
+_G1_FINGERS = ("*_hand_index_*", "*_hand_middle_*", "*_hand_thumb_*")
+ROBOT_SPECS: dict[str, RobotSpec] = {
+    "g1_with_hands": RobotSpec(
+        hand_frames={"right": "right_hand_palm_link", "left": "left_hand_palm_link"},
+        feet_frames=("left_ankle_roll_link", "right_ankle_roll_link"),
+        locked_joints=_G1_FINGERS,
+        # Open preshape: fingers straight, thumb turned to oppose them.
+        preshape={"right_hand_thumb_0_joint": 0.0, "left_hand_thumb_0_joint": 0.0},
+        posture={
+            "left_hip_pitch_joint": -0.3, "left_knee_joint": 0.6, "left_ankle_pitch_joint": -0.3,
+            "right_hip_pitch_joint": -0.3, "right_knee_joint": 0.6, "right_ankle_pitch_joint": -0.3,
+            "left_shoulder_pitch_joint": 0.2, "left_shoulder_roll_joint": 0.25,
+            "left_elbow_joint": 0.6,
+            "right_shoulder_pitch_joint": 0.2, "right_shoulder_roll_joint": -0.25,
+            "right_elbow_joint": 0.6,
+        },
+        sole_height_m=0.0,
+        grasp_axis=(0.0, 0.0, 1.0),
+    ),
+    "talos": RobotSpec(
+        hand_frames={"right": "gripper_right_base_link", "left": "gripper_left_base_link"},
+        feet_frames=("left_sole_link", "right_sole_link"),
+        locked_joints=("gripper_*",),
+        srdf_posture="half_sitting",
+        grasp_axis=(0.0, 0.0, 1.0),
+    ),
+}
+
+
+def example_robot_data_names() -> list[str]:
+    """Names of the robots that example-robot-data can load."""
+    from example_robot_data import robots_loader
+
+    return sorted(robots_loader.ROBOTS)
+
+
+def _example_robot_files(name: str) -> tuple[Path, Path | None]:
+    """URDF and SRDF paths of an example-robot-data robot (no meshes are loaded)."""
+    from example_robot_data import robots_loader
+
+    if name not in robots_loader.ROBOTS:
+        raise UnknownNameError("robot", name, robots_loader.ROBOTS)
+    loader = robots_loader.ROBOTS[name]
+    if not loader.urdf_filename:
+        raise ProblemError(f'robot "{name}" is described by SDF only; give a URDF path instead')
+    subpath = os.path.join(loader.path, loader.urdf_subpath, loader.urdf_filename)
+    model_dir = robots_loader.getModelPath(subpath)
+    urdf = Path(model_dir, subpath)
+    srdf = None
+    if loader.srdf_filename:
+        srdf = Path(model_dir, loader.path, loader.srdf_subpath, loader.srdf_filename)
+    return urdf, srdf
+
+
+class Robot:
+    """A humanoid's active model: fingers locked, floating base as six joints.
+
+    Attributes:
+        name: robot name (example-robot-data name or URDF stem).
+        urdf_path: the URDF it was built from.
+        full_model: Pinocchio model of the whole URDF with a free-flyer root.
+        model: Pinocchio model with the locked joints removed (the reference
+            for every kinematic quantity of the active model).
+        joint_names: URDF joint names of the active model, in ``q`` order.
+        names: ``BASE_JOINT_NAMES + joint_names``.
+        lower, upper: position limits of ``q`` [m, rad]; ±inf for the base.
+        hand_frame: frame of the active hand's palm.
+        feet_frames: the two foot frames held by the controller.
+        grasp_axis: body-fixed grasp axis in the palm frame.
+    """
+
+    def __init__(
+        self,
+        urdf_path: str | os.PathLike,
+        *,
+        spec: RobotSpec,
+        name: str | None = None,
+        active_hand: str = "right",
+        srdf_path: str | os.PathLike | None = None,
+    ) -> None:
+        self.urdf_path = Path(urdf_path)
+        self.name = name or self.urdf_path.stem
+        self.spec = spec
+        if not self.urdf_path.is_file():
+            raise ProblemError(f"URDF file {self.urdf_path} does not exist")
+        self.full_model = pin.buildModelFromUrdf(str(self.urdf_path), pin.JointModelFreeFlyer())
+        full = self.full_model
+        if active_hand not in spec.hand_frames:
+            raise UnknownNameError("hand", active_hand, spec.hand_frames)
+
+        locked = [
+            n for n in full.names[2:]
+            if any(fnmatch.fnmatchcase(n, p) for p in spec.locked_joints)
+        ]
+        q_lock = pin.neutral(full)
+        for joint_name, value in spec.preshape.items():
+            self._set_joint(full, q_lock, joint_name, value)
+        for joint_name in locked:  # the preshape must respect the URDF limits
+            idx = full.joints[full.getJointId(joint_name)].idx_q
+            q_lock[idx] = np.clip(q_lock[idx], full.lowerPositionLimit[idx], full.upperPositionLimit[idx])
+        self.locked_joint_names = locked
+        self.model = pin.buildReducedModel(full, [full.getJointId(n) for n in locked], q_lock)
+
+        for joint in self.model.joints[2:]:
+            if joint.shortname() not in ONE_DOF_JOINTS:
+                raise ProblemError(
+                    f"joint type {joint.shortname()} is not supported; supported types are "
+                    f"{sorted(ONE_DOF_JOINTS)} (lock such joints in the RobotSpec)"
+                )
+        self.joint_names = list(self.model.names[2:])
+        self.names = list(BASE_JOINT_NAMES) + self.joint_names
+        lo = np.asarray(self.model.lowerPositionLimit)[7:]
+        hi = np.asarray(self.model.upperPositionLimit)[7:]
+        self.lower = np.concatenate([np.full(6, -np.inf), lo])
+        self.upper = np.concatenate([np.full(6, np.inf), hi])
+
+        self.hand_frame = self.check_frame(spec.hand_frames[active_hand])
+        self.feet_frames = tuple(self.check_frame(f) for f in spec.feet_frames)
+        self.grasp_axis = np.asarray(spec.grasp_axis, dtype=float)
+        self.active_hand = active_hand
+        self.srdf_path = Path(srdf_path) if srdf_path else None
+        self.q_default = self._default_posture()
+
+    @property
+    def nq(self) -> int:
+        """Dimension of the active model's configuration (6 base + joints)."""
+        return len(self.names)
+
+    @property
+    def frame_names(self) -> list[str]:
+        return [f.name for f in self.model.frames]
+
+    def check_frame(self, frame: str) -> str:
+        """Return ``frame`` if the model has it, else raise listing the frames."""
+        if not self.model.existFrame(frame):
+            raise UnknownNameError("frame", frame, self.frame_names)
+        return frame
+
+    def joint_index(self, joint: str) -> int:
+        """Index of a joint (URDF or base name) in ``q``."""
+        try:
+            return self.names.index(joint)
+        except ValueError:
+            raise UnknownNameError("joint", joint, self.names) from None
+
+    @staticmethod
+    def _set_joint(model: pin.Model, q: np.ndarray, joint: str, value: float) -> None:
+        if not model.existJointName(joint):
+            raise UnknownNameError("joint", joint, model.names[1:])
+        q[model.joints[model.getJointId(joint)].idx_q] = value
+
+    def to_pinocchio(self, q: np.ndarray) -> np.ndarray:
+        """Map an active-model ``q`` (6 base + joints) to Pinocchio's ``q``."""
+        q = np.asarray(q, dtype=float).reshape(-1)
+        if q.size != self.nq:
+            raise ValueError(f"q has {q.size} entries; the active model has {self.nq}: {self.names}")
+        roll, pitch, yaw = q[3:6]
+        R = pin.rpy.rpyToMatrix(roll, pitch, yaw)  # Rz(yaw) Ry(pitch) Rx(roll)
+        quat = pin.Quaternion(R).coeffs()  # x y z w
+        return np.concatenate([q[:3], quat, q[6:]])
+
+    def from_pinocchio(self, q_pin: np.ndarray) -> np.ndarray:
+        """Inverse of :meth:`to_pinocchio`."""
+        q_pin = np.asarray(q_pin, dtype=float)
+        R = pin.Quaternion(q_pin[6], *q_pin[3:6]).toRotationMatrix()
+        return np.concatenate([q_pin[:3], pin.rpy.matrixToRpy(R), q_pin[7:]])
+
+    def _default_posture(self) -> np.ndarray:
+        """Standing posture: spec posture (or SRDF reference), feet on z = 0."""
+        q_pin = pin.neutral(self.model)
+        if self.spec.srdf_posture and self.srdf_path and self.srdf_path.is_file():
+            full_q = _srdf_configuration(self.full_model, self.srdf_path, self.spec.srdf_posture)
+            if full_q is not None:
+                for name in self.joint_names:
+                    j_full = self.full_model.joints[self.full_model.getJointId(name)]
+                    self._set_joint(self.model, q_pin, name, full_q[j_full.idx_q])
+        for joint, value in self.spec.posture.items():
+            self._set_joint(self.model, q_pin, joint, value)
+        q_pin[7:] = np.clip(q_pin[7:], self.lower[6:], self.upper[6:])
+        data = self.model.createData()
+        pin.framesForwardKinematics(self.model, data, q_pin)
+        foot_z = min(data.oMf[self.model.getFrameId(f)].translation[2] for f in self.feet_frames)
+        q_pin[2] = self.spec.sole_height_m - foot_z
+        return self.from_pinocchio(q_pin)
+
+
+def _srdf_configuration(model: pin.Model, srdf: Path, name: str) -> np.ndarray | None:
+    pin.loadReferenceConfigurations(model, str(srdf), False)
+    configs = model.referenceConfigurations
+    return np.array(configs[name]) if configs.__contains__(name) else None
+
+
+def load_robot(
+    name_or_urdf: str = "g1_with_hands",
+    *,
+    active_hand: str = "right",
+    spec: RobotSpec | None = None,
+) -> Robot:
+    """Load a robot by example-robot-data name, or from a URDF path.
+
+    Args:
+        name_or_urdf: an example-robot-data name (default ``g1_with_hands``,
+            the Unitree G1 with Dex3 hands) or a path to a ``.urdf`` file.
+        active_hand: ``"right"`` or ``"left"``: the hand that reaches.
+        spec: frames, locked joints and posture; required for a robot that has
+            no entry in :data:`ROBOT_SPECS`.
+    """
+    path = Path(name_or_urdf)
+    if path.suffix.lower() == ".urdf":
+        if spec is None:
+            spec = ROBOT_SPECS.get(path.stem)
+        if spec is None:
+            raise ProblemError(
+                f"no RobotSpec for URDF {path.name}: pass spec=RobotSpec(hand_frames=..., "
+                f"feet_frames=...) or use one of {sorted(ROBOT_SPECS)}"
+            )
+        return Robot(path, spec=spec, active_hand=active_hand)
+    urdf, srdf = _example_robot_files(name_or_urdf)
+    spec = spec or ROBOT_SPECS.get(name_or_urdf)
+    if spec is None:
+        raise ProblemError(
+            f'robot "{name_or_urdf}" has no RobotSpec (hand and feet frames); pass spec=... '
+            f"or use one of {sorted(ROBOT_SPECS)}"
+        )
+    return Robot(urdf, spec=spec, name=name_or_urdf, active_hand=active_hand, srdf_path=srdf)
