@@ -1,0 +1,128 @@
+"""One step of the whole-body resolved motion-rate controller (paper eq. A.2).
+
+    J#      = W⁻¹ Jᵀ (J W⁻¹ Jᵀ + λ I)⁻¹
+    q_{t+1} = q_t + J# (x_{t+1} − φ(q_t)) − α (I − J# J) W⁻¹ ∇H(q_t)ᵀ
+
+J stacks every controlled task row: the driven hand task (position and
+grasp-axis polar angles, 5 rows), both feet's 6-D poses and the centre of mass
+along the held axes (held at their initial values). W⁻¹ = diag(q_max − q_min),
+and H = ½ Σ ((q_i − q_mid,i)/(q_max,i − q_min,i))² is the joint-limit cost.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .kinematics import KinematicTree, angular_jacobian, vee
+
+# Polar reference frame: pole along world +x (the hand rarely points its grasp
+# axis straight ahead), φ = 0 at world +z, the azimuth cut at world −z.
+DEFAULT_POLAR_FRAME = np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]])
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Gains of the resolved-rate controller."""
+
+    damping: float = 1e-8  # λ, regulariser of J W⁻¹ Jᵀ [task units²]
+    null_space_gain: float = 0.05  # α [-]
+    com_axes: str = "xy"  # held centre-of-mass axes: "x", "y" or "xy"
+    base_range_m: float = 0.3  # W⁻¹ entry of the base translations [m]
+    base_range_rad: float = 0.3  # W⁻¹ entry of the base rotations [rad]
+    polar_frame: tuple[tuple[float, ...], ...] = tuple(map(tuple, DEFAULT_POLAR_FRAME))
+
+
+class WholeBodyController:
+    """Builds the controller's task functions and its one-step ``casadi.Function``.
+
+    The driven task is x = [p_hand (3), φ, θ] (5-D). The held targets are a
+    vector ``held = [p_lfoot, vec(R_lfoot), p_rfoot, vec(R_rfoot), com_held]``
+    taken from the initial posture by :meth:`held_targets`.
+    """
+
+    TASK_DIM = 5
+
+    def __init__(self, tree: KinematicTree, config: ControllerConfig | None = None) -> None:
+        self.tree = tree
+        self.config = config = config or ControllerConfig()
+        robot = tree.robot
+        if not config.com_axes or set(config.com_axes) - {"x", "y", "z"}:
+            raise ValueError(f'com_axes must be made of "x", "y", "z"; got "{config.com_axes}"')
+        self.com_idx = ["xyz".index(c) for c in config.com_axes]
+
+        rng = robot.upper[6:] - robot.lower[6:]
+        base = [config.base_range_m] * 3 + [config.base_range_rad] * 3
+        self.w_inv = np.concatenate([base, rng])  # W⁻¹ diagonal
+        self.q_mid = np.concatenate([np.zeros(6), 0.5 * (robot.upper[6:] + robot.lower[6:])])
+        self.q_range = np.concatenate([np.full(6, np.inf), rng])  # base: no limits, no H
+
+        q = tree.q
+        self.hand_task = ca.Function(
+            "hand_task", [q], [ca.vertcat(
+                tree.position_task(robot.hand_frame)(q),
+                tree.polar_axis_task(robot.hand_frame, robot.grasp_axis,
+                                     np.array(config.polar_frame))(q))],
+            ["q"], ["x"])
+        self.joint_limit_cost = ca.Function(
+            "joint_limit_cost", [q], [self._H(q)], ["q"], ["H"])
+
+        held = []
+        for foot in robot.feet_frames:
+            p, R = tree.frame_pose_expr(foot)
+            held += [p, ca.vec(R)]
+        held.append(tree.com_expr()[self.com_idx])
+        held_expr = ca.vertcat(*held)
+        self.held_dim = held_expr.numel()
+        self.held_targets = ca.Function("held_targets", [q], [held_expr], ["q"], ["held"])
+
+    def _H(self, q: ca.SX) -> ca.SX:
+        n = 6
+        z = (q[n:] - self.q_mid[n:]) / self.q_range[n:]
+        return 0.5 * ca.sumsqr(z)
+
+    def step_function(self) -> ca.Function:
+        """``controller_step: (q_t, x_next, held) -> q_{t+1}`` as an SX Function."""
+        tree, cfg = self.tree, self.config
+        robot = tree.robot
+        q = tree.q
+        x_next = ca.SX.sym("x_next", self.TASK_DIM)
+        held = ca.SX.sym("held", self.held_dim)
+
+        # Driven task: error and Jacobian. φ's error is wrapped to (−π, π].
+        x_now = self.hand_task(q)
+        err = x_next - x_now
+        err[3] = ca.atan2(ca.sin(err[3]), ca.cos(err[3]))
+        errors, jacobians = [err], [ca.jacobian(x_now, q)]
+
+        # Held feet: position error and rotation-vector error in world axes.
+        k = 0
+        for foot in robot.feet_frames:
+            p, R = tree.frame_pose_expr(foot)
+            p_ref = held[k:k + 3]
+            R_ref = ca.reshape(held[k + 3:k + 12], 3, 3)
+            k += 12
+            errors += [p_ref - p, vee(R_ref @ R.T)]
+            jacobians += [ca.jacobian(p, q), angular_jacobian(R, q)]
+        com = tree.com_expr()[self.com_idx]
+        errors.append(held[k:] - com)
+        jacobians.append(ca.jacobian(com, q))
+
+        e = ca.vertcat(*errors)
+        J = ca.vertcat(*jacobians)
+        w_inv = ca.DM(self.w_inv)
+        JW = J * ca.repmat(w_inv.T, J.size1(), 1)  # J W⁻¹
+        A = JW @ J.T + cfg.damping * ca.DM.eye(J.size1())
+        grad_H_w = w_inv * ca.gradient(self._H(q), q)  # W⁻¹ ∇H
+        # A is symmetric positive definite: one Cholesky factor A = UᵀU serves both
+        # right-hand sides (task and null-space term), solved by two triangular
+        # casadi.solve calls, a quarter of the instructions of a general solve.
+        U = ca.chol(A)
+        y = ca.solve(U, ca.solve(U.T, ca.horzcat(e, J @ grad_H_w)))
+        dq_task = JW.T @ y[:, 0]
+        dq_null = -cfg.null_space_gain * (grad_H_w - JW.T @ y[:, 1])
+        q_next = q + dq_task + dq_null
+        return ca.Function(
+            "controller_step", [q, x_next, held], [q_next], ["q", "x_next", "held"], ["q_next"])

@@ -1,0 +1,42 @@
+"""Shared fixtures: robots and their graphs are built once per test session."""
+
+import numpy as np
+import pytest
+
+from casadi_reachgrasp.controller import WholeBodyController
+from casadi_reachgrasp.kinematics import KinematicTree
+from casadi_reachgrasp.robot import load_robot
+from casadi_reachgrasp.rollout import Rollout
+
+
+@pytest.fixture(scope="session")
+def g1():
+    return load_robot("g1_with_hands")
+
+
+@pytest.fixture(scope="session")
+def g1_tree(g1):
+    return KinematicTree(g1)
+
+
+@pytest.fixture(scope="session")
+def g1_controller(g1_tree):
+    return WholeBodyController(g1_tree)
+
+
+@pytest.fixture(scope="session")
+def g1_rollout(g1_controller):
+    return Rollout(g1_controller)
+
+
+def random_configurations(robot, n, seed):
+    """n configurations with joints uniform within limits and a random base pose."""
+    rng = np.random.default_rng(seed)
+    qs = []
+    for _ in range(n):
+        q = np.empty(robot.nq)
+        q[:3] = rng.uniform(-1.0, 1.0, 3)
+        q[3:6] = rng.uniform([-np.pi, -1.4, -np.pi], [np.pi, 1.4, np.pi])
+        q[6:] = rng.uniform(robot.lower[6:], robot.upper[6:])
+        qs.append(q)
+    return qs

@@ -1,0 +1,102 @@
+"""Controller and attractor rollout: behaviour, exact gradients and input errors."""
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from casadi_reachgrasp.exceptions import ShapeError
+
+FD_STEP = 1e-5  # [m] / [rad]
+
+
+def reachable_goal(controller, q0):
+    x0 = np.array(controller.hand_task(q0)).ravel()
+    return x0 + np.array([0.15, 0.05, 0.08, 0.3, 0.2])
+
+
+def held_drift(g1, g1_tree, Q):
+    """Max feet position [m], feet rotation [rad] and held-CoM drift [m] over the motion."""
+    pos, rot, com = 0.0, 0.0, 0.0
+    c0 = np.array(g1_tree.com()(Q[:, 0])).ravel()
+    for foot in g1.feet_frames:
+        fk = g1_tree.frame_pose(foot)
+        p0, R0 = (np.array(v) for v in fk(Q[:, 0]))
+        for q in Q.T:
+            p, R = (np.array(v) for v in fk(q))
+            pos = max(pos, np.linalg.norm(p - p0))
+            rot = max(rot, np.arccos(np.clip((np.trace(R0.T @ R) - 1) / 2, -1, 1)))
+    for q in Q.T:
+        com = max(com, np.linalg.norm((np.array(g1_tree.com()(q)).ravel() - c0)[:2]))
+    return pos, rot, com
+
+
+def test_hand_reaches_a_reachable_target_with_feet_and_balance_held(g1, g1_tree, g1_controller,
+                                                                     g1_rollout):
+    q0 = g1.q_default
+    goal = reachable_goal(g1_controller, q0)
+    attractors = np.repeat(goal[:, None], g1_rollout.config.attractors, axis=1)
+    Q, X, _ = g1_rollout(q0, attractors)
+    x_final = np.array(g1_controller.hand_task(Q[:, -1])).ravel()
+    assert np.linalg.norm(x_final[:3] - goal[:3]) < 1e-3
+    assert np.abs(x_final[3:] - goal[3:]).max() < 1e-3
+    pos, rot, com = held_drift(g1, g1_tree, Q)
+    assert pos <= 1e-4, f"feet drift {pos} m"
+    assert rot <= 1e-4, f"feet rotation drift {rot} rad"
+    assert com <= 1e-4, f"centre-of-mass drift {com} m"
+
+
+def test_null_space_term_lowers_joint_limit_cost_when_task_is_met(g1, g1_controller, g1_rollout):
+    q0 = g1.q_default.copy()
+    for name, value in {"right_shoulder_yaw_joint": 1.8, "right_wrist_roll_joint": -1.5,
+                        "waist_yaw_joint": 1.5}.items():
+        q0[g1.joint_index(name)] = value
+    x0 = np.array(g1_controller.hand_task(q0)).ravel()
+    attractors = np.repeat(x0[:, None], g1_rollout.config.attractors, axis=1)
+    Q, _, S = g1_rollout(q0, attractors)
+    H = S[0]
+    assert np.all(np.diff(H) < 0), "H must fall at every step"
+    assert H[-1] < 0.95 * H[0]
+    # ... and the hand stays where it was.
+    x_final = np.array(g1_controller.hand_task(Q[:, -1])).ravel()
+    assert np.linalg.norm(x_final[:3] - x0[:3]) < 1e-3
+
+
+def rollout_cost(g1, g1_tree, g1_rollout, goal):
+    """C = ‖p_hand(q_T) − p_goal‖² + 0.1 Σ_t H(q_t), as a Function of the attractors."""
+    A = ca.MX.sym("attractors", 5, g1_rollout.config.attractors)
+    Q, _, S = g1_rollout.function(g1.q_default, A)
+    p_T = g1_tree.position_task(g1.hand_frame)(Q[:, -1])
+    cost = ca.sumsqr(p_T - goal[:3]) + 0.1 * ca.sum2(S[0, :])
+    return (ca.Function("cost", [A], [cost]),
+            ca.Function("cost_grad", [A], [ca.gradient(cost, A)]))
+
+
+def test_reverse_mode_gradient_matches_central_differences(g1, g1_tree, g1_controller, g1_rollout):
+    q0 = g1.q_default
+    goal = reachable_goal(g1_controller, q0)
+    cost, grad = rollout_cost(g1, g1_tree, g1_rollout, goal)
+    rng = np.random.default_rng(7)
+    for _ in range(3):
+        target = goal + rng.normal(0, [0.05, 0.05, 0.05, 0.2, 0.2])
+        A = g1_rollout.initial_attractors(q0, target) + rng.normal(0, 0.01, (5, 12))
+        g = np.array(grad(A))
+        g_fd = np.zeros_like(A)
+        for idx in np.ndindex(*A.shape):
+            E = np.zeros_like(A)
+            E[idx] = FD_STEP
+            g_fd[idx] = (float(cost(A + E)) - float(cost(A - E))) / (2 * FD_STEP)
+        rel = np.linalg.norm(g - g_fd) / np.linalg.norm(g_fd)
+        assert rel <= 1e-5, f"relative gradient error {rel}"
+
+
+def test_rollout_holds_one_step_not_inlined_copies(g1_rollout):
+    """T inlined steps would give ≥ T × the step's nodes; mapaccum gives a handful."""
+    step_nodes = g1_rollout.step.n_nodes()
+    assert g1_rollout.function.n_nodes() < 0.01 * step_nodes * g1_rollout.config.steps
+    assert g1_rollout.function.n_nodes() < step_nodes
+
+
+def test_wrong_attractor_shape_is_a_clear_error(g1, g1_rollout):
+    with pytest.raises(ShapeError) as err:
+        g1_rollout(g1.q_default, np.zeros((3, 12)))
+    assert "(5, 12)" in str(err.value) and "(3, 12)" in str(err.value)
