@@ -1,1 +1,24 @@
-"""casadi_reachgrasp: choose which grasp to take while optimising how to reach it."""
+"""casadi_reachgrasp: choose which grasp to take while optimising how to reach it.
+
+The pipeline (DESIGN §1): robot → kinematic tree → whole-body controller →
+attractor rollout → costs → solver → solution.
+"""
+
+from .controller import ControllerConfig, WholeBodyController
+from .costs import Collision, CostTerm, ExactTarget, FinalHandVelocity, JointLimits, PathLength
+from .exceptions import (OutputPathError, ProblemError, ReachGraspError, ShapeError,
+                         UnknownNameError)
+from .kinematics import KinematicTree
+from .problem import ReachGraph, ReachProblem
+from .robot import Robot, RobotSpec, load_robot
+from .rollout import AttractorConfig, Rollout
+from .scene import Cylinder, Scene, Table
+from .solvers import Solution, solve
+
+__all__ = [
+    "AttractorConfig", "Collision", "ControllerConfig", "CostTerm", "Cylinder", "ExactTarget",
+    "FinalHandVelocity", "JointLimits", "KinematicTree", "OutputPathError", "PathLength",
+    "ProblemError", "ReachGraph", "ReachGraspError", "ReachProblem", "Robot", "RobotSpec",
+    "Rollout", "Scene", "ShapeError", "Solution", "Table", "UnknownNameError",
+    "WholeBodyController", "load_robot", "solve",
+]

@@ -189,7 +189,8 @@ class KinematicTree:
 
 def polar_angles(a: ca.SX) -> ca.SX:
     """(φ, θ) of a vector: azimuth about z and angle from the z-axis."""
-    return ca.vertcat(ca.atan2(a[1], a[0]), ca.atan2(ca.sqrt(a[0] ** 2 + a[1] ** 2), a[2]))
+    # The tiny offset keeps the derivative finite at the pole, where φ is undefined.
+    return ca.vertcat(ca.atan2(a[1], a[0]), ca.atan2(ca.sqrt(a[0] ** 2 + a[1] ** 2 + 1e-12), a[2]))
 
 
 def angular_jacobian(R: ca.SX, q: ca.SX) -> ca.SX:

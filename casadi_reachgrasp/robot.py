@@ -39,6 +39,12 @@ class RobotSpec:
     srdf_posture: str | None = None  # reference configuration name in the SRDF
     sole_height_m: float = 0.0  # height of the foot frames above the ground
     grasp_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)  # in the palm frame
+    # Grasp centre in the palm frame [m]: where an enclosed object's axis lies.
+    # The hand task controls this point; it becomes the frame "<side>_grasp_center".
+    grasp_center: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    # Capsule segments: name -> links whose collision meshes it encloses. The
+    # first link is the capsule's frame; locked finger links are merged in.
+    capsules: dict[str, tuple[str, ...]] = field(default_factory=dict)
 
 
 _G1_FINGERS = ("*_hand_index_*", "*_hand_middle_*", "*_hand_thumb_*")
@@ -59,6 +65,23 @@ ROBOT_SPECS: dict[str, RobotSpec] = {
         },
         sole_height_m=0.0,
         grasp_axis=(0.0, 0.0, 1.0),
+        # Dex3 fingers extend along palm +x and close toward +y (the thumb side).
+        grasp_center=(0.09, 0.04, 0.0),
+        capsules={
+            "right_palm": ("right_hand_palm_link", "right_wrist_yaw_link",
+                           "right_hand_thumb_0_link"),
+            "right_fingers": ("right_hand_palm_link", "right_hand_index_0_link",
+                              "right_hand_index_1_link", "right_hand_middle_0_link",
+                              "right_hand_middle_1_link"),
+            "right_forearm": ("right_elbow_link", "right_wrist_roll_link"),
+            "right_upper_arm": ("right_shoulder_yaw_link", "right_shoulder_roll_link"),
+            "torso": ("torso_link",),
+            "pelvis": ("pelvis_contour_link",),
+            "left_thigh": ("left_hip_yaw_link",),
+            "right_thigh": ("right_hip_yaw_link",),
+            "left_shin": ("left_knee_link",),
+            "right_shin": ("right_knee_link",),
+        },
     ),
     "talos": RobotSpec(
         hand_frames={"right": "gripper_right_base_link", "left": "gripper_left_base_link"},
@@ -157,12 +180,27 @@ class Robot:
         self.lower = np.concatenate([np.full(6, -np.inf), lo])
         self.upper = np.concatenate([np.full(6, np.inf), hi])
 
-        self.hand_frame = self.check_frame(spec.hand_frames[active_hand])
+        self.palm_frame = self.check_frame(spec.hand_frames[active_hand])
+        self.hand_frame = self._add_grasp_center_frame(active_hand)
         self.feet_frames = tuple(self.check_frame(f) for f in spec.feet_frames)
         self.grasp_axis = np.asarray(spec.grasp_axis, dtype=float)
         self.active_hand = active_hand
         self.srdf_path = Path(srdf_path) if srdf_path else None
         self.q_default = self._default_posture()
+
+    def _add_grasp_center_frame(self, side: str) -> str:
+        """Add the frame the hand task controls: the palm frame moved to the grasp centre."""
+        palm = self.model.frames[self.model.getFrameId(self.palm_frame)]
+        offset = pin.SE3(np.eye(3), np.asarray(self.spec.grasp_center, dtype=float))
+        name = f"{side}_grasp_center"
+        self.model.addFrame(pin.Frame(name, palm.parentJoint, self.model.getFrameId(self.palm_frame),
+                                      palm.placement * offset, pin.FrameType.OP_FRAME))
+        return name
+
+    @property
+    def package_dirs(self) -> list[str]:
+        """Folders in which ``package://`` mesh paths of the URDF are resolved."""
+        return [str(p) for p in self.urdf_path.parents]
 
     @property
     def nq(self) -> int:

@@ -86,8 +86,8 @@ def test_locked_fingers_keep_the_full_models_mass_and_palm(robot_and_tree):
         q_full[j.idx_q] = np.clip(robot.spec.preshape.get(name, 0.0),
                                   full.lowerPositionLimit[j.idx_q], full.upperPositionLimit[j.idx_q])
     pin.framesForwardKinematics(full, data_full, q_full)
-    p, R = tree.frame_pose(robot.hand_frame)(q)
-    ref = data_full.oMf[full.getFrameId(robot.hand_frame)]
+    p, R = tree.frame_pose(robot.palm_frame)(q)
+    ref = data_full.oMf[full.getFrameId(robot.palm_frame)]
     np.testing.assert_allclose(np.array(p).ravel(), ref.translation, atol=TOL)
     np.testing.assert_allclose(np.array(tree.com()(q)).ravel(),
                                pin.centerOfMass(full, data_full, q_full), atol=TOL)

@@ -1,0 +1,168 @@
+"""The robot's swept-sphere model and its collision/proximity cost (DESIGN §5).
+
+Each robot segment is a capsule fitted to the URDF's collision geometry of a
+few links: the links' meshes (locked fingers included, at their preshape) are
+expressed in the first link's frame; the capsule axis is their principal axis
+and the radius the largest distance of a vertex from it. The fit runs once at
+load time, from the meshes example-robot-data ships.
+
+For each (robot capsule, other SSV) pair with signed distance d and margin
+d_B, the penalty is 0 for d ≥ d_B, (d_B − d)² below, and linear for d < 0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+
+from .exceptions import ProblemError
+from .kinematics import KinematicTree
+from .robot import Robot
+from .ssv import Capsule, Rss, Sphere, capsule_distance, proximity_penalty, segment_segment_distance
+
+
+@dataclass(frozen=True)
+class LinkCapsule:
+    """A capsule rigidly attached to a frame: a, b in the frame [m], radius [m]."""
+
+    name: str
+    frame: str
+    a: np.ndarray
+    b: np.ndarray
+    radius: float
+
+
+def _mesh_vertices(geometry: pin.GeometryObject) -> np.ndarray:
+    """Vertices of a collision geometry in its parent joint's frame."""
+    import trimesh
+
+    g = geometry.geometry
+    kind = type(g).__name__
+    if kind.startswith("BVHModel"):
+        mesh = trimesh.load(geometry.meshPath, force="mesh")
+        v = np.asarray(mesh.vertices) * np.asarray(geometry.meshScale)
+    elif kind == "Sphere":
+        v = trimesh.creation.icosphere(subdivisions=1, radius=g.radius).vertices
+    elif kind == "Cylinder":
+        v = trimesh.creation.cylinder(radius=g.radius, height=2 * g.halfLength, sections=12).vertices
+    elif kind == "Box":
+        v = trimesh.creation.box(extents=2 * np.asarray(g.halfSide)).vertices
+    else:
+        raise ProblemError(f"collision geometry {geometry.name} of type {kind} "
+                           "cannot be fitted with a capsule")
+    M = geometry.placement
+    return v @ M.rotation.T + M.translation
+
+
+def fit_capsule(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """Enclosing capsule of ``points``: the principal axis that gives the least volume."""
+    mean = points.mean(axis=0)
+    _, _, vt = np.linalg.svd(points - mean, full_matrices=False)
+    best = None
+    for axis in vt:
+        t = (points - mean) @ axis
+        radius = float(np.linalg.norm((points - mean) - np.outer(t, axis), axis=1).max())
+        lo, hi = t.min() + radius, t.max() - radius
+        if hi < lo:
+            lo = hi = 0.5 * (t.min() + t.max())
+        volume = np.pi * radius ** 2 * (hi - lo) + 4.0 / 3.0 * np.pi * radius ** 3
+        if best is None or volume < best[0]:
+            best = (volume, mean + lo * axis, mean + hi * axis, radius)
+    return best[1], best[2], best[3]
+
+
+def fit_robot_capsules(robot: Robot) -> list[LinkCapsule]:
+    """Fit one capsule per segment of ``robot.spec.capsules`` to the URDF meshes."""
+    full = robot.full_model
+    geom = pin.buildGeomFromUrdf(full, str(robot.urdf_path), pin.COLLISION,
+                                 package_dirs=robot.package_dirs)
+    data = full.createData()
+    q_full = pin.neutral(full)
+    for j in range(2, full.njoints):  # locked joints at their preshape, the rest at the posture
+        name = full.names[j]
+        idx = full.joints[j].idx_q
+        if name in robot.joint_names:
+            q_full[idx] = robot.q_default[robot.joint_index(name)]
+        elif name in robot.spec.preshape:
+            q_full[idx] = robot.spec.preshape[name]
+    pin.forwardKinematics(full, data, q_full)
+    pin.updateFramePlacements(full, data)
+
+    by_link: dict[str, list[pin.GeometryObject]] = {}
+    for g in geom.geometryObjects:
+        link = full.frames[g.parentFrame].name if g.parentFrame < len(full.frames) else None
+        by_link.setdefault(link, []).append(g)
+
+    capsules = []
+    for name, links in robot.spec.capsules.items():
+        frame = robot.check_frame(links[0])
+        oMf = data.oMf[full.getFrameId(frame)]
+        points = []
+        for link in links:
+            if not full.existFrame(link):
+                raise ProblemError(f'capsule "{name}": link "{link}" is not in the URDF')
+            for g in by_link.get(link, []):
+                oMj = data.oMi[g.parentJoint]
+                v_world = _mesh_vertices(g) @ oMj.rotation.T + oMj.translation
+                points.append((v_world - oMf.translation) @ oMf.rotation)
+        if not points:
+            raise ProblemError(f'capsule "{name}": links {links} have no collision geometry')
+        a, b, r = fit_capsule(np.vstack(points))
+        capsules.append(LinkCapsule(name, frame, a, b, r))
+    return capsules
+
+
+@dataclass(frozen=True)
+class CollisionPair:
+    """A robot capsule and another SSV (scene or robot) with a margin [m]."""
+
+    robot_capsule: str
+    other: str
+    margin_m: float
+
+
+class CollisionModel:
+    """Signed SSV distances of the robot against the scene and itself, in CasADi.
+
+    ``distances``: ``q -> d`` (one entry per pair, [m]); ``penalty``: ``q ->``
+    Σ_pairs penalty(d). Capsule endpoints follow the kinematic tree.
+    """
+
+    def __init__(self, tree: KinematicTree, capsules: list[LinkCapsule],
+                 scene_ssvs: dict[str, Capsule | Rss | Sphere], pairs: list[CollisionPair]) -> None:
+        self.capsules = {c.name: c for c in capsules}
+        self.scene_ssvs = scene_ssvs
+        self.pairs = pairs
+        q = tree.q
+        world = {}
+        for c in capsules:
+            p, R = tree.frame_pose_expr(c.frame)
+            world[c.name] = (p + R @ ca.DM(c.a), p + R @ ca.DM(c.b), c.radius)
+        self.world_capsules = ca.Function(
+            "capsules_world", [q], [ca.horzcat(*[ca.horzcat(a, b) for a, b, _ in world.values()])],
+            ["q"], ["endpoints"])
+        d = []
+        for pair in pairs:
+            if pair.robot_capsule not in world:
+                raise ProblemError(f'collision pair names robot capsule "{pair.robot_capsule}"; '
+                                   f"capsules are: {sorted(world)}")
+            a, b, r = world[pair.robot_capsule]
+            if pair.other in world:  # self-collision
+                a2, b2, r2 = world[pair.other]
+                d.append(segment_segment_distance(a, b, a2, b2) - r - r2)
+            elif pair.other in scene_ssvs:
+                d.append(capsule_distance(a, b, r, scene_ssvs[pair.other]))
+            else:
+                raise ProblemError(f'collision pair names "{pair.other}"; valid names are: '
+                                   f"{sorted(world) + sorted(scene_ssvs)}")
+        d = ca.vertcat(*d) if d else ca.SX.zeros(0, 1)
+        self.distances = ca.Function("ssv_distances", [q], [d], ["q"], ["d"])
+        margins = [p.margin_m for p in pairs]
+        pen = sum((proximity_penalty(d[i], m) for i, m in enumerate(margins)), ca.SX(0))
+        self.penalty = ca.Function("collision_penalty", [q], [pen], ["q"], ["penalty"])
+
+    def pair_names(self) -> list[str]:
+        return [f"{p.robot_capsule}-{p.other}" for p in self.pairs]

@@ -1,0 +1,176 @@
+"""Named, weighted cost terms on the rolled-out motion (DESIGN §5).
+
+    C = Σ_i w_i C_i
+
+A term is either a *stage* term g(q_t), evaluated inside the rollout at every
+step (so it shares the step's kinematics) and integrated as Σ_t g(q_t) Δt, or
+a *trajectory* term of the whole (Q, X), such as the path length or a
+terminal offset. Every term reports its unweighted value C_i.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from .collision import CollisionModel, CollisionPair
+from .exceptions import ProblemError
+
+
+@dataclass
+class BuildContext:
+    """What a term may use to build its expression."""
+
+    tree: object  # KinematicTree
+    controller: object  # WholeBodyController
+    collision: CollisionModel | None
+    dt: float  # [s] per step
+    hand_axis: ca.Function  # q -> grasp axis (unit vector, world)
+
+
+@dataclass
+class CostTerm:
+    """Base of every term: a unique name and a weight [cost] / [term unit]."""
+
+    weight: float = 1.0
+    name: str = ""
+
+    def stage(self, ctx: BuildContext, q: ca.SX) -> ca.SX | None:
+        """g(q_t) for a stage term; None for a trajectory term."""
+        return None
+
+    def trajectory(self, ctx: BuildContext, Q: ca.MX, X: ca.MX) -> ca.MX | None:
+        """C_i(Q, X) for a trajectory term; None for a stage term."""
+        return None
+
+
+@dataclass
+class JointLimits(CostTerm):
+    """∫ H(q) dt with H = ½ Σ ((q_i − q_mid,i)/(q_max,i − q_min,i))² (paper Fig. 7)."""
+
+    name: str = "joint_limits"
+
+    def stage(self, ctx, q):
+        return ctx.controller.joint_limit_cost(q)
+
+
+@dataclass
+class Collision(CostTerm):
+    """∫ Σ_pairs penalty(d_pair(q)) dt over the swept-sphere pairs [m²·s].
+
+    The pairs come from the problem (robot capsules against scene objects and
+    the robot's own body); ``margin_m`` is d_B, the distance below which a pair
+    is penalised.
+    """
+
+    name: str = "collision"
+    margin_m: float = 0.03
+
+    def stage(self, ctx, q):
+        if ctx.collision is None or not ctx.collision.pairs:
+            raise ProblemError("the collision term needs collision pairs; add scene objects "
+                               "or remove the term")
+        return ctx.collision.penalty(q)
+
+
+@dataclass
+class PathLength(CostTerm):
+    """Σ_t ‖q_{t+1} − q_t‖²_W / Δt with W = diag(1 / (q_max − q_min)) [rad²/s]."""
+
+    name: str = "path_length"
+
+    def trajectory(self, ctx, Q, X):
+        dQ = Q[:, 1:] - Q[:, :-1]
+        w = ca.DM(1.0 / ctx.controller.w_inv)
+        return ca.sum2(ca.sum1((dQ ** 2) * ca.repmat(w, 1, dQ.size2()))) / ctx.dt
+
+
+@dataclass
+class FinalHandVelocity(CostTerm):
+    """‖ṗ_hand(T)‖² from the last two steps [m²/s²]: the hand arrives at rest."""
+
+    name: str = "final_hand_velocity"
+
+    def trajectory(self, ctx, Q, X):
+        p = ctx.tree.position_task(ctx.tree.robot.hand_frame)
+        return ca.sumsqr(p(Q[:, -1]) - p(Q[:, -2])) / ctx.dt ** 2
+
+
+@dataclass
+class ExactTarget(CostTerm):
+    """Terminal offset to one grasp pose: ‖p − p*‖² + w_a ‖a − a*‖² [m²].
+
+    p is the grasp centre and a the grasp axis of the hand at q_T;
+    ``tolerance_m`` decides whether a solution reached the target.
+    """
+
+    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    axis: tuple[float, float, float] = (0.0, 1.0, 0.0)
+    axis_weight: float = 0.01  # w_a [m²]
+    tolerance_m: float = 0.01
+    name: str = "target"
+    weight: float = 1000.0
+
+    def __post_init__(self) -> None:
+        a = np.asarray(self.axis, dtype=float)
+        if a.shape != (3,) or not np.isfinite(a).all() or np.linalg.norm(a) < 1e-9:
+            raise ProblemError(f"target axis must be a non-zero 3-vector; got {self.axis}")
+        self.axis = tuple(a / np.linalg.norm(a))
+        if np.shape(self.position) != (3,) or not np.isfinite(self.position).all():
+            raise ProblemError(f"target position must be a finite 3-vector; got {self.position}")
+
+    def offsets(self, ctx: BuildContext, q_T) -> tuple:
+        """(position offset [m], axis offset) of the final hand pose."""
+        p = ctx.tree.position_task(ctx.tree.robot.hand_frame)(q_T)
+        return p - ca.DM(self.position), ctx.hand_axis(q_T) - ca.DM(self.axis)
+
+    def trajectory(self, ctx, Q, X):
+        dp, da = self.offsets(ctx, Q[:, -1])
+        return ca.sumsqr(dp) + self.axis_weight * ca.sumsqr(da)
+
+
+@dataclass
+class CostStack:
+    """The problem's terms, in order; names are unique."""
+
+    terms: list[CostTerm] = field(default_factory=list)
+
+    def add(self, term: CostTerm) -> CostTerm:
+        if not isinstance(term, CostTerm):
+            raise ProblemError(f"add_cost expects a CostTerm (JointLimits, Collision, PathLength, "
+                               f"FinalHandVelocity, ExactTarget, ...); got {type(term).__name__}")
+        if any(t.name == term.name for t in self.terms):
+            raise ProblemError(f'the problem already has a cost term named "{term.name}"')
+        if not np.isfinite(term.weight) or term.weight < 0:
+            raise ProblemError(f'cost term "{term.name}": weight must be finite and ≥ 0; got {term.weight}')
+        self.terms.append(term)
+        return term
+
+    @property
+    def names(self) -> list[str]:
+        return [t.name for t in self.terms]
+
+    def collision_pairs_needed(self) -> bool:
+        return any(isinstance(t, Collision) for t in self.terms)
+
+
+def default_collision_pairs(capsule_names: list[str], scene_names: list[str], *,
+                            hand_capsules: tuple[str, ...], arm_capsules: tuple[str, ...],
+                            body_capsules: tuple[str, ...], target_object: str | None,
+                            margin_m: float) -> list[CollisionPair]:
+    """Every robot capsule against every scene SSV, and the reaching arm against the body.
+
+    The hand's capsules skip the object it grasps: touching it is the goal.
+    """
+    pairs = []
+    for cap in capsule_names:
+        for other in scene_names:
+            if cap in hand_capsules and other == target_object:
+                continue
+            pairs.append(CollisionPair(cap, other, margin_m))
+    for cap in arm_capsules + hand_capsules:
+        for body in body_capsules:
+            pairs.append(CollisionPair(cap, body, margin_m))
+    return [p for p in pairs if p.robot_capsule in capsule_names]

@@ -1,0 +1,221 @@
+"""The reaching problem: definition (``ReachProblem``) and its CasADi graph (``ReachGraph``).
+
+Building is separate from solving: ``ReachProblem.build()`` returns the graph
+C(x*) and dC/dx* as named ``casadi.Function`` objects, which can be
+inspected, tested and code-generated before any solver runs.
+
+Example::
+
+    problem = ReachProblem("g1_with_hands", steps=100, attractors=12)
+    problem.add_object(Table("table", position=(0.45, -0.1, 0.62)))
+    stick = problem.add_object(Cylinder("stick", position=(0.35, -0.2, 0.64)))
+    problem.add_cost(JointLimits(weight=1.0))
+    problem.add_cost(Collision(weight=1e3, margin_m=0.03))
+    problem.add_cost(ExactTarget(position=stick.position, axis=stick.axis))
+    graph = problem.build()
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from .collision import CollisionModel, fit_robot_capsules
+from .controller import ControllerConfig, WholeBodyController
+from .costs import BuildContext, Collision, CostStack, CostTerm, ExactTarget, default_collision_pairs
+from .exceptions import ProblemError, ReachGraspError
+from .kinematics import KinematicTree
+from .robot import Robot, load_robot
+from .rollout import AttractorConfig, Rollout
+from .scene import Scene, SceneObject
+
+
+class ReachProblem:
+    """A reaching motion to define: robot, scene, cost terms, discretisation.
+
+    Args:
+        robot: example-robot-data name, URDF path or a loaded :class:`Robot`.
+        steps: T, controller steps.
+        attractors: K, attractor points (5 coordinates each).
+        duration_s: duration of the motion [s]; Δt = duration_s / T.
+        controller: gains of the whole-body controller.
+        stiffness: attractor gain a per step.
+        q0: initial configuration (default: the robot's standing posture).
+        name: problem name, reported in results.
+    """
+
+    def __init__(self, robot: str | Robot = "g1_with_hands", *, steps: int = 100,
+                 attractors: int = 12, duration_s: float = 2.0,
+                 controller: ControllerConfig | None = None, stiffness: float = 0.1,
+                 q0: np.ndarray | None = None, name: str = "reach") -> None:
+        self.robot = robot if isinstance(robot, Robot) else load_robot(robot)
+        if steps < 2 or attractors < 1:
+            raise ProblemError(f"need steps ≥ 2 and attractors ≥ 1; got steps={steps}, "
+                               f"attractors={attractors}")
+        if duration_s <= 0:
+            raise ProblemError(f"duration_s must be positive; got {duration_s}")
+        self.attractor_config = AttractorConfig(steps=steps, attractors=attractors, stiffness=stiffness)
+        self.controller_config = controller or ControllerConfig()
+        self.duration_s = duration_s
+        self.name = name
+        self.scene = Scene()
+        self.costs = CostStack()
+        self.target_object: str | None = None
+        self.q0 = self.robot.q_default.copy() if q0 is None else np.asarray(q0, dtype=float)
+        if self.q0.shape != (self.robot.nq,):
+            raise ProblemError(f"q0 must have {self.robot.nq} entries: {self.robot.names}")
+
+    @property
+    def dt(self) -> float:
+        return self.duration_s / self.attractor_config.steps
+
+    def add_object(self, obj: SceneObject, *, grasp: bool = False) -> SceneObject:
+        """Add a scene object; ``grasp=True`` marks the object the hand reaches for."""
+        self.scene.add(obj)
+        if grasp:
+            self.target_object = obj.name
+        return obj
+
+    def add_cost(self, term: CostTerm) -> CostTerm:
+        """Add a named, weighted cost term."""
+        return self.costs.add(term)
+
+    def build(self, *, compile: bool = False, verbose: bool = False) -> "ReachGraph":
+        """Turn the problem into its CasADi graph (no solver runs)."""
+        return ReachGraph(self, compile=compile, verbose=verbose)
+
+
+@dataclass
+class TermValues:
+    """Unweighted values of every cost term, and the weighted total."""
+
+    values: dict[str, float]
+    total: float
+
+
+class ReachGraph:
+    """The transcribed problem: C(x*), dC/dx* and the motion, as CasADi Functions.
+
+    Attributes:
+        rollout: the attractor rollout (one mapaccum).
+        terms: ``attractors -> c`` (unweighted term values, in ``term_names`` order).
+        cost: ``attractors -> C`` (weighted sum).
+        cost_grad: ``attractors -> (C, dC/dx*, c)``, by reverse-mode AD.
+        motion: ``attractors -> (Q, X, H)``: joint and task trajectories and the
+            actual hand task values φ(q_t).
+        distances: ``attractors -> D`` (pairs × (T+1)) signed SSV distances [m].
+        x0: initial attractors (straight line to the goal point).
+    """
+
+    def __init__(self, problem: ReachProblem, *, compile: bool = False, verbose: bool = False) -> None:
+        t_start = time.perf_counter()
+        self.problem = problem
+        robot = problem.robot
+        if not problem.costs.terms:
+            raise ProblemError("the problem has no cost terms; add some with add_cost(...)")
+        self.tree = tree = KinematicTree(robot)
+        self.controller = controller = WholeBodyController(tree, problem.controller_config)
+        q = tree.q
+        axis = tree.frame_pose_expr(robot.hand_frame)[1] @ ca.DM(robot.grasp_axis)
+        hand_axis = ca.Function("hand_axis", [q], [axis], ["q"], ["a"])
+
+        self.collision = None
+        collision_terms = [t for t in problem.costs.terms if isinstance(t, Collision)]
+        if collision_terms or problem.scene.objects:
+            margin = collision_terms[0].margin_m if collision_terms else 0.03
+            self.collision = self._collision_model(margin)
+        ctx = BuildContext(tree, controller, self.collision, problem.dt, hand_axis)
+        self.context = ctx
+
+        terms = problem.costs.terms
+        stage_exprs = [(i, t.stage(ctx, q)) for i, t in enumerate(terms)]
+        stage_exprs = [(i, e) for i, e in stage_exprs if e is not None]
+        stage = ca.Function("stage_terms", [q], [ca.vertcat(*[e for _, e in stage_exprs])
+                                                 if stage_exprs else ca.SX.zeros(0, 1)],
+                            ["q"], ["terms"])
+        self.rollout = Rollout(controller, problem.attractor_config, stage=stage)
+
+        K = problem.attractor_config.attractors
+        A = ca.MX.sym("attractors", controller.TASK_DIM, K)
+        Q, X, S = self.rollout.function(ca.DM(problem.q0), A)
+        values: list[ca.MX | None] = [None] * len(terms)
+        for row, (i, _) in enumerate(stage_exprs):
+            values[i] = problem.dt * ca.sum2(S[row, :])
+        for i, t in enumerate(terms):
+            if values[i] is None:
+                values[i] = t.trajectory(ctx, Q, X)
+                if values[i] is None:
+                    raise ProblemError(f'cost term "{t.name}" defines neither stage() nor trajectory()')
+        c = ca.vertcat(*values)
+        weights = ca.DM([t.weight for t in terms])
+        C = ca.dot(weights, c)
+        self.term_names = [t.name for t in terms]
+        self.weights = np.array([t.weight for t in terms])
+        self.terms = ca.Function("cost_terms", [A], [c], ["attractors"], ["c"])
+        self.cost = ca.Function("cost", [A], [C], ["attractors"], ["C"])
+        self.cost_grad = ca.Function("cost_grad", [A], [C, ca.gradient(C, A), c],
+                                     ["attractors"], ["C", "dC_dx", "c"])
+        hand = controller.hand_task.map(Q.size2())(Q)
+        self.motion = ca.Function("motion", [A], [Q, X, hand], ["attractors"], ["Q", "X", "hand"])
+        if self.collision is not None and self.collision.pairs:
+            D = self.collision.distances.map(Q.size2())(Q)
+        else:
+            D = ca.MX.zeros(0, Q.size2())
+        self.distances = ca.Function("ssv_distances_traj", [A], [D], ["attractors"], ["D"])
+        self.x0 = self.rollout.initial_attractors(problem.q0, self.goal_task_point())
+        self.build_s = time.perf_counter() - t_start
+        self.compile_s = 0.0
+        self.compiled = False
+        if compile:
+            self._compile(verbose)
+
+    def _collision_model(self, margin_m: float) -> CollisionModel:
+        problem, robot = self.problem, self.problem.robot
+        capsules = fit_robot_capsules(robot)
+        names = [c.name for c in capsules]
+        scene = problem.scene.ssvs()
+        side = robot.active_hand
+        hand = tuple(n for n in names if n.startswith(f"{side}_palm") or n.startswith(f"{side}_fingers"))
+        arm = tuple(n for n in names if n in (f"{side}_forearm",))
+        body = tuple(n for n in names if n in ("torso", "pelvis", "left_thigh", "right_thigh"))
+        pairs = default_collision_pairs(names, list(scene), hand_capsules=hand, arm_capsules=arm,
+                                        body_capsules=body, target_object=problem.target_object,
+                                        margin_m=margin_m)
+        return CollisionModel(self.tree, capsules, scene, pairs)
+
+    def _compile(self, verbose: bool) -> None:
+        from .codegen import compile_function
+
+        t = time.perf_counter()
+        try:
+            self.cost_grad = compile_function(self.cost_grad, verbose=verbose)
+            self.terms = compile_function(self.terms, verbose=verbose)
+            self.compiled = True
+        except ReachGraspError as err:
+            if verbose:
+                print(f"running uncompiled: {err}")
+        self.compile_s = time.perf_counter() - t
+
+    def goal_task_point(self) -> np.ndarray:
+        """Where the initial attractors lead: the exact target, else the grasped object."""
+        targets = [t for t in self.problem.costs.terms if isinstance(t, ExactTarget)]
+        if targets:
+            return self.task_point(np.asarray(targets[0].position), np.asarray(targets[0].axis))
+        if self.problem.target_object is not None:
+            obj = self.problem.scene[self.problem.target_object]
+            return self.task_point(obj.p, getattr(obj, "axis", obj.R[:, 1]))
+        raise ProblemError("the problem has no target: add an ExactTarget cost or an object "
+                           "with add_object(..., grasp=True)")
+
+    def task_point(self, position: np.ndarray, axis: np.ndarray) -> np.ndarray:
+        """The 5-D hand task point [x, y, z, φ, θ] of a position and grasp axis."""
+        R_ref = np.asarray(self.controller.config.polar_frame)
+        a = R_ref.T @ (axis / np.linalg.norm(axis))
+        return np.concatenate([position, [np.arctan2(a[1], a[0]), np.arctan2(np.hypot(a[0], a[1]), a[2])]])
+
+    def term_values(self, attractors: np.ndarray) -> TermValues:
+        c = np.array(self.terms(attractors)).ravel()
+        return TermValues(dict(zip(self.term_names, c.tolist())), float(self.weights @ c))

@@ -1,0 +1,139 @@
+"""Scene objects, described once for every consumer (DESIGN §8).
+
+Each object has a world pose and is built from primitives. ``ssvs()`` gives
+its swept-sphere volumes for the optimiser's collision model; ``primitives()``
+gives boxes and cylinders in the object frame for physics and mesh checks, so
+the two never disagree about where the object is.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .exceptions import ProblemError
+from .ssv import Capsule, Rss, Sphere
+
+
+def rotation_z(yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+@dataclass(frozen=True)
+class Primitive:
+    """A box (``size`` = full extents [m]) or a cylinder along z (``size`` = (radius, length))."""
+
+    kind: str  # "box" or "cylinder"
+    size: tuple[float, ...]
+    position: np.ndarray  # in the object frame [m]
+    rotation: np.ndarray = field(default_factory=lambda: np.eye(3))
+
+
+@dataclass(frozen=True)
+class SceneObject:
+    """Base of scene objects: a name, a world position [m] and a yaw [rad]."""
+
+    name: str
+    position: tuple[float, float, float]
+    yaw: float = 0.0
+
+    @property
+    def R(self) -> np.ndarray:
+        """Rotation of the object frame in the world."""
+        return rotation_z(self.yaw)
+
+    @property
+    def p(self) -> np.ndarray:
+        return np.asarray(self.position, dtype=float)
+
+    def to_world(self, point: np.ndarray) -> np.ndarray:
+        return self.p + self.R @ np.asarray(point, dtype=float)
+
+    def ssvs(self) -> dict[str, Capsule | Rss | Sphere]:
+        raise NotImplementedError
+
+    def primitives(self) -> list[Primitive]:
+        raise NotImplementedError
+
+
+@dataclass(frozen=True)
+class Table(SceneObject):
+    """A table; ``position`` is the centre of the top surface.
+
+    The top (size_x × size_y × thickness) is a rectangle-swept sphere with its
+    core at mid-thickness and radius thickness/2; the legs are not modelled.
+    """
+
+    size_x: float = 0.6
+    size_y: float = 1.0
+    thickness: float = 0.04
+
+    def __post_init__(self) -> None:
+        if min(self.size_x, self.size_y, self.thickness) <= 0:
+            raise ProblemError(f"table {self.name}: sizes must be positive")
+
+    def ssvs(self) -> dict[str, Rss]:
+        r = 0.5 * self.thickness
+        return {self.name: Rss(
+            center=self.to_world([0.0, 0.0, -r]), u=self.R[:, 0], v=self.R[:, 1],
+            half_u=0.5 * self.size_x - r, half_v=0.5 * self.size_y - r, radius=r)}
+
+    def primitives(self) -> list[Primitive]:
+        return [Primitive("box", (self.size_x, self.size_y, self.thickness),
+                          np.array([0.0, 0.0, -0.5 * self.thickness]))]
+
+
+@dataclass(frozen=True)
+class Cylinder(SceneObject):
+    """A cylinder (stick) lying along the object frame's y-axis; ``position`` is its centre."""
+
+    radius: float = 0.02
+    length: float = 0.4
+
+    def __post_init__(self) -> None:
+        if self.radius <= 0 or self.length <= 0:
+            raise ProblemError(f"cylinder {self.name}: radius and length must be positive")
+
+    @property
+    def axis(self) -> np.ndarray:
+        """The cylinder axis in the world."""
+        return self.R[:, 1]
+
+    def ssvs(self) -> dict[str, Capsule]:
+        half = 0.5 * self.length - self.radius
+        return {self.name: Capsule(self.to_world([0, -half, 0]), self.to_world([0, half, 0]),
+                                   self.radius)}
+
+    def primitives(self) -> list[Primitive]:
+        R_y = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])  # z -> y
+        return [Primitive("cylinder", (self.radius, self.length), np.zeros(3), R_y)]
+
+
+class Scene:
+    """The objects around the robot, by name."""
+
+    def __init__(self, *objects: SceneObject) -> None:
+        self.objects: dict[str, SceneObject] = {}
+        for obj in objects:
+            self.add(obj)
+
+    def add(self, obj: SceneObject) -> SceneObject:
+        if obj.name in self.objects:
+            raise ProblemError(f'scene already has an object named "{obj.name}"')
+        self.objects[obj.name] = obj
+        return obj
+
+    def __getitem__(self, name: str) -> SceneObject:
+        from .exceptions import UnknownNameError
+
+        if name not in self.objects:
+            raise UnknownNameError("scene object", name, self.objects)
+        return self.objects[name]
+
+    def ssvs(self) -> dict[str, Capsule | Rss | Sphere]:
+        out: dict[str, Capsule | Rss | Sphere] = {}
+        for obj in self.objects.values():
+            out.update(obj.ssvs())
+        return out

@@ -1,0 +1,242 @@
+"""Solvers of min_x* C(x*): RPROP (the paper's) and IPOPT (DESIGN §7).
+
+Both take a :class:`ReachGraph`, minimise the same cost and return a
+:class:`Solution` that says whether it converged and why it stopped, holds
+the per-term cost at every iteration, the attractors, the motion and timings.
+A failed run still returns its best iterate.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from .costs import ExactTarget
+from .exceptions import UnknownNameError
+from .problem import ReachGraph
+
+IterationCallback = Callable[[int, float, dict[str, float]], None]
+
+
+@dataclass
+class Solution:
+    """The outcome of one optimisation.
+
+    Attributes:
+        solver: "rprop" or "ipopt".
+        converged: True when the solver met its criterion *and* the problem's
+            acceptance checks (e.g. the exact target within tolerance).
+        reason: why it stopped, in words.
+        iterations: iterations run.
+        history: per iteration, the unweighted term values and "total".
+        attractors: the best attractors found (5 × K).
+        Q: joint trajectory (nq × (T+1)); X: task trajectory (5 × (T+1));
+        hand: the actual hand task values φ(q_t) (5 × (T+1)).
+        terms: unweighted term values at the solution; cost: weighted total.
+        timings: build, compile and solve times [s].
+    """
+
+    solver: str
+    converged: bool
+    reason: str
+    iterations: int
+    history: list[dict[str, float]]
+    attractors: np.ndarray
+    Q: np.ndarray
+    X: np.ndarray
+    hand: np.ndarray
+    terms: dict[str, float]
+    cost: float
+    timings: dict[str, float]
+    solver_stats: dict = field(default_factory=dict)
+
+
+def _finish(graph: ReachGraph, solver: str, x_best: np.ndarray, history: list[dict[str, float]],
+            converged: bool, reason: str, iterations: int, solve_s: float,
+            stats: dict | None = None) -> Solution:
+    Q, X, hand = (np.array(v) for v in graph.motion(x_best))
+    values = graph.term_values(x_best)
+    for term in graph.problem.costs.terms:  # acceptance: did the hand get to its target?
+        if isinstance(term, ExactTarget):
+            dp, _ = term.offsets(graph.context, Q[:, -1])
+            err = float(np.linalg.norm(np.array(ca.evalf(dp)).ravel()))
+            if err > term.tolerance_m:
+                converged = False
+                reason = (f"{reason}; but the hand ends {100 * err:.1f} cm from the target "
+                          f"(tolerance {100 * term.tolerance_m:.1f} cm): the target may be out "
+                          "of reach or blocked; move it closer or raise the target weight")
+    timings = {"build_s": graph.build_s, "compile_s": graph.compile_s, "solve_s": solve_s}
+    return Solution(solver, converged, reason, iterations, history, x_best, Q, X, hand,
+                    values.values, values.total, timings, stats or {})
+
+
+def solve_rprop(graph: ReachGraph, *, max_iter: int = 100, initial_step: float = 0.01,
+                step_tol: float = 1e-4, cost_rtol: float = 1e-3, window: int = 5,
+                eta_plus: float = 1.2, eta_minus: float = 0.5, max_step: float = 0.05,
+                callback: IterationCallback | None = None,
+                x0: np.ndarray | None = None) -> Solution:
+    """iRprop+ on the attractors (Igel & Hüsken 2000).
+
+    Per coordinate: the step Δ grows by η⁺ while the gradient keeps its sign
+    and shrinks by η⁻ when it flips; on a flip that raised the cost the last
+    step is taken back. Stops when every Δ < ``step_tol`` [task units], when
+    the best cost improved by less than ``cost_rtol`` (relative) over
+    ``window`` iterations, or at ``max_iter``.
+    """
+    t0 = time.perf_counter()
+    x = np.array(graph.x0 if x0 is None else x0, dtype=float)
+    delta = np.full_like(x, initial_step)
+    g_prev = np.zeros_like(x)
+    step_prev = np.zeros_like(x)
+    C_prev = np.inf
+    best_x, best_C = x.copy(), np.inf
+    history: list[dict[str, float]] = []
+    reason, converged = f"reached the iteration cap ({max_iter})", False
+    it = 0
+    for it in range(1, max_iter + 1):
+        C, g, c = graph.cost_grad(x)
+        C, g = float(C), np.array(g)
+        values = dict(zip(graph.term_names, np.array(c).ravel().tolist()))
+        history.append({**values, "total": C})
+        if callback:
+            callback(it, C, values)
+        if not (np.isfinite(C) and np.isfinite(g).all()):
+            reason = f"the cost or its gradient is not finite at iteration {it}"
+            break
+        if C < best_C:
+            best_x, best_C = x.copy(), C
+        sign = g * g_prev
+        grow, shrink = sign > 0, sign < 0
+        delta[grow] = np.minimum(delta[grow] * eta_plus, max_step)
+        delta[shrink] = delta[shrink] * eta_minus
+        step = -np.sign(g) * delta
+        if C > C_prev:  # iRprop+: undo the flipped coordinates' last step
+            step[shrink] = -step_prev[shrink]
+        else:
+            step[shrink] = 0.0
+        g = np.where(shrink, 0.0, g)
+        x = x + step
+        g_prev, step_prev, C_prev = g, step, C
+        if delta.max() < step_tol:
+            reason, converged = f"every step below {step_tol:g}", True
+            break
+        if it > window:
+            old = min(h["total"] for h in history[:-window])
+            if old - best_C <= cost_rtol * abs(old):
+                reason, converged = (f"cost improved less than {cost_rtol:g} (relative) in "
+                                     f"{window} iterations"), True
+                break
+    return _finish(graph, "rprop", best_x, history, converged, reason, it,
+                   time.perf_counter() - t0)
+
+
+class _IterationRecorder(ca.Callback):
+    """IPOPT iteration callback: keeps every iterate's x and reports progress."""
+
+    def __init__(self, nx: int, ng: int, on_iterate: Callable[[np.ndarray], None]) -> None:
+        ca.Callback.__init__(self)
+        self.nx, self.ng, self.on_iterate = nx, ng, on_iterate
+        self.construct("ipopt_iterations", {})
+
+    def get_n_in(self):
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        return "ret"
+
+    def get_sparsity_in(self, i):
+        name = ca.nlpsol_out(i)
+        if name == "f":
+            return ca.Sparsity.scalar()
+        if name in ("x", "lam_x"):
+            return ca.Sparsity.dense(self.nx)
+        if name in ("g", "lam_g"):
+            return ca.Sparsity.dense(self.ng)
+        return ca.Sparsity(0, 0)
+
+    def eval(self, arg):
+        self.on_iterate(np.array(arg[0]).ravel())
+        return [0]
+
+
+def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
+                obj_change_rtol: float = 1e-3,
+                hard_collisions: bool = False, callback: IterationCallback | None = None,
+                x0: np.ndarray | None = None, print_level: int = 0,
+                trust_box: tuple[float, float] = (0.5, 1.5),
+                options: dict | None = None) -> Solution:
+    """IPOPT through ``casadi.nlpsol``: exact gradients, limited-memory Hessian.
+
+    With ``hard_collisions`` every SSV distance at every step must be ≥ 0.
+    The SSV penalties make the cost stiff, so L-BFGS rarely meets a tight
+    dual-infeasibility ``tol``; IPOPT's "acceptable" exit is therefore set to
+    fire when the objective changes by less than ``obj_change_rtol``
+    (relative) for 5 iterations, and reports Solved_To_Acceptable_Level.
+    ``trust_box`` bounds the attractors to ±(metres, radians) around the
+    initial ones: far outside, the controller leaves its workspace and the
+    cost is not informative. ``options`` are passed to nlpsol as they are.
+    """
+    t0 = time.perf_counter()
+    shape = graph.x0.shape
+    x_sym = ca.MX.sym("x", int(np.prod(shape)))
+    A = ca.reshape(x_sym, *shape)
+    nlp = {"x": x_sym, "f": graph.cost(A)}
+    if hard_collisions:
+        nlp["g"] = ca.vec(graph.distances(A))
+    ng = nlp["g"].numel() if "g" in nlp else 0
+    history: list[dict[str, float]] = []
+    iterates: list[np.ndarray] = []
+
+    def on_iterate(x_vec: np.ndarray) -> None:
+        x_mat = x_vec.reshape(shape, order="F")
+        values = graph.term_values(x_mat)
+        iterates.append(x_mat)
+        history.append({**values.values, "total": values.total})
+        if callback:
+            callback(len(history), values.total, values.values)
+
+    recorder = _IterationRecorder(x_sym.numel(), ng, on_iterate)
+    opts = {"ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": max_iter,
+            "ipopt.tol": tol, "ipopt.acceptable_tol": 1e3, "ipopt.acceptable_iter": 5,
+            "ipopt.acceptable_obj_change_tol": obj_change_rtol,
+            "ipopt.print_level": print_level, "print_time": False, "ipopt.sb": "yes",
+            "iteration_callback": recorder, **(options or {})}
+    solver = ca.nlpsol("reach_ipopt", "ipopt", nlp, opts)
+    start = np.asarray(graph.x0 if x0 is None else x0)
+    box = np.repeat(np.array([trust_box[0]] * 3 + [trust_box[1]] * 2)[:, None], shape[1], axis=1)
+    args = {"x0": start.ravel(order="F"), "lbx": (graph.x0 - box).ravel(order="F"),
+            "ubx": (graph.x0 + box).ravel(order="F")}
+    if ng:
+        args.update(lbg=0.0, ubg=np.inf)
+    sol = solver(**args)
+    stats = solver.stats()
+    status = stats.get("return_status", "unknown")
+    converged = bool(stats.get("success", False))
+    x_best = np.array(sol["x"]).reshape(shape, order="F")
+    if not converged and iterates:  # report the best iterate seen, not the last one
+        totals = [h["total"] for h in history]
+        x_best = iterates[int(np.argmin(totals))]
+    reason = f"IPOPT: {status}"
+    return _finish(graph, "ipopt", x_best, history, converged, reason,
+                   int(stats.get("iter_count", len(history))), time.perf_counter() - t0,
+                   {"return_status": status})
+
+
+SOLVERS: dict[str, Callable[..., Solution]] = {"rprop": solve_rprop, "ipopt": solve_ipopt}
+
+
+def solve(graph: ReachGraph, solver: str = "rprop", **options) -> Solution:
+    """Minimise the graph's cost with the named solver (``rprop`` or ``ipopt``)."""
+    if solver not in SOLVERS:
+        raise UnknownNameError("solver", solver, SOLVERS)
+    return SOLVERS[solver](graph, **options)
