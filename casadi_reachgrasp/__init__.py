@@ -5,7 +5,8 @@ attractor rollout → costs → solver → solution.
 """
 
 from .controller import ControllerConfig, WholeBodyController
-from .costs import Collision, CostTerm, ExactTarget, FinalHandVelocity, JointLimits, PathLength
+from .costs import (Collision, CostTerm, ExactTarget, FinalHandVelocity, JointLimits, JointRange,
+                    PathLength)
 from .exceptions import (OutputPathError, ProblemError, ReachGraspError, ShapeError,
                          UnknownNameError)
 from .kinematics import KinematicTree
@@ -17,7 +18,7 @@ from .solvers import Solution, solve
 
 __all__ = [
     "AttractorConfig", "Collision", "ControllerConfig", "CostTerm", "Cylinder", "ExactTarget",
-    "FinalHandVelocity", "JointLimits", "KinematicTree", "OutputPathError", "PathLength",
+    "FinalHandVelocity", "JointLimits", "JointRange", "KinematicTree", "OutputPathError", "PathLength",
     "ProblemError", "ReachGraph", "ReachGraspError", "ReachProblem", "Robot", "RobotSpec",
     "Rollout", "Scene", "ShapeError", "Solution", "Table", "UnknownNameError",
     "WholeBodyController", "load_robot", "solve",

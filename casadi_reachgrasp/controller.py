@@ -3,6 +3,9 @@
     J#      = W⁻¹ Jᵀ (J W⁻¹ Jᵀ + λ I)⁻¹
     q_{t+1} = q_t + J# (x_{t+1} − φ(q_t)) − α (I − J# J) W⁻¹ ∇H(q_t)ᵀ
 
+followed (by default) by one chord-Newton correction q_{t+1} += J# e(q_{t+1})
+that reuses J# and removes the second-order task error left by the step.
+
 J stacks every controlled task row: the driven hand task (position and
 grasp-axis polar angles, 5 rows), both feet's 6-D poses and the centre of mass
 along the held axes (held at their initial values). W⁻¹ = diag(q_max − q_min),
@@ -33,6 +36,7 @@ class ControllerConfig:
     base_range_m: float = 0.3  # W⁻¹ entry of the base translations [m]
     base_range_rad: float = 0.3  # W⁻¹ entry of the base rotations [rad]
     polar_frame: tuple[tuple[float, ...], ...] = tuple(map(tuple, DEFAULT_POLAR_FRAME))
+    corrector: bool = True  # one chord-Newton correction of the task errors per step
 
 
 class WholeBodyController:
@@ -116,13 +120,23 @@ class WholeBodyController:
         JW = J * ca.repmat(w_inv.T, J.size1(), 1)  # J W⁻¹
         A = JW @ J.T + cfg.damping * ca.DM.eye(J.size1())
         grad_H_w = w_inv * ca.gradient(self._H(q), q)  # W⁻¹ ∇H
-        # A is symmetric positive definite: one Cholesky factor A = UᵀU serves both
-        # right-hand sides (task and null-space term), solved by two triangular
-        # casadi.solve calls, a quarter of the instructions of a general solve.
+        # A is symmetric positive definite: one Cholesky factor A = UᵀU serves every
+        # right-hand side, solved by two triangular casadi.solve calls (a quarter of
+        # the instructions of a general solve).
         U = ca.chol(A)
-        y = ca.solve(U, ca.solve(U.T, ca.horzcat(e, J @ grad_H_w)))
+
+        def solve_A(rhs):
+            return ca.solve(U, ca.solve(U.T, rhs))
+
+        y = solve_A(ca.horzcat(e, J @ grad_H_w))
         dq_task = JW.T @ y[:, 0]
         dq_null = -cfg.null_space_gain * (grad_H_w - JW.T @ y[:, 1])
         q_next = q + dq_task + dq_null
+        if cfg.corrector:
+            # Chord-Newton corrector: the task errors left at q_next are O(|Δq|²);
+            # one more step with the same factorisation removes most of them, so
+            # the feet and centre of mass stay put even in fast motions.
+            task_error = ca.Function("task_error", [q, x_next, held], [e])
+            q_next = q_next + JW.T @ solve_A(task_error(q_next, x_next, held))
         return ca.Function(
             "controller_step", [q, x_next, held], [q_next], ["q", "x_next", "held"], ["q_next"])

@@ -17,6 +17,7 @@ import numpy as np
 
 from .collision import CollisionModel, CollisionPair
 from .exceptions import ProblemError
+from .ssv import proximity_penalty
 
 
 @dataclass
@@ -57,6 +58,25 @@ class JointLimits(CostTerm):
 
 
 @dataclass
+class JointRange(CostTerm):
+    """∫ Σ_i penalty(d_i) dt, d_i = distance of joint i to its nearer limit [rad²·s].
+
+    H alone is soft: it trades limits against the other terms. This term is
+    zero until a joint comes within ``margin_rad`` of a limit and then grows
+    like the collision penalty, so a heavy weight keeps every joint in range.
+    """
+
+    name: str = "joint_range"
+    margin_rad: float = 0.05
+
+    def stage(self, ctx, q):
+        robot = ctx.tree.robot
+        lo, hi = ca.DM(robot.lower[6:]), ca.DM(robot.upper[6:])
+        d = ca.fmin(q[6:] - lo, hi - q[6:])
+        return ca.sum1(proximity_penalty(d, self.margin_rad))
+
+
+@dataclass
 class Collision(CostTerm):
     """∫ Σ_pairs penalty(d_pair(q)) dt over the swept-sphere pairs [m²·s].
 
@@ -67,6 +87,7 @@ class Collision(CostTerm):
 
     name: str = "collision"
     margin_m: float = 0.03
+    hand_margin_m: float = 0.01  # d_B of the hand's capsules, which must come close to grasp
 
     def stage(self, ctx, q):
         if ctx.collision is None or not ctx.collision.pairs:
@@ -159,7 +180,7 @@ class CostStack:
 def default_collision_pairs(capsule_names: list[str], scene_names: list[str], *,
                             hand_capsules: tuple[str, ...], arm_capsules: tuple[str, ...],
                             body_capsules: tuple[str, ...], target_object: str | None,
-                            margin_m: float) -> list[CollisionPair]:
+                            margin_m: float, hand_margin_m: float) -> list[CollisionPair]:
     """Every robot capsule against every scene SSV, and the reaching arm against the body.
 
     The hand's capsules skip the object it grasps: touching it is the goal.
@@ -169,7 +190,7 @@ def default_collision_pairs(capsule_names: list[str], scene_names: list[str], *,
         for other in scene_names:
             if cap in hand_capsules and other == target_object:
                 continue
-            pairs.append(CollisionPair(cap, other, margin_m))
+            pairs.append(CollisionPair(cap, other, hand_margin_m if cap in hand_capsules else margin_m))
     for cap in arm_capsules + hand_capsules:
         for body in body_capsules:
             pairs.append(CollisionPair(cap, body, margin_m))

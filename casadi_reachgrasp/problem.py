@@ -125,8 +125,8 @@ class ReachGraph:
         self.collision = None
         collision_terms = [t for t in problem.costs.terms if isinstance(t, Collision)]
         if collision_terms or problem.scene.objects:
-            margin = collision_terms[0].margin_m if collision_terms else 0.03
-            self.collision = self._collision_model(margin)
+            term = collision_terms[0] if collision_terms else Collision()
+            self.collision = self._collision_model(term.margin_m, term.hand_margin_m)
         ctx = BuildContext(tree, controller, self.collision, problem.dt, hand_axis)
         self.context = ctx
 
@@ -172,7 +172,7 @@ class ReachGraph:
         if compile:
             self._compile(verbose)
 
-    def _collision_model(self, margin_m: float) -> CollisionModel:
+    def _collision_model(self, margin_m: float, hand_margin_m: float) -> CollisionModel:
         problem, robot = self.problem, self.problem.robot
         capsules = fit_robot_capsules(robot)
         names = [c.name for c in capsules]
@@ -183,7 +183,7 @@ class ReachGraph:
         body = tuple(n for n in names if n in ("torso", "pelvis", "left_thigh", "right_thigh"))
         pairs = default_collision_pairs(names, list(scene), hand_capsules=hand, arm_capsules=arm,
                                         body_capsules=body, target_object=problem.target_object,
-                                        margin_m=margin_m)
+                                        margin_m=margin_m, hand_margin_m=hand_margin_m)
         return CollisionModel(self.tree, capsules, scene, pairs)
 
     def _compile(self, verbose: bool) -> None:

@@ -38,6 +38,8 @@ class Solution:
         hand: the actual hand task values φ(q_t) (5 × (T+1)).
         terms: unweighted term values at the solution; cost: weighted total.
         timings: build, compile and solve times [s].
+        min_distance_m: the smallest SSV distance over the motion (None
+            without collision pairs); closest_pair: its pair and step.
     """
 
     solver: str
@@ -53,6 +55,8 @@ class Solution:
     cost: float
     timings: dict[str, float]
     solver_stats: dict = field(default_factory=dict)
+    min_distance_m: float | None = None
+    closest_pair: str | None = None
 
 
 def _finish(graph: ReachGraph, solver: str, x_best: np.ndarray, history: list[dict[str, float]],
@@ -70,13 +74,23 @@ def _finish(graph: ReachGraph, solver: str, x_best: np.ndarray, history: list[di
                           f"(tolerance {100 * term.tolerance_m:.1f} cm): the target may be out "
                           "of reach or blocked; move it closer or raise the target weight")
     timings = {"build_s": graph.build_s, "compile_s": graph.compile_s, "solve_s": solve_s}
+    d_min = closest = None
+    D = np.array(graph.distances(x_best))
+    if D.size:
+        pair, step = np.unravel_index(int(np.argmin(D)), D.shape)
+        d_min = float(D[pair, step])
+        closest = f"{graph.collision.pair_names()[pair]} at step {step}"
+        if d_min < 0:
+            converged = False
+            reason = (f"{reason}; but swept-sphere volumes penetrate by {-1000 * d_min:.1f} mm "
+                      f"({closest}): raise the collision weight or move the obstacle")
     return Solution(solver, converged, reason, iterations, history, x_best, Q, X, hand,
-                    values.values, values.total, timings, stats or {})
+                    values.values, values.total, timings, stats or {}, d_min, closest)
 
 
-def solve_rprop(graph: ReachGraph, *, max_iter: int = 100, initial_step: float = 0.01,
-                step_tol: float = 1e-4, cost_rtol: float = 1e-3, window: int = 5,
-                eta_plus: float = 1.2, eta_minus: float = 0.5, max_step: float = 0.05,
+def solve_rprop(graph: ReachGraph, *, max_iter: int = 100, initial_step: float = 0.02,
+                step_tol: float = 1e-4, cost_rtol: float = 1e-2, window: int = 10,
+                eta_plus: float = 1.2, eta_minus: float = 0.5, max_step: float = 0.1,
                 callback: IterationCallback | None = None,
                 x0: np.ndarray | None = None) -> Solution:
     """iRprop+ on the attractors (Igel & Hüsken 2000).

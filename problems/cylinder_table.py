@@ -6,7 +6,7 @@ the grasp axis along the stick. ``goal="exact"`` targets the stick's centre.
 """
 
 from casadi_reachgrasp import (Collision, Cylinder, ExactTarget, FinalHandVelocity, JointLimits,
-                               PathLength, ReachProblem, Table)
+                               JointRange, PathLength, ReachProblem, Table)
 
 DEFAULTS = dict(
     robot="g1_with_hands",
@@ -21,6 +21,7 @@ DEFAULTS = dict(
     stick_length=0.40,
     target_dx=0.0,  # exact target offset from the stick's centre along x [m]
     w_joint_limits=1.0,
+    w_joint_range=1e4,
     w_collision=1e4,
     w_path=1e-3,
     w_velocity=1e-3,
@@ -42,6 +43,7 @@ def make_problem(**overrides) -> ReachProblem:
         Cylinder("stick", position=(o["stick_x"], o["stick_y"], o["table_height"] + o["stick_radius"]),
                  radius=o["stick_radius"], length=o["stick_length"]), grasp=True)
     problem.add_cost(JointLimits(weight=o["w_joint_limits"]))
+    problem.add_cost(JointRange(weight=o["w_joint_range"]))
     problem.add_cost(Collision(weight=o["w_collision"], margin_m=o["margin_m"]))
     problem.add_cost(PathLength(weight=o["w_path"]))
     problem.add_cost(FinalHandVelocity(weight=o["w_velocity"]))

@@ -40,3 +40,22 @@ def random_configurations(robot, n, seed):
         q[6:] = rng.uniform(robot.lower[6:], robot.upper[6:])
         qs.append(q)
     return qs
+
+
+@pytest.fixture(scope="session")
+def cylinder_problem_module():
+    from casadi_reachgrasp.cli import load_problem_module
+
+    return load_problem_module("cylinder_table")
+
+
+@pytest.fixture(scope="session")
+def cylinder_graph(cylinder_problem_module):
+    return cylinder_problem_module.make_problem().build()
+
+
+@pytest.fixture(scope="session")
+def cylinder_solutions(cylinder_graph):
+    from casadi_reachgrasp import solve
+
+    return {name: solve(cylinder_graph, name) for name in ("rprop", "ipopt")}

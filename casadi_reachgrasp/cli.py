@@ -1,0 +1,201 @@
+"""The ``reachgrasp`` command line.
+
+    reachgrasp solve [PROBLEM] [--solver rprop|ipopt] [--csv PATH] [--plot PATH]
+                     [--max-iter N] [--set KEY=VALUE ...] [--compile] [--quiet]
+
+Exit codes: 0 success, 1 the solver did not converge (the best iterate is
+still reported and exported), 2 bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import inspect
+import sys
+import time
+from pathlib import Path
+from types import ModuleType
+
+from .exceptions import ProblemError, ReachGraspError, UnknownNameError
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+DEFAULT_PROBLEM = "cylinder_table"
+
+
+def problems_dir() -> Path:
+    """The folder of the built-in problems (``problems/`` of the repository)."""
+    from . import problems
+
+    return Path(problems.__file__).parent
+
+
+def builtin_problems() -> list[str]:
+    return sorted(p.stem for p in problems_dir().glob("*.py") if not p.stem.startswith("_"))
+
+
+def load_problem_module(spec: str) -> ModuleType:
+    """Import a problem file by path, or a built-in problem by name."""
+    path = Path(spec)
+    if path.suffix != ".py":
+        if spec not in builtin_problems():
+            raise UnknownNameError("problem", spec, builtin_problems())
+        path = problems_dir() / f"{spec}.py"
+    if not path.is_file():
+        raise ProblemError(f"problem file {path} does not exist; built-in problems are: "
+                           f"{builtin_problems()}")
+    module_spec = importlib.util.spec_from_file_location(f"reachgrasp_problem_{path.stem}", path)
+    module = importlib.util.module_from_spec(module_spec)
+    try:
+        module_spec.loader.exec_module(module)
+    except Exception as err:  # a user's file: report any failure as a malformed problem
+        raise ProblemError(f"problem file {path} could not be loaded: {type(err).__name__}: {err}. "
+                           "It must be Python defining make_problem(**overrides) -> ReachProblem") from err
+    if not callable(getattr(module, "make_problem", None)):
+        raise ProblemError(f"problem file {path} defines no make_problem(**overrides) function")
+    return module
+
+
+def parse_value(text: str):
+    """--set values: int, float, true/false, else the string itself."""
+    low = text.lower()
+    if low in ("true", "false"):
+        return low == "true"
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def parse_overrides(items: list[str], module: ModuleType) -> dict:
+    overrides = {}
+    valid = sorted(getattr(module, "DEFAULTS", {}) or
+                   inspect.signature(module.make_problem).parameters)
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ProblemError(f'--set expects KEY=VALUE; got "{item}"')
+        if valid and key not in valid:
+            raise UnknownNameError("problem parameter", key, valid)
+        overrides[key] = parse_value(value)
+    return overrides
+
+
+def _progress_printer(names: list[str], quiet: bool):
+    short = {n: n[:12] for n in names}
+    state = {"header": False}
+
+    def callback(it: int, cost: float, values: dict[str, float]) -> None:
+        if quiet:
+            return
+        if not state["header"]:
+            print(f"{'iter':>5} {'cost':>11} " + " ".join(f"{short[n]:>12}" for n in names), flush=True)
+            state["header"] = True
+        print(f"{it:5d} {cost:11.5g} " + " ".join(f"{values[n]:12.4g}" for n in names), flush=True)
+
+    return callback
+
+
+def cmd_solve(args: argparse.Namespace) -> int:
+    from .export import check_writable, write_solution
+    from .solvers import SOLVERS, solve
+
+    if args.solver not in SOLVERS:
+        raise UnknownNameError("solver", args.solver, SOLVERS)
+    for out in (args.csv, args.plot):  # fail before the work, not after
+        if out:
+            check_writable(out)
+    module = load_problem_module(args.problem)
+    overrides = parse_overrides(args.set or [], module)
+    try:
+        problem = module.make_problem(**overrides)
+    except ReachGraspError:
+        raise
+    except (TypeError, ValueError) as err:
+        raise ProblemError(f"make_problem({overrides}) failed: {err}") from err
+    log = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
+    log(f"problem {problem.name}: robot {problem.robot.name}, T={problem.attractor_config.steps}, "
+        f"K={problem.attractor_config.attractors}, solver {args.solver}")
+    t = time.perf_counter()
+    graph = problem.build(compile=args.compile, verbose=not args.quiet)
+    log(f"built the CasADi graph in {time.perf_counter() - t:.2f} s"
+        + (f" (compiled in {graph.compile_s:.1f} s)" if args.compile else ""))
+    options = {"callback": _progress_printer(graph.term_names, args.quiet)}
+    if args.max_iter:
+        options["max_iter"] = args.max_iter
+    if args.hard_collisions:
+        if args.solver != "ipopt":
+            raise ProblemError("--hard-collisions needs --solver ipopt")
+        options["hard_collisions"] = True
+    solution = solve(graph, args.solver, **options)
+
+    status = "converged" if solution.converged else "NOT converged"
+    print(f"{status} after {solution.iterations} iterations: {solution.reason}")
+    print(f"cost {solution.cost:.6g}; terms: "
+          + ", ".join(f"{k}={v:.4g}" for k, v in solution.terms.items()))
+    hand = solution.hand[:, -1]
+    print(f"final hand [x y z phi theta] = [{' '.join(f'{v:.4f}' for v in hand)}]")
+    if solution.min_distance_m is not None:
+        print(f"smallest SSV distance {1000 * solution.min_distance_m:.1f} mm ({solution.closest_pair})")
+    print(f"solve time {solution.timings['solve_s']:.3f} s (build {solution.timings['build_s']:.2f} s)")
+    if args.csv:
+        csv_path, side = write_solution(args.csv, solution, graph, args.problem)
+        print(f"wrote {csv_path} and {side}")
+    if args.plot:
+        from .plotting import plot_cost_history, plot_posture
+
+        plot_cost_history([(args.solver, solution.history)], args.plot, title=problem.name)
+        posture = Path(args.plot).with_name(Path(args.plot).stem + "_posture.png")
+        plot_posture(graph, [(f"{args.solver}: final posture", solution)], posture, title=problem.name)
+        print(f"wrote {args.plot} and {posture}")
+    return EXIT_OK if solution.converged else EXIT_FAILED
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="reachgrasp",
+        description="Choose which grasp to take while optimising how to reach it: whole-body "
+                    "reaching motions from task-space attractors, optimised with exact CasADi "
+                    "gradients (Gienger, Toussaint & Goerick, IROS 2008).")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    p = sub.add_parser(
+        "solve", help="optimise a reaching motion",
+        description="Optimise the attractors of a reaching motion and report the result. "
+                    "Exits 1 if the solver did not converge (the best iterate is still "
+                    "reported and exported), 2 on bad input.")
+    p.add_argument("problem", nargs="?", default=DEFAULT_PROBLEM,
+                   help="a problem file (path ending in .py) or the name of a built-in problem "
+                        f"in problems/ (default: {DEFAULT_PROBLEM})")
+    p.add_argument("--solver", default="rprop", help="rprop (default, the paper's) or ipopt")
+    p.add_argument("--csv", metavar="PATH", help="write the trajectory as CSV (+ a .json sidecar)")
+    p.add_argument("--plot", metavar="PATH", help="write the cost history as PNG "
+                                                  "(and the final posture next to it)")
+    p.add_argument("--max-iter", type=int, metavar="N", help="iteration cap of the solver")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override a problem parameter, e.g. --set stick_x=0.4 (repeatable)")
+    p.add_argument("--compile", action="store_true",
+                   help="compile the cost and gradient to C first (one-time cost, then cached)")
+    p.add_argument("--hard-collisions", action="store_true",
+                   help="with ipopt: every SSV distance >= 0 as a hard constraint")
+    p.add_argument("--quiet", action="store_true", help="no per-iteration progress")
+    p.set_defaults(func=cmd_solve)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return EXIT_BAD_INPUT
+    try:
+        return args.func(args)
+    except ReachGraspError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,113 @@
+"""Plots of solutions (matplotlib, PNG, no screen needed).
+
+- ``plot_cost_history``: each cost term against the iterations; the
+  joint-limit integral has its own panel, as in the paper's Fig. 7.
+- ``plot_posture``: the final posture in 3-D: robot capsules, table, object.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+from collections.abc import Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .export import atomic_write  # noqa: E402
+from .ssv import Capsule, Rss, Sphere  # noqa: E402
+
+
+def _save(fig, path: str | os.PathLike) -> None:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    atomic_write(path, buf.getvalue())
+
+
+def plot_cost_history(runs: Sequence[tuple[str, list[dict[str, float]]]], path: str | os.PathLike,
+                      *, title: str = "") -> None:
+    """``runs``: (label, solution.history) pairs, drawn in the same axes."""
+    fig, (ax_h, ax_t) = plt.subplots(1, 2, figsize=(11, 4))
+    for label, history in runs:
+        it = np.arange(1, len(history) + 1)
+        line, = ax_h.plot(it, [h.get("joint_limits", np.nan) for h in history], lw=2, label=label)
+        names = [k for k in history[0] if k not in ("joint_limits",)] if history else []
+        styles = ["-", "--", ":", "-.", (0, (1, 4)), (0, (5, 1))]
+        for k, name in enumerate(names):
+            values = np.array([h[name] for h in history])
+            ax_t.semilogy(it, np.maximum(values, 1e-12), ls=styles[k % len(styles)],
+                          color=line.get_color(), label=f"{label}: {name}")
+    ax_h.set(xlabel="iteration", ylabel="joint-limit integral ∫H dt", title="joint limits")
+    ax_t.set(xlabel="iteration", ylabel="term value (unweighted)", title="other terms and total")
+    ax_h.legend()
+    ax_t.legend(fontsize=7, ncol=2)
+    for ax in (ax_h, ax_t):
+        ax.grid(alpha=0.3)
+    if title:
+        fig.suptitle(title)
+    _save(fig, path)
+
+
+def _capsule_surface(a: np.ndarray, b: np.ndarray, r: float, n: int = 12):
+    axis = b - a
+    length = np.linalg.norm(axis)
+    w = axis / length if length > 1e-9 else np.array([0.0, 0.0, 1.0])
+    u = np.cross(w, [1.0, 0.0, 0.0] if abs(w[0]) < 0.9 else [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    v = np.cross(w, u)
+    theta = np.linspace(0, 2 * np.pi, n)
+    phi = np.linspace(-np.pi / 2, np.pi / 2, n)
+    pts = []
+    for ph in phi:  # hemispheres joined by the cylinder: one parametric surface
+        offset = a if ph < 0 else b
+        ring = (offset[:, None] + r * np.cos(ph) * (np.outer(u, np.cos(theta)) + np.outer(v, np.sin(theta)))
+                + r * np.sin(ph) * w[:, None])
+        pts.append(ring)
+    P = np.array(pts)  # n × 3 × n
+    return P[:, 0, :], P[:, 1, :], P[:, 2, :]
+
+
+def draw_ssv(ax, ssv, color: str, alpha: float = 0.35) -> None:
+    if isinstance(ssv, Capsule):
+        ax.plot_surface(*_capsule_surface(np.asarray(ssv.a), np.asarray(ssv.b), ssv.radius),
+                        color=color, alpha=alpha, linewidth=0)
+    elif isinstance(ssv, Sphere):
+        c = np.asarray(ssv.center)
+        ax.plot_surface(*_capsule_surface(c, c, ssv.radius), color=color, alpha=alpha, linewidth=0)
+    elif isinstance(ssv, Rss):
+        corners = np.array(ssv.corners())
+        n = np.cross(ssv.u, ssv.v)
+        for side in (-1, 1):  # top and bottom faces of the swept rectangle
+            face = corners + side * ssv.radius * n
+            ax.plot_trisurf(face[:, 0], face[:, 1], face[:, 2], color=color, alpha=alpha)
+
+
+def plot_posture(graph, solutions: Sequence[tuple[str, object]], path: str | os.PathLike,
+                 *, title: str = "") -> None:
+    """Final posture of each solution (capsules), with the scene and the hand path."""
+    n = len(solutions)
+    fig = plt.figure(figsize=(5.5 * n, 5.5))
+    scene = graph.problem.scene.ssvs()
+    for k, (label, solution) in enumerate(solutions):
+        ax = fig.add_subplot(1, n, k + 1, projection="3d")
+        E = np.array(graph.collision.world_capsules(solution.Q[:, -1]))
+        for j, cap in enumerate(graph.collision.capsules.values()):
+            draw_ssv(ax, Capsule(E[:, 2 * j], E[:, 2 * j + 1], cap.radius), "tab:blue")
+        for name, ssv in scene.items():
+            draw_ssv(ax, ssv, "tab:orange" if name == graph.problem.target_object else "tab:brown")
+        ax.plot(*solution.hand[:3], color="k", lw=1.5, label="hand path")
+        ax.scatter(*graph.goal_task_point()[:3], color="red", s=30, label="goal")
+        ax.set(xlabel="x [m]", ylabel="y [m]", zlabel="z [m]", title=label)
+        ax.set_box_aspect((1, 1, 1))
+        centre = np.array([0.2, -0.1, 0.5])
+        for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre):
+            setter(c - 0.55, c + 0.55)
+        ax.view_init(elev=18, azim=-130)
+        ax.legend(loc="upper left", fontsize=8)
+    if title:
+        fig.suptitle(title)
+    _save(fig, path)

@@ -1,0 +1,133 @@
+"""Reach optimisation end to end on the cylinder_table problem, both solvers."""
+
+import json
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from casadi_reachgrasp import Collision, JointLimits, ReachProblem, Table, solve
+from casadi_reachgrasp.export import read_trajectory, write_solution
+from casadi_reachgrasp.exceptions import UnknownNameError
+
+SOLVERS = ["rprop", "ipopt"]
+
+
+@pytest.fixture(scope="module")
+def exported(cylinder_graph, cylinder_solutions, tmp_path_factory):
+    out = {}
+    for name, solution in cylinder_solutions.items():
+        path = tmp_path_factory.mktemp(name) / "traj.csv"
+        write_solution(path, solution, cylinder_graph, "cylinder_table")
+        out[name] = path
+    return out
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_solver_converges(cylinder_solutions, solver):
+    solution = cylinder_solutions[solver]
+    assert solution.converged, solution.reason
+    if solver == "rprop":
+        assert solution.iterations <= 60
+    assert len(solution.history) >= 2
+    assert solution.history[-1].keys() >= {"joint_limits", "collision", "target", "total"}
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_exported_trajectory_meets_the_task(cylinder_graph, exported, solver):
+    problem = cylinder_graph.problem
+    robot = problem.robot
+    header, data = read_trajectory(exported[solver])
+    assert header[:7] == ["t", "base_x", "base_y", "base_z", "base_roll", "base_pitch", "base_yaw"]
+    assert header[7:7 + len(robot.joint_names)] == robot.joint_names
+    assert header[-5:] == ["hand_x", "hand_y", "hand_z", "hand_phi", "hand_theta"]
+    Q = data[:, 1:1 + robot.nq].T
+    target = np.array(next(t for t in problem.costs.terms if t.name == "target").position)
+    assert np.linalg.norm(data[-1, -5:-2] - target) < 0.01
+    # Joint limits at every step.
+    assert np.all(Q[6:] >= robot.lower[6:, None] - 1e-9)
+    assert np.all(Q[6:] <= robot.upper[6:, None] + 1e-9)
+    # Feet held: Pinocchio's foot placements along the trajectory.
+    model, pdata = robot.model, robot.model.createData()
+    feet0 = None
+    drift = 0.0
+    for q in Q.T:
+        pin.framesForwardKinematics(model, pdata, robot.to_pinocchio(q))
+        feet = [pdata.oMf[model.getFrameId(f)].translation.copy() for f in robot.feet_frames]
+        feet0 = feet0 or feet
+        drift = max(drift, *(np.linalg.norm(a - b) for a, b in zip(feet, feet0)))
+    assert drift <= 1e-3
+    # No swept-sphere penetration anywhere along the motion.
+    for q in Q.T:
+        assert np.array(cylinder_graph.collision.distances(q)).min() >= 0.0
+    meta = json.loads(exported[solver].with_suffix(".json").read_text())
+    assert meta["solver"] == solver and meta["converged"] is True
+    assert meta["robot"] == "g1_with_hands" and meta["problem"] == "cylinder_table"
+    assert np.array(meta["attractors"]).shape == (5, problem.attractor_config.attractors)
+    assert set(meta["terms"]) == set(cylinder_graph.term_names)
+
+
+def test_csv_round_trip_reproduces_the_hand_with_pinocchio(cylinder_graph, exported):
+    robot = cylinder_graph.problem.robot
+    header, data = read_trajectory(exported["rprop"])
+    R_ref = np.asarray(cylinder_graph.controller.config.polar_frame)
+    model, pdata = robot.model, robot.model.createData()
+    fid = model.getFrameId(robot.hand_frame)
+    for row in data:
+        pin.framesForwardKinematics(model, pdata, robot.to_pinocchio(row[1:1 + robot.nq]))
+        M = pdata.oMf[fid]
+        a = R_ref.T @ M.rotation @ robot.grasp_axis
+        expected = np.concatenate([M.translation, [np.arctan2(a[1], a[0]),
+                                                   np.arctan2(np.hypot(a[0], a[1]), a[2])]])
+        np.testing.assert_allclose(row[-5:], expected, atol=1e-9)
+
+
+def test_cost_gradient_matches_central_differences(cylinder_problem_module):
+    graph = cylinder_problem_module.make_problem(steps=40, attractors=6).build()
+    rng = np.random.default_rng(3)
+    h = 1e-6
+    for _ in range(2):
+        A = graph.x0 + rng.normal(0, 0.01, graph.x0.shape)
+        _, g, _ = graph.cost_grad(A)
+        g = np.array(g)
+        g_fd = np.zeros_like(A)
+        for idx in np.ndindex(*A.shape):
+            E = np.zeros_like(A)
+            E[idx] = h
+            g_fd[idx] = (float(graph.cost(A + E)) - float(graph.cost(A - E))) / (2 * h)
+        assert np.linalg.norm(g - g_fd) / np.linalg.norm(g_fd) < 1e-5
+
+
+def test_zero_weight_equals_removed_term(g1):
+    def problem(with_collision_weight):
+        p = ReachProblem(g1, steps=30, attractors=4)
+        p.add_object(Table("table", position=(0.45, 0.0, 0.5)))
+        p.add_cost(JointLimits(weight=1.0))
+        if with_collision_weight is not None:
+            p.add_cost(Collision(weight=with_collision_weight))
+        from casadi_reachgrasp import ExactTarget
+        p.add_cost(ExactTarget(position=(0.3, -0.2, 0.6), axis=(0, 1, 0)))
+        return p.build()
+
+    zero, removed = problem(0.0), problem(None)
+    A = zero.x0 + 0.02
+    C0, g0, _ = zero.cost_grad(A)
+    C1, g1_, _ = removed.cost_grad(A)
+    assert float(C0) == pytest.approx(float(C1), rel=1e-12)
+    np.testing.assert_allclose(np.array(g0), np.array(g1_), rtol=1e-12, atol=1e-15)
+    assert zero.term_values(A).values["collision"] > 0  # the term is there, just unweighted
+
+
+def test_unreachable_target_ends_unconverged_with_best_iterate(cylinder_problem_module):
+    graph = cylinder_problem_module.make_problem(stick_x=1.2, table_x=1.3).build()
+    solution = solve(graph, "rprop", max_iter=30)
+    assert not solution.converged
+    assert "from the target" in solution.reason and "out of reach" in solution.reason
+    best = min(h["total"] for h in solution.history)
+    assert solution.cost == pytest.approx(best, rel=1e-9)
+    assert solution.Q.shape == (graph.problem.robot.nq, graph.problem.attractor_config.steps + 1)
+
+
+def test_unknown_solver_lists_the_valid_ones(cylinder_graph):
+    with pytest.raises(UnknownNameError, match=r"\['ipopt', 'rprop'\]"):
+        solve(cylinder_graph, "lbfgs")

@@ -1,0 +1,129 @@
+"""Swept-sphere distances in CasADi against python-fcl, the reference."""
+
+import casadi as ca
+import fcl
+import numpy as np
+import pytest
+
+from casadi_reachgrasp.ssv import (Capsule, Rss, Sphere, capsule_distance, proximity_penalty,
+                                   segment_rectangle_distance)
+
+TOL = 1e-6
+rng = np.random.default_rng(11)
+
+
+def random_rotation():
+    q = rng.normal(size=4)
+    q /= np.linalg.norm(q)
+    x, y, z, w = q
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def fcl_capsule(a, b, r):
+    """fcl.Capsule is centred on the origin along z: place it between a and b."""
+    axis = b - a
+    length = np.linalg.norm(axis)
+    z = axis / length
+    x = np.cross(z, [1.0, 0, 0] if abs(z[0]) < 0.9 else [0, 1.0, 0])
+    x /= np.linalg.norm(x)
+    R = np.column_stack([x, np.cross(z, x), z])
+    return fcl.CollisionObject(fcl.Capsule(r, length), fcl.Transform(R, 0.5 * (a + b)))
+
+
+def fcl_distance(o1, o2):
+    request = fcl.DistanceRequest(enable_nearest_points=True)
+    return fcl.distance(o1, o2, request, fcl.DistanceResult())
+
+
+def random_capsule(scale=0.3):
+    c = rng.uniform(-scale, scale, 3)
+    d = rng.normal(size=3)
+    d *= rng.uniform(0.05, 0.3) / np.linalg.norm(d)
+    return c - d, c + d, rng.uniform(0.01, 0.05)
+
+
+def test_capsule_capsule_matches_fcl():
+    checked = 0
+    while checked < 30:
+        a1, b1, r1 = random_capsule()
+        a2, b2, r2 = random_capsule()
+        d_ref = fcl_distance(fcl_capsule(a1, b1, r1), fcl_capsule(a2, b2, r2))
+        if d_ref <= 1e-3:  # fcl reports penetration as 0 or a negative depth estimate
+            continue
+        d = float(capsule_distance(ca.DM(a1), ca.DM(b1), r1, Capsule(a2, b2, r2)))
+        assert abs(d - d_ref) < TOL
+        checked += 1
+
+
+def test_sphere_capsule_matches_fcl():
+    for _ in range(20):
+        a, b, r = random_capsule()
+        c = rng.uniform(-0.5, 0.5, 3)
+        rs = rng.uniform(0.01, 0.05)
+        d_ref = fcl_distance(fcl_capsule(a, b, r), fcl.CollisionObject(fcl.Sphere(rs), fcl.Transform(c)))
+        if d_ref <= 1e-3:
+            continue
+        d = float(capsule_distance(ca.DM(a), ca.DM(b), r, Sphere(c, rs)))
+        assert abs(d - d_ref) < TOL
+
+
+def fcl_triangles(vertices, triangles):
+    mesh = fcl.BVHModel()
+    mesh.beginModel(len(vertices), len(triangles))
+    mesh.addSubModel(np.asarray(vertices, float), np.asarray(triangles))
+    mesh.endModel()
+    return fcl.CollisionObject(mesh, fcl.Transform())
+
+
+def test_capsule_rectangle_matches_fcl():
+    """FCL's capsule-box distance runs GJK to about 1e-5 m only, but its
+    triangle-triangle distance is exact: the rectangle core is two triangles and
+    the capsule core a needle-thin triangle, and the SSV distance is the core
+    distance minus both radii."""
+    checked = 0
+    while checked < 40:
+        R = random_rotation()
+        hu, hv = rng.uniform(0.05, 0.3, 2)
+        rect = Rss(rng.uniform(-0.1, 0.1, 3), R[:, 0], R[:, 1], hu, hv, rng.uniform(0.0, 0.03))
+        a, b, r = random_capsule(0.5)
+        needle = b + 1e-10 * R[:, 2]
+        core_ref = fcl_distance(fcl_triangles(rect.corners(), [[0, 1, 2], [0, 2, 3]]),
+                                fcl_triangles([a, b, needle], [[0, 1, 2]]))
+        if core_ref <= 1e-4:
+            continue
+        d = float(capsule_distance(ca.DM(a), ca.DM(b), r, rect))
+        assert abs(d - (core_ref - r - rect.radius)) < TOL
+        checked += 1
+
+
+def test_sphere_box_face_matches_fcl():
+    """Above a box's top face, the table's RSS (core at mid-thickness, radius
+    half the thickness) and FCL's box agree; FCL's sphere-box distance is exact."""
+    thickness = 0.04
+    rect = Rss(np.array([0.5, 0.0, 0.48]), np.array([1.0, 0, 0]), np.array([0, 1.0, 0]),
+               0.2 - thickness / 2, 0.5 - thickness / 2, thickness / 2)
+    box = fcl.CollisionObject(fcl.Box(0.4, 1.0, thickness), fcl.Transform(np.array([0.5, 0.0, 0.48])))
+    for _ in range(20):
+        c = np.array([rng.uniform(0.33, 0.67), rng.uniform(-0.45, 0.45), rng.uniform(0.52, 0.8)])
+        d_ref = fcl_distance(fcl.CollisionObject(fcl.Sphere(0.02), fcl.Transform(c)), box)
+        d = float(capsule_distance(ca.DM(c), ca.DM(c), 0.02, rect))
+        assert abs(d - d_ref) < TOL
+
+
+def test_piercing_segment_has_zero_core_distance():
+    rect = Rss(np.zeros(3), np.array([1.0, 0, 0]), np.array([0, 1.0, 0]), 0.2, 0.2, 0.0)
+    d = float(segment_rectangle_distance(ca.DM([0.05, 0.05, -0.1]), ca.DM([0.0, 0.0, 0.1]), rect))
+    assert d == pytest.approx(0.0, abs=1e-5)
+
+
+def test_penalty_is_zero_beyond_margin_and_c1_through_contact():
+    d = ca.SX.sym("d")
+    f = ca.Function("p", [d], [proximity_penalty(d, 0.03), ca.gradient(proximity_penalty(d, 0.03), d)])
+    assert float(f(0.05)[0]) == 0.0 and float(f(0.03)[0]) == 0.0
+    assert float(f(0.01)[0]) == pytest.approx(0.02 ** 2)
+    below, above = f(-1e-9), f(1e-9)
+    assert float(below[0]) == pytest.approx(float(above[0]), abs=1e-9)
+    assert float(below[1]) == pytest.approx(float(above[1]), abs=1e-6)
+    assert float(f(-0.01)[1]) < 0  # penetration still pushes outward
