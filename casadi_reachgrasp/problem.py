@@ -103,7 +103,8 @@ class ReachGraph:
         rollout: the attractor rollout (one mapaccum).
         terms: ``attractors -> c`` (unweighted term values, in ``term_names`` order).
         cost: ``attractors -> C`` (weighted sum).
-        cost_grad: ``attractors -> (C, dC/dx*, c)``, by reverse-mode AD.
+        cost_grad: ``attractors -> (C, dC/dx*, c)``, by reverse-mode AD
+            (an explicit adjoint sweep, :meth:`Rollout.cost_gradient`).
         motion: ``attractors -> (Q, X, H)``: joint and task trajectories and the
             actual hand task values φ(q_t).
         distances: ``attractors -> D`` (pairs × (T+1)) signed SSV distances [m].
@@ -138,26 +139,32 @@ class ReachGraph:
                             ["q"], ["terms"])
         self.rollout = Rollout(controller, problem.attractor_config, stage=stage)
 
-        K = problem.attractor_config.attractors
-        A = ca.MX.sym("attractors", controller.TASK_DIM, K)
-        Q, X, S = self.rollout.function(ca.DM(problem.q0), A)
+        # Every term is a function of the rolled-out trajectories (Q, X, S).
+        T, K = problem.attractor_config.steps, problem.attractor_config.attractors
+        Q_s = ca.MX.sym("Q", robot.nq, T + 1)
+        X_s = ca.MX.sym("X", controller.TASK_DIM, T + 1)
+        S_s = ca.MX.sym("S", len(stage_exprs), T + 1)
         values: list[ca.MX | None] = [None] * len(terms)
         for row, (i, _) in enumerate(stage_exprs):
-            values[i] = problem.dt * ca.sum2(S[row, :])
+            values[i] = problem.dt * ca.sum2(S_s[row, :])
         for i, t in enumerate(terms):
             if values[i] is None:
-                values[i] = t.trajectory(ctx, Q, X)
+                values[i] = t.trajectory(ctx, Q_s, X_s)
                 if values[i] is None:
                     raise ProblemError(f'cost term "{t.name}" defines neither stage() nor trajectory()')
-        c = ca.vertcat(*values)
-        weights = ca.DM([t.weight for t in terms])
-        C = ca.dot(weights, c)
         self.term_names = [t.name for t in terms]
         self.weights = np.array([t.weight for t in terms])
+        c_traj = ca.vertcat(*values)
+        trajectory_cost = ca.Function(
+            "trajectory_cost", [Q_s, X_s, S_s], [ca.dot(ca.DM(self.weights), c_traj), c_traj],
+            ["Q", "X", "S"], ["C", "c"])
+
+        A = ca.MX.sym("attractors", controller.TASK_DIM, K)
+        Q, X, S = self.rollout.function(ca.DM(problem.q0), A)
+        C, c = trajectory_cost(Q, X, S)
         self.terms = ca.Function("cost_terms", [A], [c], ["attractors"], ["c"])
         self.cost = ca.Function("cost", [A], [C], ["attractors"], ["C"])
-        self.cost_grad = ca.Function("cost_grad", [A], [C, ca.gradient(C, A), c],
-                                     ["attractors"], ["C", "dC_dx", "c"])
+        self.cost_grad = self.rollout.cost_gradient(problem.q0, trajectory_cost)
         hand = controller.hand_task.map(Q.size2())(Q)
         self.motion = ca.Function("motion", [A], [Q, X, hand], ["attractors"], ["Q", "X", "hand"])
         if self.collision is not None and self.collision.pairs:

@@ -9,6 +9,15 @@ the first ``1 − hold_fraction`` of the motion; the last attractor is then held
 so the hand settles. b = (1 − √a)² is critical damping. The step function is
 unrolled with ``Function.mapaccum``: the graph holds one copy of the step, and
 its reverse-mode derivative is the paper's gradient network, exact and O(T).
+
+:meth:`Rollout.cost_gradient` writes that network out as one forward and one
+backward mapaccum: the backward sweep runs CasADi's reverse-mode derivative of
+the step (``step.reverse(1)``) on the stored states,
+
+    λ_t = (∂step/∂state_t)ᵀ (λ_{t+1} + ∂C/∂state_{t+1}),   ∂C/∂r_t = (∂step/∂r_t)ᵀ (...)
+
+which costs about 3.8 forward rollouts, where differentiating the nested
+mapaccum tower as a whole costs about 6.6 (``benchmarks/rollout.py``).
 """
 
 from __future__ import annotations
@@ -90,6 +99,56 @@ class Rollout:
             "rollout", [q0, attractors],
             [ca.horzcat(q0, Q), ca.horzcat(x0, X), ca.horzcat(S, S_T)],
             ["q0", "attractors"], ["Q", "X", "S"])
+
+    def cost_gradient(self, q0: np.ndarray, cost: ca.Function, name: str = "cost_grad") -> ca.Function:
+        """``name: attractors -> (C, dC/dx*, *extras)`` by an explicit adjoint sweep.
+
+        ``cost`` maps the rollout's ``(Q, X, S)`` to ``(C, *extras)``; C must be
+        scalar. The initial posture ``q0`` is a constant of the graph.
+        """
+        c = self.controller
+        T, K, n = self.config.steps, self.config.attractors, c.tree.robot.nq
+        dim, n_stage = c.TASK_DIM, self.stage.numel_out()
+        A = ca.MX.sym("attractors", dim, K)
+        q0 = ca.DM(q0)
+        x0, held = c.hand_task(q0), c.held_targets(q0)
+        R = A @ ca.DM(self.weights.T)
+        H = ca.repmat(held, 1, T)
+        Qn, Xn, Xc, Sn = self.steps(q0, x0, x0, R, H)
+        Q, X = ca.horzcat(q0, Qn), ca.horzcat(x0, Xn)
+        outputs = cost.call([Q, X, ca.horzcat(Sn, self.stage(Qn[:, -1]))])
+
+        # Seeds ∂C/∂(Q, X, S_steps); the terminal stage term is folded into ∂C/∂q_T.
+        Q_s, X_s = ca.MX.sym("Q", n, T + 1), ca.MX.sym("X", dim, T + 1)
+        S_s = ca.MX.sym("S", n_stage, T)
+        C_s = cost.call([Q_s, X_s, ca.horzcat(S_s, self.stage(Q_s[:, -1]))])[0]
+        seeds = ca.Function("cost_seeds", [Q_s, X_s, S_s],
+                            [ca.gradient(C_s, Q_s), ca.gradient(C_s, X_s), ca.gradient(C_s, S_s)])
+        gQ, gX, gS = seeds(Q, X, Sn)
+
+        back = self._adjoint_step().mapaccum("rollout_adjoint", T, [0, 1, 2], [0, 1, 2])
+        rev = list(range(T - 1, -1, -1))
+        states = (ca.horzcat(q0, Qn[:, :-1]), ca.horzcat(x0, Xn[:, :-1]), ca.horzcat(x0, Xc[:, :-1]))
+        *_, adj_R = back(ca.DM.zeros(n), ca.DM.zeros(dim), ca.DM.zeros(dim),
+                         *(s[:, rev] for s in states), R[:, rev], H,
+                         gQ[:, 1:][:, rev], gX[:, 1:][:, rev], gS[:, rev])
+        grad = adj_R[:, rev] @ ca.DM(self.weights)  # R = x* Wᵀ  =>  ∂C/∂x* = ∂C/∂R · W
+        names = ["attractors"], ["C", "dC_dx"] + [f"out{i}" for i in range(1, len(outputs))]
+        return ca.Function(name, [A], [outputs[0], grad, *outputs[1:]], *names)
+
+    def _adjoint_step(self) -> ca.Function:
+        """``(λq, λx, λx_prev, q, x, x_prev, r, held, gq, gx, gs) -> (λq', λx', λx_prev', ∂C/∂r)``."""
+        step = self.step
+        q, x, x_prev, r, held = step.sx_in()
+        n, dim, n_stage = q.numel(), x.numel(), self.stage.numel_out()
+        lam_q, lam_x, lam_xp = ca.SX.sym("lam_q", n), ca.SX.sym("lam_x", dim), ca.SX.sym("lam_xp", dim)
+        g_q, g_x, g_s = ca.SX.sym("g_q", n), ca.SX.sym("g_x", dim), ca.SX.sym("g_s", n_stage)
+        no_outputs = [ca.SX(ca.Sparsity(o.size1(), o.size2())) for o in step.sx_out()]
+        adj = step.reverse(1)(q, x, x_prev, r, held, *no_outputs,
+                              lam_q + g_q, lam_x + g_x, lam_xp, g_s)
+        return ca.Function("attractor_step_adjoint",
+                           [lam_q, lam_x, lam_xp, q, x, x_prev, r, held, g_q, g_x, g_s],
+                           [adj[0], adj[1], adj[2], adj[3]], {"cse": True})
 
     def _step_function(self) -> ca.Function:
         """``attractor_step: (q_t, x_t, x_{t−1}, r_{t+1}, held) -> (q_{t+1}, x_{t+1}, x_t, s(q_t))``."""

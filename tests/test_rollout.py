@@ -100,3 +100,21 @@ def test_wrong_attractor_shape_is_a_clear_error(g1, g1_rollout):
     with pytest.raises(ShapeError) as err:
         g1_rollout(g1.q_default, np.zeros((3, 12)))
     assert "(5, 12)" in str(err.value) and "(3, 12)" in str(err.value)
+
+
+def test_adjoint_sweep_equals_casadi_reverse_mode(g1, g1_tree, g1_controller, g1_rollout):
+    """Rollout.cost_gradient's explicit backward mapaccum = ca.gradient of the whole graph."""
+    q0 = g1.q_default
+    goal = reachable_goal(g1_controller, q0)
+    T = g1_rollout.config.steps
+    Q_s, X_s, S_s = ca.MX.sym("Q", g1.nq, T + 1), ca.MX.sym("X", 5, T + 1), ca.MX.sym("S", 1, T + 1)
+    p_T = g1_tree.position_task(g1.hand_frame)(Q_s[:, -1])
+    C = ca.sumsqr(p_T - goal[:3]) + 0.1 * ca.sum2(S_s) + ca.sumsqr(X_s[:, T // 2] - goal)
+    cost = ca.Function("c", [Q_s, X_s, S_s], [C])
+    sweep = g1_rollout.cost_gradient(q0, cost)
+    A = ca.MX.sym("A", 5, g1_rollout.config.attractors)
+    auto = ca.Function("auto", [A], [ca.gradient(cost(*g1_rollout.function(q0, A)), A)])
+    rng = np.random.default_rng(2)
+    for _ in range(3):
+        x = g1_rollout.initial_attractors(q0, goal) + rng.normal(0, 0.02, (5, 12))
+        np.testing.assert_allclose(np.array(sweep(x)[1]), np.array(auto(x)), rtol=1e-10, atol=1e-13)

@@ -1,0 +1,71 @@
+"""The reachgrasp command line: bad input gives a clear message and exit code 2."""
+
+import time
+
+import pytest
+
+from casadi_reachgrasp.cli import EXIT_BAD_INPUT, EXIT_FAILED, main
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_help_explains_the_commands(capsys):
+    with pytest.raises(SystemExit) as done:
+        main(["solve", "--help"])
+    out = capsys.readouterr().out
+    assert done.value.code == 0
+    for flag in ("--solver", "--csv", "--plot", "--max-iter", "--set", "--quiet"):
+        assert flag in out
+
+
+def test_malformed_problem_file(capsys, tmp_path):
+    bad = tmp_path / "broken.py"
+    bad.write_text("def make_problem(:\n")
+    code, _, err = run(capsys, "solve", str(bad))
+    assert code == EXIT_BAD_INPUT
+    assert "could not be loaded" in err and "SyntaxError" in err and "make_problem" in err
+
+
+def test_problem_file_without_make_problem(capsys, tmp_path):
+    bad = tmp_path / "empty.py"
+    bad.write_text("x = 1\n")
+    code, _, err = run(capsys, "solve", str(bad))
+    assert code == EXIT_BAD_INPUT and "defines no make_problem" in err
+
+
+def test_unknown_problem_name_lists_builtins(capsys):
+    code, _, err = run(capsys, "solve", "cylinder")
+    assert code == EXIT_BAD_INPUT and "cylinder_table" in err
+
+
+def test_unknown_solver_lists_valid_ones(capsys):
+    code, _, err = run(capsys, "solve", "--solver", "newton")
+    assert code == EXIT_BAD_INPUT
+    assert 'solver "newton" not found' in err and "ipopt" in err and "rprop" in err
+
+
+def test_unwritable_csv_path_fails_before_solving(capsys, tmp_path):
+    start = time.perf_counter()
+    code, out, err = run(capsys, "solve", "--csv", str(tmp_path / "missing" / "traj.csv"))
+    assert code == EXIT_BAD_INPUT
+    assert "does not exist" in err
+    assert "iter" not in out  # nothing was built or solved
+    assert time.perf_counter() - start < 2.0
+
+
+def test_unknown_set_key_lists_valid_keys(capsys):
+    code, _, err = run(capsys, "solve", "--set", "stick_z=1")
+    assert code == EXIT_BAD_INPUT and "stick_x" in err
+
+
+def test_unreachable_target_exits_one_with_best_iterate(capsys, tmp_path):
+    csv = tmp_path / "far.csv"
+    code, out, _ = run(capsys, "solve", "--quiet", "--max-iter", "15", "--set", "stick_x=1.2",
+                       "--set", "table_x=1.3", "--csv", str(csv))
+    assert code == EXIT_FAILED
+    assert "NOT converged" in out and "out of reach" in out
+    assert csv.is_file() and csv.with_suffix(".json").is_file()  # the best iterate is exported
