@@ -199,6 +199,7 @@ class ReachGraph:
         t = time.perf_counter()
         try:
             self.cost_grad = compile_function(self.cost_grad, verbose=verbose)
+            self.cost = compile_function(self.cost, verbose=verbose)
             self.terms = compile_function(self.terms, verbose=verbose)
             self.compiled = True
         except ReachGraspError as err:

@@ -183,6 +183,45 @@ class _IterationRecorder(ca.Callback):
         return [0]
 
 
+class _CostCallback(ca.Callback):
+    """C(x*) for nlpsol, with the graph's adjoint-sweep gradient as its Jacobian.
+
+    nlpsol would otherwise differentiate the cost graph itself (the slower
+    whole-graph reverse mode, and never the compiled code).
+    """
+
+    def __init__(self, graph: ReachGraph) -> None:
+        ca.Callback.__init__(self)
+        self.graph = graph
+        self.shape = graph.x0.shape
+        self.nx = int(np.prod(self.shape))
+        self.construct("reach_cost", {"enable_fd": False})
+
+    def get_n_in(self):
+        return 1
+
+    def get_n_out(self):
+        return 1
+
+    def get_sparsity_in(self, i):
+        return ca.Sparsity.dense(self.nx, 1)
+
+    def get_sparsity_out(self, i):
+        return ca.Sparsity.scalar()
+
+    def eval(self, arg):
+        return [self.graph.cost(ca.reshape(arg[0], *self.shape))]
+
+    def has_jacobian(self):
+        return True
+
+    def get_jacobian(self, name, inames, onames, opts):
+        x = ca.MX.sym("x", self.nx)
+        nominal = ca.MX.sym("C", 1, 1)
+        grad = self.graph.cost_grad(ca.reshape(x, *self.shape))[1]
+        return ca.Function(name, [x, nominal], [ca.reshape(grad, 1, self.nx)], inames, onames)
+
+
 def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
                 obj_change_rtol: float = 1e-3,
                 hard_collisions: bool = False, callback: IterationCallback | None = None,
@@ -195,7 +234,8 @@ def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
     The SSV penalties make the cost stiff, so L-BFGS rarely meets a tight
     dual-infeasibility ``tol``; IPOPT's "acceptable" exit is therefore set to
     fire when the objective changes by less than ``obj_change_rtol``
-    (relative) for 5 iterations, and reports Solved_To_Acceptable_Level.
+    (relative) for 10 iterations, and reports Solved_To_Acceptable_Level. A
+    30-pair L-BFGS memory was the most robust on the reference problems.
     ``trust_box`` bounds the attractors to ±(metres, radians) around the
     initial ones: far outside, the controller leaves its workspace and the
     cost is not informative. ``options`` are passed to nlpsol as they are.
@@ -204,7 +244,8 @@ def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
     shape = graph.x0.shape
     x_sym = ca.MX.sym("x", int(np.prod(shape)))
     A = ca.reshape(x_sym, *shape)
-    nlp = {"x": x_sym, "f": graph.cost(A)}
+    cost = _CostCallback(graph)
+    nlp = {"x": x_sym, "f": cost(x_sym)}
     if hard_collisions:
         nlp["g"] = ca.vec(graph.distances(A))
     ng = nlp["g"].numel() if "g" in nlp else 0
@@ -221,7 +262,8 @@ def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
 
     recorder = _IterationRecorder(x_sym.numel(), ng, on_iterate)
     opts = {"ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": max_iter,
-            "ipopt.tol": tol, "ipopt.acceptable_tol": 1e3, "ipopt.acceptable_iter": 5,
+            "ipopt.limited_memory_max_history": 30,
+            "ipopt.tol": tol, "ipopt.acceptable_tol": 1e3, "ipopt.acceptable_iter": 10,
             "ipopt.acceptable_obj_change_tol": obj_change_rtol,
             "ipopt.print_level": print_level, "print_time": False, "ipopt.sb": "yes",
             "iteration_callback": recorder, **(options or {})}
