@@ -10,6 +10,9 @@ J stacks every controlled task row: the driven hand task (position and
 grasp-axis polar angles, 5 rows), both feet's 6-D poses and the centre of mass
 along the held axes (held at their initial values). W⁻¹ = diag(q_max − q_min),
 and H = ½ Σ ((q_i − q_mid,i)/(q_max,i − q_min,i))² is the joint-limit cost.
+As the paper suggests, a collision potential β P(q) may be added to H: the
+null space then also turns the hand about its free grasp axis, and the rest
+of the body, away from obstacles.
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ class ControllerConfig:
     base_range_rad: float = 0.3  # W⁻¹ entry of the base rotations [rad]
     polar_frame: tuple[tuple[float, ...], ...] = tuple(map(tuple, DEFAULT_POLAR_FRAME))
     corrector: bool = True  # one chord-Newton correction of the task errors per step
+    avoidance_gain: float = 1000.0  # β: weight of the collision potential added to H [1/m²]
 
 
 class WholeBodyController:
@@ -49,9 +53,13 @@ class WholeBodyController:
 
     TASK_DIM = 5
 
-    def __init__(self, tree: KinematicTree, config: ControllerConfig | None = None) -> None:
+    def __init__(self, tree: KinematicTree, config: ControllerConfig | None = None,
+                 avoidance: ca.Function | None = None) -> None:
+        """``avoidance``: a potential P(q) (e.g. the SSV collision penalty); with
+        ``config.avoidance_gain`` β > 0 the null-space term descends H + β P."""
         self.tree = tree
         self.config = config = config or ControllerConfig()
+        self.avoidance = avoidance
         robot = tree.robot
         if not config.com_axes or set(config.com_axes) - {"x", "y", "z"}:
             raise ValueError(f'com_axes must be made of "x", "y", "z"; got "{config.com_axes}"')
@@ -119,7 +127,10 @@ class WholeBodyController:
         w_inv = ca.DM(self.w_inv)
         JW = J * ca.repmat(w_inv.T, J.size1(), 1)  # J W⁻¹
         A = JW @ J.T + cfg.damping * ca.DM.eye(J.size1())
-        grad_H_w = w_inv * ca.gradient(self._H(q), q)  # W⁻¹ ∇H
+        potential = self._H(q)
+        if self.avoidance is not None and cfg.avoidance_gain > 0:
+            potential += cfg.avoidance_gain * self.avoidance(q)
+        grad_H_w = w_inv * ca.gradient(potential, q)  # W⁻¹ ∇(H + β P)
         # A is symmetric positive definite: one Cholesky factor A = UᵀU serves every
         # right-hand side, solved by two triangular casadi.solve calls (a quarter of
         # the instructions of a general solve).

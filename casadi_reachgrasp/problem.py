@@ -118,7 +118,6 @@ class ReachGraph:
         if not problem.costs.terms:
             raise ProblemError("the problem has no cost terms; add some with add_cost(...)")
         self.tree = tree = KinematicTree(robot)
-        self.controller = controller = WholeBodyController(tree, problem.controller_config)
         q = tree.q
         axis = tree.frame_pose_expr(robot.hand_frame)[1] @ ca.DM(robot.grasp_axis)
         hand_axis = ca.Function("hand_axis", [q], [axis], ["q"], ["a"])
@@ -128,6 +127,8 @@ class ReachGraph:
         if collision_terms or problem.scene.objects:
             term = collision_terms[0] if collision_terms else Collision()
             self.collision = self._collision_model(term.margin_m, term.hand_margin_m)
+        avoidance = self.collision.penalty if self.collision and self.collision.pairs else None
+        self.controller = controller = WholeBodyController(tree, problem.controller_config, avoidance)
         ctx = BuildContext(tree, controller, self.collision, problem.dt, hand_axis)
         self.context = ctx
 
