@@ -30,15 +30,15 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as cache:
         os.environ["REACHGRASP_CACHE"] = cache  # an empty cache: the first build compiles
         t = time.perf_counter()
-        graph = make_problem().build(compile=compile_)
+        first = make_problem().build(compile=compile_)
         first_s = time.perf_counter() - t
         t = time.perf_counter()
         graph = make_problem().build(compile=compile_)
         cached_s = time.perf_counter() - t
         mode = "compiled C" if graph.compiled else "CasADi VM"
         print(f"cylinder_table, exact target, {mode}")
-        print(f"build: first run {first_s:.1f} s (C compile {graph.compile_s:.1f} s of the cached "
-              f"run's load), cached {cached_s:.2f} s")
+        print(f"build: first run {first_s:.1f} s (of which C compile {first.compile_s:.1f} s), "
+              f"cached {cached_s:.2f} s (of which loading the library {graph.compile_s:.2f} s)")
         for solver in ("rprop", "ipopt"):
             times, solution = [], None
             for _ in range(args.repeats):
