@@ -24,9 +24,15 @@ DEFAULT_PROBLEM = "cylinder_table"
 
 
 def problems_dir() -> Path:
-    """The folder of the built-in problems (``problems/`` of the repository)."""
-    from . import problems
+    """The folder of the built-in problems: ``problems/`` of the repository.
 
+    An installed package carries it as ``casadi_reachgrasp.problems``; in a
+    source checkout (tests run from the repository) it is the package's sibling.
+    """
+    try:
+        from . import problems
+    except ImportError:
+        return Path(__file__).resolve().parent.parent / "problems"
     return Path(problems.__file__).parent
 
 
