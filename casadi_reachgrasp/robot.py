@@ -100,7 +100,7 @@ def example_robot_data_names() -> list[str]:
     return sorted(robots_loader.ROBOTS)
 
 
-def _example_robot_files(name: str) -> tuple[Path, Path | None]:
+def example_robot_files(name: str) -> tuple[Path, Path | None]:
     """URDF and SRDF paths of an example-robot-data robot (no meshes are loaded)."""
     from example_robot_data import robots_loader
 
@@ -296,7 +296,7 @@ def load_robot(
                 f"feet_frames=...) or use one of {sorted(ROBOT_SPECS)}"
             )
         return Robot(path, spec=spec, active_hand=active_hand)
-    urdf, srdf = _example_robot_files(name_or_urdf)
+    urdf, srdf = example_robot_files(name_or_urdf)
     spec = spec or ROBOT_SPECS.get(name_or_urdf)
     if spec is None:
         raise ProblemError(

@@ -23,9 +23,10 @@ def rotation_z(yaw: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Primitive:
-    """A box (``size`` = full extents [m]) or a cylinder along z (``size`` = (radius, length))."""
+    """A box (``size`` = full extents [m]), or a cylinder or capsule along z
+    (``size`` = (radius, length of the axis segment)), in the object frame."""
 
-    kind: str  # "box" or "cylinder"
+    kind: str  # "box", "cylinder" or "capsule"
     size: tuple[float, ...]
     position: np.ndarray  # in the object frame [m]
     rotation: np.ndarray = field(default_factory=lambda: np.eye(3))
@@ -109,6 +110,75 @@ class Cylinder(SceneObject):
     def primitives(self) -> list[Primitive]:
         R_y = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])  # z -> y
         return [Primitive("cylinder", (self.radius, self.length), np.zeros(3), R_y)]
+
+
+@dataclass(frozen=True)
+class Basket(SceneObject):
+    """A box-like basket with a semicircular handle; ``position`` is the centre of its floor.
+
+    The body (size_x × size_y × height, open top) is modelled by its floor and
+    four walls; the handle is an arc of radius ``handle_radius`` in the object's
+    x–z plane, from one rim to the other, as a chain of ``handle_links``
+    capsules of radius ``handle_thickness``.
+    """
+
+    size_x: float = 0.30
+    size_y: float = 0.20
+    height: float = 0.12
+    wall: float = 0.01
+    handle_radius: float = 0.14
+    handle_thickness: float = 0.012
+    handle_links: int = 8
+
+    def __post_init__(self) -> None:
+        if min(self.size_x, self.size_y, self.height, self.wall, self.handle_radius,
+               self.handle_thickness) <= 0 or self.handle_links < 2:
+            raise ProblemError(f"basket {self.name}: sizes must be positive, handle_links ≥ 2")
+
+    def handle_point(self, u: float) -> np.ndarray:
+        """Point of the handle's centre line at arc parameter u ∈ [0, π] (object frame)."""
+        r = self.handle_radius
+        return np.array([r * np.cos(u), 0.0, self.height + r * np.sin(u)])
+
+    def handle_tangent(self, u: float) -> np.ndarray:
+        return np.array([-np.sin(u), 0.0, np.cos(u)])
+
+    def _handle_segments(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        us = np.linspace(0.0, np.pi, self.handle_links + 1)
+        return [(self.handle_point(a), self.handle_point(b)) for a, b in zip(us[:-1], us[1:])]
+
+    def ssvs(self) -> dict[str, Capsule | Rss]:
+        out: dict[str, Capsule | Rss] = {}
+        w = 0.5 * self.wall
+        hx, hy, h = 0.5 * self.size_x, 0.5 * self.size_y, self.height
+        out[f"{self.name}_floor"] = Rss(self.to_world([0, 0, w]), self.R[:, 0], self.R[:, 1],
+                                        hx - w, hy - w, w)
+        for sign in (-1, 1):
+            out[f"{self.name}_wall_x{sign:+d}"] = Rss(
+                self.to_world([sign * (hx - w), 0, 0.5 * h]), self.R[:, 1], self.R[:, 2],
+                hy - w, 0.5 * h - w, w)
+            out[f"{self.name}_wall_y{sign:+d}"] = Rss(
+                self.to_world([0, sign * (hy - w), 0.5 * h]), self.R[:, 0], self.R[:, 2],
+                hx - w, 0.5 * h - w, w)
+        for i, (a, b) in enumerate(self._handle_segments()):
+            out[f"{self.name}_handle{i}"] = Capsule(self.to_world(a), self.to_world(b),
+                                                    self.handle_thickness)
+        return out
+
+    def primitives(self) -> list[Primitive]:
+        hx, hy, h, t = 0.5 * self.size_x, 0.5 * self.size_y, self.height, self.wall
+        prims = [Primitive("box", (self.size_x, self.size_y, t), np.array([0, 0, 0.5 * t]))]
+        for sign in (-1, 1):
+            prims.append(Primitive("box", (t, self.size_y, h), np.array([sign * (hx - 0.5 * t), 0, 0.5 * h])))
+            prims.append(Primitive("box", (self.size_x, t, h), np.array([0, sign * (hy - 0.5 * t), 0.5 * h])))
+        for a, b in self._handle_segments():
+            axis = b - a
+            length = float(np.linalg.norm(axis))
+            z = axis / length
+            x = np.cross([0.0, 1.0, 0.0], z)
+            R = np.column_stack([x / np.linalg.norm(x), [0.0, 1.0, 0.0], z])
+            prims.append(Primitive("capsule", (self.handle_thickness, length), 0.5 * (a + b), R))
+        return prims
 
 
 class Scene:
