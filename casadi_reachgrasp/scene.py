@@ -8,7 +8,7 @@ the two never disagree about where the object is.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -179,6 +179,87 @@ class Basket(SceneObject):
             R = np.column_stack([x / np.linalg.norm(x), [0.0, 1.0, 0.0], z])
             prims.append(Primitive("capsule", (self.handle_thickness, length), 0.5 * (a + b), R))
         return prims
+
+
+@dataclass(frozen=True)
+class Block(SceneObject):
+    """A box resting on a surface; ``position`` is the centre of its bottom face."""
+
+    size_x: float = 0.04
+    size_y: float = 0.04
+    height: float = 0.04
+
+    def ssvs(self) -> dict[str, Rss]:
+        sizes = np.array([self.size_x, self.size_y, self.height])
+        thin = int(np.argmin(sizes))  # swept by the sphere; the other two span the core
+        r = 0.5 * sizes[thin]
+        u, v = [k for k in range(3) if k != thin]
+        return {self.name: Rss(self.to_world([0, 0, 0.5 * self.height]), self.R[:, u], self.R[:, v],
+                               0.5 * sizes[u] - r, 0.5 * sizes[v] - r, r)}
+
+    def primitives(self) -> list[Primitive]:
+        return [Primitive("box", (self.size_x, self.size_y, self.height),
+                          np.array([0.0, 0.0, 0.5 * self.height]))]
+
+
+def _moved(obj: SceneObject, position: np.ndarray, R: np.ndarray, yaw: float, name: str) -> SceneObject:
+    """``obj`` (given in a local frame) moved into the world by (position, R)."""
+    return replace(obj, name=name, position=tuple(position + R @ obj.p), yaw=obj.yaw + yaw)
+
+
+@dataclass(frozen=True)
+class Arrangement:
+    """An object resting on its fixtures (table, supports), in the object's frame.
+
+    The grasp evaluator simulates exactly this; a problem places it in the
+    world with :meth:`placed`, so the task map learned here stays valid there.
+    """
+
+    name: str
+    obj: SceneObject  # at the origin, yaw 0
+    fixtures: tuple[SceneObject, ...]  # static, relative to the object frame
+
+    def placed(self, position: tuple[float, float, float], yaw: float = 0.0,
+               prefix: str = "") -> tuple[SceneObject, list[SceneObject]]:
+        """The object and its fixtures with the object frame at (position, yaw) in the world."""
+        p, R = np.asarray(position, float), rotation_z(yaw)
+        obj = _moved(self.obj, p, R, yaw, prefix + self.obj.name)
+        return obj, [_moved(f, p, R, yaw, prefix + f.name) for f in self.fixtures]
+
+
+def cylinder_arrangement() -> Arrangement:
+    """A stick (r = 2 cm, 0.5 m) lying along y on two blocks, 8 cm above a table
+    whose front edge runs 8 cm in front of it (object −x side).
+
+    The blocks leave room for the fingers and the thumb under the stick, so a
+    power grasp is possible between them.
+    """
+    radius, block_h = 0.02, 0.08
+    top = -(radius + block_h)
+    stick = Cylinder("stick", position=(0.0, 0.0, 0.0), radius=radius, length=0.5)
+    blocks = tuple(Block(f"block{i}", position=(0.0, y, top), size_x=0.06, size_y=0.04, height=block_h)
+                   for i, y in enumerate((-0.21, 0.21)))
+    table = Table("table", position=(0.22, 0.0, top), size_x=0.6, size_y=1.0)
+    return Arrangement("cylinder", stick, (table,) + blocks)
+
+
+def basket_arrangement() -> Arrangement:
+    """A basket (floor at the object origin) standing on a table; its handle spans x."""
+    basket = Basket("basket", position=(0.0, 0.0, 0.0))
+    return Arrangement("basket", basket, (Table("table", position=(0.0, 0.0, 0.0), size_x=0.8,
+                                                size_y=1.0),))
+
+
+ARRANGEMENTS = {"cylinder": cylinder_arrangement, "basket": basket_arrangement}
+
+
+def arrangement(name: str) -> Arrangement:
+    """A reference object arrangement by name (``cylinder`` or ``basket``)."""
+    from .exceptions import UnknownNameError
+
+    if name not in ARRANGEMENTS:
+        raise UnknownNameError("object", name, ARRANGEMENTS)
+    return ARRANGEMENTS[name]()
 
 
 class Scene:

@@ -1,24 +1,25 @@
 """The paper's first scenario: a stick lying on a table, grasped around the table's edge.
 
-The G1 stands in front of a table; a long cylinder lies across it, to the
-robot's right. The right hand reaches over the table's edge to grasp it, with
-the grasp axis along the stick. ``goal="exact"`` targets the stick's centre.
+The G1 stands in front of a table; a long cylinder lies across it on two
+blocks, to the robot's right (the ``cylinder`` arrangement that the grasp
+evaluator also simulates). The right hand reaches over the table's edge to
+grasp it, with the grasp axis along the stick. ``goal="exact"`` targets the
+stick's centre.
 """
 
-from casadi_reachgrasp import (Collision, Cylinder, ExactTarget, FinalHandVelocity, JointLimits,
-                               JointRange, PathLength, ReachProblem, Table)
+from casadi_reachgrasp import (Collision, ExactTarget, FinalHandVelocity, JointLimits, JointRange,
+                               PathLength, ReachProblem)
+from casadi_reachgrasp.scene import arrangement
 
 DEFAULTS = dict(
     robot="g1_with_hands",
     goal="exact",
     steps=100,
     attractors=12,
-    table_x=0.48,  # table top centre [m]; its front edge is 0.2 m closer
-    table_height=0.50,  # [m]
-    stick_x=0.36,  # stick centre [m]
+    stick_x=0.38,  # stick centre [m]; the table's front edge is 8 cm closer to the robot
     stick_y=-0.15,
-    stick_radius=0.02,
-    stick_length=0.40,
+    stick_z=0.52,  # 10 cm above the table top
+    stick_yaw=0.0,  # [rad] about z; 0: the stick runs along y
     target_dx=0.0,  # exact target offset from the stick's centre along x [m]
     w_joint_limits=1.0,
     w_joint_range=1e4,
@@ -37,18 +38,18 @@ def make_problem(**overrides) -> ReachProblem:
     o = {**DEFAULTS, **overrides}
     problem = ReachProblem(o["robot"], steps=o["steps"], attractors=o["attractors"],
                            name="cylinder_table")
-    problem.add_object(Table("table", position=(o["table_x"], 0.0, o["table_height"]),
-                             size_x=0.4, size_y=1.0))
-    stick = problem.add_object(
-        Cylinder("stick", position=(o["stick_x"], o["stick_y"], o["table_height"] + o["stick_radius"]),
-                 radius=o["stick_radius"], length=o["stick_length"]), grasp=True)
+    stick, fixtures = arrangement("cylinder").placed(
+        (o["stick_x"], o["stick_y"], o["stick_z"]), o["stick_yaw"])
+    for fixture in fixtures:
+        problem.add_object(fixture)
+    problem.add_object(stick, grasp=True)
     problem.add_cost(JointLimits(weight=o["w_joint_limits"]))
     problem.add_cost(JointRange(weight=o["w_joint_range"]))
     problem.add_cost(Collision(weight=o["w_collision"], margin_m=o["margin_m"]))
     problem.add_cost(PathLength(weight=o["w_path"]))
     problem.add_cost(FinalHandVelocity(weight=o["w_velocity"]))
     if o["goal"] == "exact":
-        target = stick.p + [o["target_dx"], 0.0, 0.0]
+        target = stick.p + stick.R @ [o["target_dx"], 0.0, 0.0]
         problem.add_cost(ExactTarget(position=tuple(target), axis=tuple(stick.axis),
                                      weight=o["w_target"]))
     else:

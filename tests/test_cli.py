@@ -58,14 +58,14 @@ def test_unwritable_csv_path_fails_before_solving(capsys, tmp_path):
 
 
 def test_unknown_set_key_lists_valid_keys(capsys):
-    code, _, err = run(capsys, "solve", "--set", "stick_z=1")
+    code, _, err = run(capsys, "solve", "--set", "stick_height=1")
     assert code == EXIT_BAD_INPUT and "stick_x" in err
 
 
 def test_unreachable_target_exits_one_with_best_iterate(capsys, tmp_path):
     csv = tmp_path / "far.csv"
     code, out, _ = run(capsys, "solve", "--quiet", "--max-iter", "15", "--set", "stick_x=1.2",
-                       "--set", "table_x=1.3", "--csv", str(csv))
+                       "--csv", str(csv))
     assert code == EXIT_FAILED
     assert "NOT converged" in out and "out of reach" in out
     assert csv.is_file() and csv.with_suffix(".json").is_file()  # the best iterate is exported

@@ -119,7 +119,7 @@ def test_zero_weight_equals_removed_term(g1):
 
 
 def test_unreachable_target_ends_unconverged_with_best_iterate(cylinder_problem_module):
-    graph = cylinder_problem_module.make_problem(stick_x=1.2, table_x=1.3).build()
+    graph = cylinder_problem_module.make_problem(stick_x=1.2).build()
     solution = solve(graph, "rprop", max_iter=30)
     assert not solution.converged
     assert "from the target" in solution.reason and "out of reach" in solution.reason
