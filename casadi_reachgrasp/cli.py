@@ -2,6 +2,10 @@
 
     reachgrasp solve [PROBLEM] [--solver rprop|ipopt] [--csv PATH] [--plot PATH]
                      [--max-iter N] [--set KEY=VALUE ...] [--compile] [--quiet]
+    reachgrasp learn-map OBJECT [--method rrt|grid] [--budget N] [--step M]
+                     [--workers N] [--seed S] [--out PATH]
+    reachgrasp map-info PATH
+    reachgrasp plot-map PATH --out PNG
 
 Exit codes: 0 success, 1 the solver did not converge (the best iterate is
 still reported and exported), 2 bad input.
@@ -12,10 +16,13 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import inspect
+import json
 import sys
 import time
 from pathlib import Path
 from types import ModuleType
+
+import numpy as np
 
 from .exceptions import ProblemError, ReachGraspError, UnknownNameError
 
@@ -159,6 +166,61 @@ def cmd_solve(args: argparse.Namespace) -> int:
     return EXIT_OK if solution.converged else EXIT_FAILED
 
 
+def cmd_learn_map(args: argparse.Namespace) -> int:
+    from .export import check_writable
+    from .grasp_eval import load_hand
+    from .map_learning import learn_grid, learn_rrt
+    from .scene import arrangement
+
+    arrangement(args.object)  # an unknown object fails here, listing the valid ones
+    out = Path(args.out or f"maps/{args.object}_{load_hand().name}.npz")
+    check_writable(out)
+    if args.workers < 1 or (args.budget is not None and args.budget < 1):
+        raise ProblemError("--workers and --budget must be at least 1")
+    print(f"learning a task map of {args.object} by {args.method} with {args.workers} worker(s)",
+          flush=True)
+    if args.method == "rrt":
+        result = learn_rrt(args.object, budget=args.budget or 400, step=args.step, seed=args.seed,
+                           workers=args.workers, quiet=args.quiet)
+    elif args.method == "grid":
+        result = learn_grid(args.object, workers=args.workers, quiet=args.quiet, budget=args.budget)
+    else:
+        raise UnknownNameError("method", args.method, ["rrt", "grid"])
+    result.task_map.save(out)
+    per_valid = result.evaluations / max(result.valid, 1)
+    print(f"{result.valid} valid grasps in {result.evaluations} evaluations "
+          f"({per_valid:.2f} evaluations per valid grasp) in {result.seconds:.1f} s; wrote {out}")
+    return EXIT_OK if result.valid else EXIT_FAILED
+
+
+def cmd_map_info(args: argparse.Namespace) -> int:
+    from .task_map import load_map
+
+    task_map = load_map(args.path)
+    meta = task_map.meta
+    print(f"{args.path}: {len(task_map)} grasps of {meta['object']} by {meta['hand']} "
+          f"({meta['method']}, seed {meta['seed']}, {meta['evaluations']} evaluations, {meta['date']})")
+    q = task_map.quality
+    print(f"quality: min {q.min():.3f}, mean {q.mean():.3f}, max {q.max():.3f}")
+    lo, hi = task_map.positions.min(axis=0), task_map.positions.max(axis=0)
+    print(f"grasp positions span x [{lo[0]:.3f}, {hi[0]:.3f}], y [{lo[1]:.3f}, {hi[1]:.3f}], "
+          f"z [{lo[2]:.3f}, {hi[2]:.3f}] m in the object frame ({meta.get('hand_frame', '?')})")
+    roots = int(np.sum(task_map.parent < 0))
+    print(f"tree: {roots} root(s); evaluator: {json.dumps(meta.get('evaluator', {}))}")
+    return EXIT_OK
+
+
+def cmd_plot_map(args: argparse.Namespace) -> int:
+    from .export import check_writable
+    from .plotting import plot_task_map
+    from .task_map import load_map
+
+    check_writable(args.out)
+    plot_task_map(load_map(args.path), args.out)
+    print(f"wrote {args.out}")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="reachgrasp",
@@ -187,6 +249,31 @@ def build_parser() -> argparse.ArgumentParser:
                    help="with ipopt: every SSV distance >= 0 as a hard constraint")
     p.add_argument("--quiet", action="store_true", help="no per-iteration progress")
     p.set_defaults(func=cmd_solve)
+
+    p = sub.add_parser(
+        "learn-map", help="learn a task map of valid grasps in Bullet",
+        description="Explore the valid grasps of an object with the robot's hand in a Bullet "
+                    "simulation (approach, close, lift, check) and write a task map.")
+    p.add_argument("object", help="cylinder or basket")
+    p.add_argument("--method", default="rrt", help="rrt (default) or grid (the exhaustive baseline)")
+    p.add_argument("--budget", type=int,
+                   help="evaluations (rrt: default 400; grid: default the whole grid)")
+    p.add_argument("--step", type=float, default=0.08,
+                   help="RRT step ε in the grasp-parameter box normalised to unit edges (default 0.08)")
+    p.add_argument("--workers", type=int, default=1, help="worker processes, each with its own Bullet")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", metavar="PATH", help="map file (default maps/<object>_<hand>.npz)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(func=cmd_learn_map)
+
+    p = sub.add_parser("map-info", help="summarise a task map file")
+    p.add_argument("path")
+    p.set_defaults(func=cmd_map_info)
+
+    p = sub.add_parser("plot-map", help="plot a task map (the RRT tree, or grid qualities)")
+    p.add_argument("path")
+    p.add_argument("--out", required=True, metavar="PNG")
+    p.set_defaults(func=cmd_plot_map)
     return parser
 
 

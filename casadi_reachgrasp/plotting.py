@@ -79,11 +79,12 @@ def draw_ssv(ax, ssv, color: str, alpha: float = 0.35) -> None:
         c = np.asarray(ssv.center)
         ax.plot_surface(*_capsule_surface(c, c, ssv.radius), color=color, alpha=alpha, linewidth=0)
     elif isinstance(ssv, Rss):
+        from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
         corners = np.array(ssv.corners())
         n = np.cross(ssv.u, ssv.v)
-        for side in (-1, 1):  # top and bottom faces of the swept rectangle
-            face = corners + side * ssv.radius * n
-            ax.plot_trisurf(face[:, 0], face[:, 1], face[:, 2], color=color, alpha=alpha)
+        faces = [corners + side * ssv.radius * n for side in (-1, 1)]  # both faces of the slab
+        ax.add_collection3d(Poly3DCollection(faces, color=color, alpha=alpha))
 
 
 def plot_posture(graph, solutions: Sequence[tuple[str, object]], path: str | os.PathLike,
@@ -110,4 +111,60 @@ def plot_posture(graph, solutions: Sequence[tuple[str, object]], path: str | os.
         ax.legend(loc="upper left", fontsize=8)
     if title:
         fig.suptitle(title)
+    _save(fig, path)
+
+
+def plot_task_map(task_map, path: str | os.PathLike) -> None:
+    """An RRT map: its tree of pregrasp positions around the object (paper Fig. 3).
+    A grid map: its quality over the first two parameters at a few standoffs (Fig. 2)."""
+    from .scene import arrangement
+
+    meta = task_map.meta
+    arr = arrangement(meta["object"])
+    P = task_map.positions
+    if meta["method"] == "rrt":
+        fig = plt.figure(figsize=(11, 5))
+        for k, (elev, azim) in enumerate(((20, -60), (0, 0))):
+            ax = fig.add_subplot(1, 2, k + 1, projection="3d")
+            for ssv in arr.obj.ssvs().values():
+                draw_ssv(ax, ssv, "tab:orange", alpha=0.25)
+            for i, j in enumerate(task_map.parent):
+                if j >= 0:
+                    ax.plot(*np.stack([P[j], P[i]], axis=1), color="0.4", lw=0.6)
+            sc = ax.scatter(*P.T, c=task_map.quality, cmap="viridis", s=8, vmin=0, vmax=1)
+            ax.scatter(*P[task_map.parent < 0].T, color="red", s=40, label="root")
+            ax.set(xlabel="x [m]", ylabel="y [m]", zlabel="z [m]")
+            centre = 0.5 * (P.min(axis=0) + P.max(axis=0))
+            half = 0.5 * np.ptp(P, axis=0).max() + 0.03
+            for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre):
+                setter(c - half, c + half)
+            ax.set_box_aspect((1, 1, 1))
+            ax.view_init(elev=elev, azim=azim)
+        fig.colorbar(sc, ax=fig.axes, shrink=0.6, label="grasp quality")
+        fig.suptitle(f"RRT task map of the {meta['object']}: {len(task_map)} valid pregrasp "
+                     f"positions (grasp centre, object frame) from {meta['evaluations']} evaluations")
+        fig.axes[0].legend(loc="upper left")
+    else:
+        params = task_map.params
+        lower, upper = np.array(meta["lower"]), np.array(meta["upper"])
+        counts = meta["counts"]
+        d_levels = np.linspace(lower[2], upper[2], counts[2])
+        show = d_levels[:: max(1, len(d_levels) // 3)][:3]
+        fig, axes = plt.subplots(1, len(show), figsize=(4.5 * len(show), 4), squeeze=False)
+        u_axis = np.linspace(lower[0], upper[0], counts[0])
+        psi_axis = lower[1] + (upper[1] - lower[1]) * np.arange(counts[1]) / counts[1]
+        for ax, d in zip(axes[0], show):
+            Z = np.zeros((counts[1], counts[0]))
+            sel = np.isclose(params[:, 2], d)
+            for th, q in zip(params[sel], task_map.quality[sel]):
+                i = int(np.argmin(np.abs(psi_axis - th[1])))
+                j = int(np.argmin(np.abs(u_axis - th[0])))
+                Z[i, j] = max(Z[i, j], q)  # best over the grasp-axis turn β
+            im = ax.imshow(Z, origin="lower", aspect="auto", vmin=0, vmax=1, cmap="viridis",
+                           extent=[u_axis[0], u_axis[-1], psi_axis[0], psi_axis[-1]])
+            ax.set(xlabel="u: along the object [m or rad]", ylabel="ψ: around it [rad]",
+                   title=f"standoff d = {100 * d:.1f} cm")
+        fig.colorbar(im, ax=axes.ravel().tolist(), label="best quality over β")
+        fig.suptitle(f"Grid search over the {meta['object']}'s grasps: "
+                     f"{len(task_map)} valid of {meta['evaluations']} evaluated")
     _save(fig, path)

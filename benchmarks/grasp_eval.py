@@ -1,0 +1,54 @@
+"""Grasp-evaluation benchmark: Bullet evaluation speed and RRT against the grid.
+
+    python benchmarks/grasp_eval.py [--object cylinder] [--budget 600] [--grid 9 8 4 8]
+
+Prints evaluations per second with 1 and 2 worker processes (the same RRT
+run, measured in this one run), then for the RRT map and the exhaustive grid
+over the same grasp-parameter box: evaluations per valid grasp, and the share
+of the grid's valid grasps that lie within ε of some RRT node.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from casadi_reachgrasp.map_learning import coverage, grasp_family, learn_grid, learn_rrt
+from casadi_reachgrasp.scene import arrangement
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--object", default="cylinder")
+    parser.add_argument("--budget", type=int, default=600, help="RRT evaluations")
+    parser.add_argument("--step", type=float, default=0.08, help="RRT step ε (normalised box)")
+    parser.add_argument("--grid", type=int, nargs=4, default=(9, 8, 4, 8), metavar=("NU", "NPSI", "ND", "NBETA"))
+    parser.add_argument("--speed-budget", type=int, default=80, help="evaluations for the speed test")
+    args = parser.parse_args()
+
+    speed = {}
+    for workers in (1, 2):
+        r = learn_rrt(args.object, budget=args.speed_budget, step=args.step, workers=workers, quiet=True)
+        speed[workers] = r.evaluations / r.seconds
+    print(f"{args.object}: {speed[1]:.1f} evaluations/s with 1 worker, {speed[2]:.1f} with 2 "
+          f"(speed-up {speed[2] / speed[1]:.2f}x)")
+
+    rrt = learn_rrt(args.object, budget=args.budget, step=args.step, workers=2, quiet=True)
+    grid = learn_grid(args.object, counts=tuple(args.grid), workers=2, quiet=True)
+    fam = grasp_family(arrangement(args.object))
+    cov = coverage(fam, grid.thetas[grid.qualities > 0], rrt.task_map.params, args.step)
+    rrt_per, grid_per = rrt.evaluations / max(rrt.valid, 1), grid.evaluations / max(grid.valid, 1)
+    print(f"RRT : {rrt.valid:5d} valid of {rrt.evaluations:5d} evaluations = {rrt_per:6.2f} "
+          f"evaluations per valid grasp ({rrt.seconds:.0f} s)")
+    print(f"grid: {grid.valid:5d} valid of {grid.evaluations:5d} evaluations = {grid_per:6.2f} "
+          f"evaluations per valid grasp ({grid.seconds:.0f} s, {tuple(args.grid)} points)")
+    print(f"the RRT needs {grid_per / rrt_per:.1f}x fewer evaluations per valid grasp; "
+          f"{100 * cov:.0f}% of the grid's valid grasps lie within eps = {args.step} of an RRT node")
+    span = np.ptp(rrt.task_map.params, axis=0) / fam.span
+    print(f"RRT spread over the box (share of each parameter's range): "
+          + ", ".join(f"{n} {100 * s:.0f}%" for n, s in zip(("u", "psi", "d", "beta"), span)))
+
+
+if __name__ == "__main__":
+    main()

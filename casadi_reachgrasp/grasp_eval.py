@@ -1,0 +1,329 @@
+"""The grasp evaluator C(g): the robot's own hand in a Bullet simulation (DESIGN §8).
+
+The hand is the subtree of the robot's URDF below the palm link (for the G1,
+the Dex3 hand), loaded in pybullet (DIRECT mode, headless) and held
+kinematically by a fixed constraint. For a pregrasp pose g — the pose of the
+optimiser's hand frame (the grasp centre, fixed in the palm) in the object
+frame — the sequence is the paper's:
+
+1. place the open hand at g; a pose that starts inside the object or the
+   table scores 0;
+2. move it along its approach axis until it touches the object;
+3. close the fingers in a torque-limited power grasp;
+4. lift the object and rotate it slightly;
+5. succeed only if the object came up with the hand and the thumb and at
+   least one finger still touch it.
+
+The quality is the share of the hand's links in contact with the object after
+the lift (0 for a failure). Every evaluation starts from a freshly reset
+simulation, so C(g) is deterministic and independent of earlier calls.
+
+This module shares only robot.py and scene.py with the optimiser.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .exceptions import ProblemError
+from .robot import ROBOT_SPECS, example_robot_files
+from .scene import Arrangement, Primitive, SceneObject
+
+
+@dataclass(frozen=True)
+class HandModel:
+    """A hand extracted from a robot URDF: its own URDF and what C(g) needs."""
+
+    robot: str
+    side: str
+    urdf_path: Path
+    palm_link: str
+    grasp_center: np.ndarray  # grasp-centre offset in the palm frame [m]
+    approach_axis: np.ndarray  # palm-frame direction the hand moves to touch the object
+    preshape: dict[str, float]  # open finger joint values [rad]
+    closed: dict[str, float]  # closed finger joint targets [rad]
+    thumb_links: tuple[str, ...]
+
+    @property
+    def name(self) -> str:
+        return f"{self.robot}_{self.side}"
+
+
+def _resolve_mesh(filename: str, search: list[Path]) -> str:
+    if not filename.startswith("package://"):
+        return filename
+    rest = filename[len("package://"):]
+    for root in search:
+        candidate = root / rest
+        if candidate.is_file():
+            return str(candidate)
+    raise ProblemError(f"mesh {filename} not found below {[str(s) for s in search]}")
+
+
+def extract_hand_urdf(robot_urdf: Path, palm_link: str, out_path: Path) -> Path:
+    """Write the subtree of ``robot_urdf`` rooted at ``palm_link`` as its own URDF."""
+    tree = ET.parse(robot_urdf)
+    root = tree.getroot()
+    links = {l.get("name"): l for l in root.findall("link")}
+    if palm_link not in links:
+        raise ProblemError(f'link "{palm_link}" not in {robot_urdf.name}; links are: {sorted(links)}')
+    joints = root.findall("joint")
+    keep, frontier = {palm_link}, [palm_link]
+    kept_joints = []
+    while frontier:
+        parent = frontier.pop()
+        for j in joints:
+            if j.find("parent").get("link") == parent:
+                child = j.find("child").get("link")
+                keep.add(child)
+                frontier.append(child)
+                kept_joints.append(j)
+    search = list(Path(robot_urdf).resolve().parents)
+    hand = ET.Element("robot", {"name": f"hand_{palm_link}"})
+    for name in [palm_link] + [j.find("child").get("link") for j in kept_joints]:
+        link = links[name]
+        for mesh in link.iter("mesh"):
+            mesh.set("filename", _resolve_mesh(mesh.get("filename"), search))
+        hand.append(link)
+    for j in kept_joints:
+        hand.append(j)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=out_path.parent, suffix=".urdf")
+    with os.fdopen(fd, "wb") as f:
+        ET.ElementTree(hand).write(f)
+    os.replace(tmp, out_path)
+    return out_path
+
+
+def load_hand(robot: str = "g1_with_hands", side: str = "right") -> HandModel:
+    """The hand of an example-robot-data robot, extracted into a cached URDF."""
+    if robot != "g1_with_hands":
+        raise ProblemError(f'grasp evaluation knows the hand of "g1_with_hands" only; got "{robot}"')
+    spec = ROBOT_SPECS[robot]
+    urdf, _ = example_robot_files(robot)
+    palm = spec.hand_frames[side]
+    cache = Path(os.environ.get("REACHGRASP_CACHE", Path.home() / ".cache" / "casadi_reachgrasp"))
+    out = cache / f"hand_{robot}_{side}.urdf"
+    if not out.is_file():
+        extract_hand_urdf(urdf, palm, out)
+    s = side
+    # Dex3: index and middle close toward palm +y (positive angles), the thumb toward +x.
+    closed = {f"{s}_hand_index_0_joint": 1.2, f"{s}_hand_index_1_joint": 1.5,
+              f"{s}_hand_middle_0_joint": 1.2, f"{s}_hand_middle_1_joint": 1.5,
+              f"{s}_hand_thumb_1_joint": -0.9, f"{s}_hand_thumb_2_joint": -1.5}
+    if side == "left":
+        closed = {k: -v for k, v in closed.items()}
+    return HandModel(robot, side, out, palm, np.asarray(spec.grasp_center, float),
+                     np.array([0.0, 1.0 if side == "right" else -1.0, 0.0]),
+                     {k: v for k, v in spec.preshape.items() if k.startswith(s)}, closed,
+                     (f"{s}_hand_thumb_1_link", f"{s}_hand_thumb_2_link"))
+
+
+@dataclass(frozen=True)
+class EvaluatorConfig:
+    """Parameters of the simulated grasp sequence (recorded in every map's meta)."""
+
+    timestep_s: float = 1.0 / 120.0
+    approach_step_m: float = 0.002  # per control tick
+    max_approach_m: float = 0.04
+    close_s: float = 0.6
+    lift_m: float = 0.10
+    lift_s: float = 0.6
+    rotate_rad: float = 0.3
+    rotate_s: float = 0.4
+    object_mass_kg: float = 0.15
+    friction: float = 1.0
+    finger_force_scale: float = 1.0  # × URDF effort limits
+    start_penetration_m: float = 0.002  # deeper than this at g: quality 0
+    solver_iterations: int = 30  # Bullet's constraint-solver iterations per step
+
+    def as_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+def _quat_from_matrix(R: np.ndarray) -> np.ndarray:
+    """Unit quaternion (x, y, z, w) of a rotation matrix."""
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_matrix(R).as_quat()
+
+
+def _matrix_from_quat(q: np.ndarray) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_quat(q).as_matrix()
+
+
+@dataclass
+class GraspEvaluator:
+    """C(g) for one object arrangement (object + static fixtures), in its own pybullet client.
+
+    The evaluator's world is the arrangement's object frame: the object rests
+    at the origin, the table and supports around it.
+    """
+
+    arrangement: Arrangement
+    hand: HandModel = field(default_factory=load_hand)
+    config: EvaluatorConfig = field(default_factory=EvaluatorConfig)
+
+    def __post_init__(self) -> None:
+        import pybullet
+
+        self.pb = pybullet
+        self.client = pybullet.connect(pybullet.DIRECT)
+        self.obj = self.arrangement.obj
+
+    def close(self) -> None:
+        if self.client is not None and self.pb.isConnected(self.client):
+            self.pb.disconnect(self.client)
+        self.client = None
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:
+            pass
+
+    # -- scene ---------------------------------------------------------------
+    def _body(self, obj: SceneObject, mass: float) -> int:
+        pb, c = self.pb, self.client
+        shapes, positions, orientations = [], [], []
+        for prim in obj.primitives():
+            shapes.append(self._shape(prim))
+            positions.append(list(prim.position))
+            orientations.append(list(_quat_from_matrix(prim.rotation)))
+        col = pb.createCollisionShapeArray(
+            [s[0] for s in shapes], radii=[s[1] for s in shapes], lengths=[s[2] for s in shapes],
+            halfExtents=[s[3] for s in shapes], collisionFramePositions=positions,
+            collisionFrameOrientations=orientations, physicsClientId=c)
+        body = pb.createMultiBody(mass, col, basePosition=list(obj.p),
+                                  baseOrientation=list(_quat_from_matrix(obj.R)), physicsClientId=c)
+        pb.changeDynamics(body, -1, lateralFriction=self.config.friction, physicsClientId=c)
+        return body
+
+    def _shape(self, prim: Primitive) -> tuple[int, float, float, list[float]]:
+        pb = self.pb
+        if prim.kind == "box":
+            return pb.GEOM_BOX, 0.0, 0.0, [0.5 * v for v in prim.size]
+        if prim.kind == "cylinder":
+            return pb.GEOM_CYLINDER, prim.size[0], prim.size[1], [0.0, 0.0, 0.0]
+        if prim.kind == "capsule":
+            return pb.GEOM_CAPSULE, prim.size[0], prim.size[1], [0.0, 0.0, 0.0]
+        raise ProblemError(f"primitive kind {prim.kind} has no Bullet shape")
+
+    def _reset(self, palm_pos: np.ndarray, palm_R: np.ndarray) -> None:
+        pb, c = self.pb, self.client
+        pb.resetSimulation(physicsClientId=c)
+        pb.setGravity(0, 0, -9.81, physicsClientId=c)
+        pb.setPhysicsEngineParameter(fixedTimeStep=self.config.timestep_s, numSolverIterations=self.config.solver_iterations,
+                                     deterministicOverlappingPairs=1, physicsClientId=c)
+        self.fixture_ids = [self._body(f, 0.0) for f in self.arrangement.fixtures]
+        self.object_id = self._body(self.obj, self.config.object_mass_kg)
+        self.hand_id = pb.loadURDF(str(self.hand.urdf_path), useFixedBase=False,
+                                   flags=pb.URDF_USE_SELF_COLLISION_EXCLUDE_ALL_PARENTS,
+                                   physicsClientId=c)
+        self.joints = {}
+        self.links = {}
+        for j in range(pb.getNumJoints(self.hand_id, physicsClientId=c)):
+            info = pb.getJointInfo(self.hand_id, j, physicsClientId=c)
+            self.joints[info[1].decode()] = (j, info[10])  # index, effort limit
+            self.links[j] = info[12].decode()
+            pb.changeDynamics(self.hand_id, j, lateralFriction=self.config.friction, physicsClientId=c)
+        for name, value in self.hand.preshape.items():
+            pb.resetJointState(self.hand_id, self.joints[name][0], value, physicsClientId=c)
+        self._hold(list(self.joints), {n: self.hand.preshape.get(n, 0.0) for n in self.joints})
+        inertial = pb.getDynamicsInfo(self.hand_id, -1, physicsClientId=c)
+        self.inertial_pos, self.inertial_orn = np.array(inertial[3]), np.array(inertial[4])
+        base_pos, base_orn = self._base_from_palm(palm_pos, palm_R)
+        pb.resetBasePositionAndOrientation(self.hand_id, base_pos, base_orn, physicsClientId=c)
+        self.constraint = pb.createConstraint(self.hand_id, -1, -1, -1, pb.JOINT_FIXED, [0, 0, 0],
+                                              [0, 0, 0], base_pos, childFrameOrientation=base_orn,
+                                              physicsClientId=c)
+        pb.changeConstraint(self.constraint, base_pos, base_orn, maxForce=500, physicsClientId=c)
+
+    def _base_from_palm(self, palm_pos, palm_R):
+        """Bullet's base frame is the link's inertial frame: palm · inertial offset."""
+        pos = palm_pos + palm_R @ self.inertial_pos
+        R = palm_R @ _matrix_from_quat(self.inertial_orn)
+        return list(pos), list(_quat_from_matrix(R))
+
+    def _hold(self, names, targets: dict[str, float]) -> None:
+        pb = self.pb
+        idx = [self.joints[n][0] for n in names]
+        forces = [self.joints[n][1] * self.config.finger_force_scale for n in names]
+        pb.setJointMotorControlArray(self.hand_id, idx, pb.POSITION_CONTROL,
+                                     targetPositions=[targets[n] for n in names], forces=forces,
+                                     positionGains=[0.3] * len(idx), physicsClientId=self.client)
+
+    def _move_palm(self, palm_pos, palm_R, steps: int = 1) -> None:
+        pos, orn = self._base_from_palm(palm_pos, palm_R)
+        self.pb.changeConstraint(self.constraint, pos, orn, maxForce=500, physicsClientId=self.client)
+        for _ in range(steps):
+            self.pb.stepSimulation(physicsClientId=self.client)
+
+    def _contact_links(self) -> set[str]:
+        pts = self.pb.getContactPoints(self.hand_id, self.object_id, physicsClientId=self.client)
+        return {self.links.get(p[3], self.hand.palm_link) for p in pts}
+
+    def palm_pose_in_world(self, g_pos: np.ndarray, g_quat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Palm pose in the evaluator's world for a grasp-centre pose g in the object frame."""
+        R_g = _matrix_from_quat(g_quat)
+        p_world = self.obj.p + self.obj.R @ g_pos
+        R_world = self.obj.R @ R_g
+        return p_world - R_world @ self.hand.grasp_center, R_world
+
+    # -- C(g) ------------------------------------------------------------------
+    def evaluate(self, g_pos: np.ndarray, g_quat: np.ndarray) -> float:
+        """Quality ≥ 0 of the grasp whose pregrasp pose in the object frame is g (0: failure)."""
+        g_pos, g_quat = np.asarray(g_pos, float), np.asarray(g_quat, float)
+        if not (np.isfinite(g_pos).all() and np.isfinite(g_quat).all()) or np.linalg.norm(g_quat) < 1e-9:
+            return 0.0
+        cfg, pb, c = self.config, self.pb, self.client
+        palm_pos, palm_R = self.palm_pose_in_world(g_pos, g_quat / np.linalg.norm(g_quat))
+        self._reset(palm_pos, palm_R)
+        pb.performCollisionDetection(physicsClientId=c)
+        for other in (self.object_id, *self.fixture_ids):
+            pts = pb.getClosestPoints(self.hand_id, other, 0.0, physicsClientId=c)
+            if any(p[8] < -cfg.start_penetration_m for p in pts):
+                return 0.0
+        start_z = pb.getBasePositionAndOrientation(self.object_id, physicsClientId=c)[0][2]
+
+        approach = palm_R @ self.hand.approach_axis
+        travelled = 0.0
+        while travelled < cfg.max_approach_m:
+            if any(pb.getContactPoints(self.hand_id, b, physicsClientId=c)
+                   for b in (self.object_id, *self.fixture_ids)):
+                break
+            travelled += cfg.approach_step_m
+            self._move_palm(palm_pos + travelled * approach, palm_R, steps=2)
+        palm_pos = palm_pos + travelled * approach
+
+        self._hold(list(self.hand.closed), self.hand.closed)
+        for _ in range(int(cfg.close_s / cfg.timestep_s)):
+            pb.stepSimulation(physicsClientId=c)
+
+        n_lift = int(cfg.lift_s / cfg.timestep_s)
+        for k in range(1, n_lift + 1):
+            self._move_palm(palm_pos + np.array([0, 0, cfg.lift_m * k / n_lift]), palm_R)
+        lifted = palm_pos + np.array([0, 0, cfg.lift_m])
+        n_rot = int(cfg.rotate_s / cfg.timestep_s)
+        for k in range(1, n_rot + 1):
+            a = cfg.rotate_rad * k / n_rot
+            Rx = np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])
+            self._move_palm(lifted, Rx @ palm_R)
+        for _ in range(int(0.2 / cfg.timestep_s)):  # settle: a slipping object falls now
+            pb.stepSimulation(physicsClientId=c)
+
+        z = pb.getBasePositionAndOrientation(self.object_id, physicsClientId=c)[0][2]
+        links = self._contact_links()
+        thumb = any(l in self.hand.thumb_links for l in links)
+        finger = any(("index" in l or "middle" in l) for l in links)
+        if z - start_z < 0.5 * cfg.lift_m or not (thumb and finger):
+            return 0.0
+        return len(links) / (len(self.links) + 1)

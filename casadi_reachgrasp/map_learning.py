@@ -1,0 +1,284 @@
+"""Task-map learning: RRT exploration and the exhaustive-grid baseline (DESIGN §8).
+
+Grasps are sampled in a box of grasp parameters θ = (u, ψ, d, β) around a
+curve on the object (the stick's axis, the basket handle's arc):
+
+- u: where along the curve; c(u) the curve point, t(u) its tangent;
+- ψ: around the curve: the hand sits on the side n(ψ) = cos ψ n₀ + sin ψ b;
+- d: standoff [m] of the grasp centre from the curve, along n(ψ);
+- β: turn of the grasp axis about the approach axis (0: along t, π: along −t).
+
+θ maps to the 6-D pregrasp pose g of the hand frame: the grasp centre at
+c(u) + d n(ψ), the approach axis (palm +y) along −n(ψ), the grasp axis (palm +z)
+t turned by β. The RRT starts from one valid grasp, samples θ uniformly,
+steps ε from the nearest node toward it and keeps the new grasp if C > θ_accept.
+Evaluations run in worker processes, each with its own Bullet client; the
+RRT extends its tree in fixed-size batches, so a seed gives the same map for
+any number of workers.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from datetime import datetime, timezone
+
+import numpy as np
+
+from .exceptions import UnknownNameError
+from .grasp_eval import EvaluatorConfig, GraspEvaluator, load_hand
+from .scene import Arrangement, Basket, arrangement
+from .task_map import MapError, TaskMap
+
+PARAMETER_NAMES = ("u", "psi", "d", "beta")
+PERIODIC = np.array([False, True, False, True])
+
+
+@dataclass(frozen=True)
+class GraspFamily:
+    """The grasp-parameter box of one object and the map θ -> g."""
+
+    object_name: str
+    curve: Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]  # u -> c, t, n0
+    lower: np.ndarray
+    upper: np.ndarray
+    root: np.ndarray  # a known valid grasp, the RRT's root
+
+    @property
+    def span(self) -> np.ndarray:
+        return self.upper - self.lower
+
+    def pose(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(position, rotation matrix) of the hand frame in the object frame."""
+        u, psi, d, beta = theta
+        c, t, n0 = self.curve(u)
+        b = np.cross(t, n0)
+        n = np.cos(psi) * n0 + np.sin(psi) * b
+        approach = -n
+        z = np.cos(beta) * t + np.sin(beta) * np.cross(approach, t)
+        x = np.cross(approach, z)
+        return c + d * n, np.column_stack([x, approach, z])
+
+    def quaternion(self, theta: np.ndarray) -> np.ndarray:
+        from scipy.spatial.transform import Rotation
+
+        return Rotation.from_matrix(self.pose(theta)[1]).as_quat()
+
+    def distance(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Distance in the box normalised to unit edges, with ψ and β periodic."""
+        diff = np.abs(np.asarray(a) - np.asarray(b)) / self.span
+        diff = np.where(PERIODIC, np.minimum(diff, 1.0 - diff), diff)
+        return np.linalg.norm(diff, axis=-1)
+
+    def step_toward(self, start: np.ndarray, target: np.ndarray, eps: float) -> np.ndarray:
+        delta = (target - start) / self.span
+        delta = np.where(PERIODIC, (delta + 0.5) % 1.0 - 0.5, delta)  # the short way round
+        norm = np.linalg.norm(delta)
+        if norm > eps:
+            delta *= eps / norm
+        new = start + delta * self.span
+        new = np.where(PERIODIC, self.lower + (new - self.lower) % self.span, new)
+        return np.clip(new, self.lower, self.upper)
+
+
+def grasp_family(arr: Arrangement) -> GraspFamily:
+    """The parameter box of the reference objects."""
+    obj = arr.obj
+    if arr.name == "cylinder":
+        half = 0.5 * obj.length + 0.1  # beyond both ends, as a blind explorer would
+        def curve(u):
+            return np.array([0.0, u, 0.0]), np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0])
+        return GraspFamily("cylinder", curve, np.array([-half, -np.pi, -0.02, -np.pi]),
+                           np.array([half, np.pi, 0.12, np.pi]), np.array([0.0, 0.0, 0.01, 0.0]))
+    if arr.name == "basket" and isinstance(obj, Basket):
+        def curve(u):
+            t = obj.handle_tangent(u)
+            return obj.handle_point(u), t, np.array([np.cos(u), 0.0, np.sin(u)])
+        return GraspFamily("basket", curve, np.array([0.0, -np.pi, -0.02, -np.pi]),
+                           np.array([np.pi, np.pi, 0.12, np.pi]),
+                           np.array([0.5 * np.pi, 0.0, 0.01, 0.0]))
+    raise UnknownNameError("object", arr.name, ["cylinder", "basket"])
+
+
+# -- parallel evaluation ------------------------------------------------------
+_worker: dict = {}
+
+
+def _init_worker(object_name: str, config: EvaluatorConfig) -> None:
+    arr = arrangement(object_name)
+    _worker["evaluator"] = GraspEvaluator(arr, load_hand(), config)
+    _worker["family"] = grasp_family(arr)
+
+
+def _evaluate(theta: np.ndarray) -> float:
+    fam = _worker["family"]
+    p, _ = fam.pose(theta)
+    return _worker["evaluator"].evaluate(p, fam.quaternion(theta))
+
+
+class Evaluations:
+    """Evaluates batches of θ in ``workers`` processes (or in this one for 1)."""
+
+    def __init__(self, object_name: str, workers: int, config: EvaluatorConfig) -> None:
+        self.workers = max(1, int(workers))
+        self.count = 0
+        if self.workers == 1:
+            _init_worker(object_name, config)
+            self.pool = None
+        else:
+            self.pool = ProcessPoolExecutor(self.workers, initializer=_init_worker,
+                                            initargs=(object_name, config))
+
+    def __call__(self, thetas: list[np.ndarray]) -> list[float]:
+        self.count += len(thetas)
+        if self.pool is None:
+            return [_evaluate(t) for t in thetas]
+        return list(self.pool.map(_evaluate, thetas, chunksize=max(1, len(thetas) // (4 * self.workers))))
+
+    def close(self) -> None:
+        if self.pool is not None:
+            self.pool.shutdown()
+
+
+class Progress:
+    """One line per report: evaluations done, valid grasps found, rate."""
+
+    def __init__(self, total: int, quiet: bool, every_s: float = 2.0) -> None:
+        self.total, self.quiet, self.every_s = total, quiet, every_s
+        self.start = self.last = time.perf_counter()
+
+    def __call__(self, done: int, valid: int, final: bool = False) -> None:
+        now = time.perf_counter()
+        if self.quiet or (not final and now - self.last < self.every_s):
+            return
+        self.last = now
+        rate = done / max(now - self.start, 1e-9)
+        print(f"  {done:6d}/{self.total} evaluations, {valid:5d} valid grasps, {rate:6.1f} eval/s",
+              file=sys.stderr, flush=True)
+
+
+@dataclass
+class LearnResult:
+    task_map: TaskMap
+    evaluations: int
+    valid: int
+    seconds: float
+    thetas: np.ndarray  # every evaluated θ
+    qualities: np.ndarray  # and its quality
+
+
+def _build_map(fam: GraspFamily, thetas, quality, parent, meta) -> TaskMap:
+    thetas = np.asarray(thetas, float).reshape(-1, 4)
+    poses = [fam.pose(t) for t in thetas]
+    positions = np.array([p for p, _ in poses]).reshape(-1, 3)
+    quats = np.array([fam.quaternion(t) for t in thetas]).reshape(-1, 4)
+    return TaskMap(positions, quats, np.asarray(quality, float), np.asarray(parent, int), meta, thetas)
+
+
+def _meta(fam, method, seed, evaluations, config, extra) -> dict:
+    hand = load_hand()
+    return {"object": fam.object_name, "hand": hand.name, "hand_frame": f"{hand.side}_grasp_center",
+            "evaluator": config.as_dict(), "method": method, "seed": seed,
+            "evaluations": evaluations, "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+            "parameters": list(PARAMETER_NAMES), "lower": fam.lower.tolist(),
+            "upper": fam.upper.tolist(), **extra}
+
+
+def learn_rrt(object_name: str, *, budget: int = 400, step: float = 0.08, accept: float = 0.0,
+              seed: int = 0, workers: int = 1, batch: int = 8, quiet: bool = False,
+              config: EvaluatorConfig | None = None) -> LearnResult:
+    """RRT exploration of the valid-grasp region, from the family's root grasp.
+
+    ``step`` is ε in the box normalised to unit edges; ``accept`` is θ, the
+    quality a grasp must exceed; ``budget`` counts evaluations.
+    """
+    config = config or EvaluatorConfig()
+    fam = grasp_family(arrangement(object_name))
+    rng = np.random.default_rng(seed)
+    evaluate = Evaluations(object_name, workers, config)
+    progress = Progress(budget, quiet)
+    t0 = time.perf_counter()
+    try:
+        root_q = evaluate([fam.root])[0]
+        if root_q <= accept:
+            raise MapError(f"the RRT's root grasp {fam.root.tolist()} of {object_name} fails "
+                           f"(quality {root_q:g} ≤ {accept:g}); give a valid root grasp")
+        nodes, quality, parent = [fam.root.copy()], [root_q], [-1]
+        tried, tried_q = [fam.root.copy()], [root_q]
+        while evaluate.count < budget:
+            n = min(batch, budget - evaluate.count)
+            samples = fam.lower + rng.random((n, 4)) * fam.span
+            tree = np.array(nodes)
+            nearest = [int(np.argmin(fam.distance(tree, s))) for s in samples]
+            candidates = [fam.step_toward(tree[i], s, step) for i, s in zip(nearest, samples)]
+            results = evaluate(candidates)
+            for i, cand, q in zip(nearest, candidates, results):
+                tried.append(cand)
+                tried_q.append(q)
+                if q > accept:
+                    nodes.append(cand)
+                    quality.append(q)
+                    parent.append(i)
+            progress(evaluate.count, len(nodes))
+        progress(evaluate.count, len(nodes), final=True)
+    finally:
+        evaluate.close()
+    meta = _meta(fam, "rrt", seed, evaluate.count, config,
+                 {"step": step, "accept": accept, "batch": batch})
+    task_map = _build_map(fam, nodes, quality, parent, meta)
+    return LearnResult(task_map, evaluate.count, len(nodes), time.perf_counter() - t0,
+                       np.array(tried), np.array(tried_q))
+
+
+def grid_points(fam: GraspFamily, counts: tuple[int, int, int, int]) -> np.ndarray:
+    axes = []
+    for k, n in enumerate(counts):
+        if PERIODIC[k]:
+            axes.append(fam.lower[k] + fam.span[k] * np.arange(n) / n)  # no duplicate at ±π
+        else:
+            axes.append(np.linspace(fam.lower[k], fam.upper[k], n))
+    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 4)
+
+
+def learn_grid(object_name: str, *, counts: tuple[int, int, int, int] = (11, 8, 5, 8),
+               accept: float = 0.0, workers: int = 1, quiet: bool = False,
+               config: EvaluatorConfig | None = None, budget: int | None = None) -> LearnResult:
+    """Exhaustive grid over the same box: the baseline. ``budget`` truncates it."""
+    config = config or EvaluatorConfig()
+    fam = grasp_family(arrangement(object_name))
+    points = grid_points(fam, counts)
+    if budget is not None:
+        points = points[:budget]
+    evaluate = Evaluations(object_name, workers, config)
+    progress = Progress(len(points), quiet)
+    t0 = time.perf_counter()
+    results: list[float] = []
+    try:
+        for start in range(0, len(points), 32):
+            results += evaluate(list(points[start:start + 32]))
+            progress(len(results), int(np.sum(np.array(results) > accept)))
+        progress(len(results), int(np.sum(np.array(results) > accept)), final=True)
+    finally:
+        evaluate.close()
+    results_arr = np.array(results)
+    keep = results_arr > accept
+    meta = _meta(fam, "grid", 0, len(points), config, {"counts": list(counts), "accept": accept})
+    task_map = _build_map(fam, points[keep], results_arr[keep], -np.ones(int(keep.sum()), int), meta)
+    return LearnResult(task_map, len(points), int(keep.sum()), time.perf_counter() - t0,
+                       points, results_arr)
+
+
+def coverage(fam: GraspFamily, grid_valid: np.ndarray, rrt_nodes: np.ndarray, eps: float) -> float:
+    """Share of the grid's valid grasps that lie within ε of some RRT node."""
+    if len(grid_valid) == 0:
+        return float("nan")
+    d = np.array([fam.distance(rrt_nodes, g).min() for g in grid_valid])
+    return float(np.mean(d <= eps))
+
+
+def meta_json(task_map: TaskMap) -> str:
+    return json.dumps(task_map.meta, indent=2)

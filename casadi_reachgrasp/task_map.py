@@ -1,0 +1,122 @@
+"""Task maps: sets of valid grasps, and their file format (DESIGN §6).
+
+A map file ``maps/<object>_<hand>.npz`` holds, for N grasps:
+
+- ``positions`` (N × 3): the hand frame's origin (the grasp centre) in the object frame [m];
+- ``quaternions`` (N × 4, x y z w): the hand frame's orientation in the object frame;
+- ``quality`` (N): C(g) > 0 from the grasp evaluator;
+- ``parent`` (N, int): RRT parent index, −1 for a root (and for every grid point);
+- ``params`` (N × P): the grasp parameters the learner sampled (see ``meta["parameters"]``);
+- ``meta``: a JSON string: object, hand, hand_frame, evaluator parameters,
+  method, seed, evaluations, date, parameter names and bounds.
+
+Loading validates shapes, finite values and unit quaternions.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .exceptions import ReachGraspError
+
+REQUIRED_META = ("object", "hand", "method", "seed", "evaluations", "date")
+
+
+class MapError(ReachGraspError, ValueError):
+    """A map file that is missing, malformed or inconsistent."""
+
+
+@dataclass
+class TaskMap:
+    """N valid grasps of one object by one hand."""
+
+    positions: np.ndarray
+    quaternions: np.ndarray
+    quality: np.ndarray
+    parent: np.ndarray
+    meta: dict
+    params: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+
+    def __post_init__(self) -> None:
+        validate(self.positions, self.quaternions, self.quality, self.parent, self.meta, "map")
+
+    def __len__(self) -> int:
+        return len(self.quality)
+
+    def rotations(self) -> np.ndarray:
+        """(N, 3, 3) rotation matrices of the grasps."""
+        from scipy.spatial.transform import Rotation
+
+        return Rotation.from_quat(self.quaternions).as_matrix()
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write the map completely or not at all."""
+        from .export import atomic_write
+
+        buf = io.BytesIO()
+        np.savez_compressed(buf, positions=self.positions, quaternions=self.quaternions,
+                            quality=self.quality, parent=self.parent, params=self.params,
+                            meta=np.array(json.dumps(self.meta)))
+        atomic_write(path, buf.getvalue())
+        return Path(path)
+
+
+def validate(positions, quaternions, quality, parent, meta, where: str) -> None:
+    n = len(quality) if np.ndim(quality) == 1 else -1
+    checks = [(positions, (n, 3), "positions"), (quaternions, (n, 4), "quaternions"),
+              (quality, (n,), "quality"), (parent, (n,), "parent")]
+    if n < 0:
+        raise MapError(f"{where}: quality must be a 1-D array; got shape {np.shape(quality)}")
+    for array, shape, name in checks:
+        if np.shape(array) != shape:
+            raise MapError(f"{where}: {name} must have shape {shape} for {n} grasps; "
+                           f"got {np.shape(array)}")
+        if not np.isfinite(np.asarray(array, dtype=float)).all():
+            bad = int(np.argwhere(~np.isfinite(np.asarray(array, float)))[0][0])
+            raise MapError(f"{where}: {name} holds NaN or inf (first at grasp {bad}); "
+                           "re-learn the map or drop those rows")
+    norms = np.linalg.norm(quaternions, axis=1)
+    if n and np.abs(norms - 1.0).max() > 1e-6:
+        bad = int(np.argmax(np.abs(norms - 1.0)))
+        raise MapError(f"{where}: quaternion {bad} has norm {norms[bad]:.6g}, not 1; "
+                       "quaternions must be unit (x y z w)")
+    if n and ((np.asarray(parent) >= n).any() or (np.asarray(parent) < -1).any()):
+        raise MapError(f"{where}: parent indices must lie in [-1, {n - 1}]")
+    if not isinstance(meta, dict):
+        raise MapError(f"{where}: meta must be a JSON object")
+    missing = [k for k in REQUIRED_META if k not in meta]
+    if missing:
+        raise MapError(f"{where}: meta lacks {missing}; a map needs {list(REQUIRED_META)}")
+
+
+def load_map(path: str | os.PathLike) -> TaskMap:
+    """Load and validate a map file, with a clear error for each kind of defect."""
+    path = Path(path)
+    if not path.is_file():
+        raise MapError(f"map file {path} does not exist; learn one with `reachgrasp learn-map`")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {k: data[k] for k in data.files}
+    except Exception as err:  # zip, header or pickle problems: all mean "not a map file"
+        raise MapError(f"{path} is not a readable .npz map file ({type(err).__name__}: {err})") from err
+    missing = [k for k in ("positions", "quaternions", "quality", "parent", "meta") if k not in arrays]
+    if missing:
+        raise MapError(f"{path} lacks {missing}; a map holds positions, quaternions, quality, "
+                       "parent and meta")
+    try:
+        meta = json.loads(str(arrays["meta"]))
+    except json.JSONDecodeError as err:
+        raise MapError(f"{path}: meta is not valid JSON ({err})") from err
+    validate(arrays["positions"], arrays["quaternions"], arrays["quality"], arrays["parent"],
+             meta, str(path))
+    if len(arrays["quality"]) == 0:
+        raise MapError(f"{path} holds no grasps; learn the map with a larger budget")
+    return TaskMap(arrays["positions"].astype(float), arrays["quaternions"].astype(float),
+                   arrays["quality"].astype(float), arrays["parent"].astype(int), meta,
+                   arrays.get("params", np.zeros((0, 0))).astype(float))

@@ -1,0 +1,154 @@
+"""The Bullet grasp evaluator, map learning (a few evaluations) and map files."""
+
+import json
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from casadi_reachgrasp.grasp_eval import GraspEvaluator, load_hand
+from casadi_reachgrasp.map_learning import grasp_family, learn_rrt
+from casadi_reachgrasp.scene import arrangement
+from casadi_reachgrasp.task_map import MapError, TaskMap, load_map
+
+
+@pytest.fixture(scope="module")
+def stick_evaluator():
+    evaluator = GraspEvaluator(arrangement("cylinder"), load_hand())
+    yield evaluator
+    evaluator.close()
+
+
+def top_grasp(offset=(0.0, 0.0, 0.01)):
+    """Power grasp from above: approach straight down, grasp axis along the stick (object y)."""
+    approach, axis = np.array([0.0, 0.0, -1.0]), np.array([0.0, 1.0, 0.0])
+    R = np.column_stack([np.cross(approach, axis), approach, axis])
+    from scipy.spatial.transform import Rotation
+
+    return np.asarray(offset, float), Rotation.from_matrix(R).as_quat()
+
+
+def test_power_grasp_at_the_centre_succeeds_and_10cm_off_fails(stick_evaluator):
+    p, q = top_grasp()
+    assert stick_evaluator.evaluate(p, q) > 0
+    p_off, _ = top_grasp((0.10, 0.0, 0.01))
+    assert stick_evaluator.evaluate(p_off, q) == 0.0
+
+
+def test_same_grasp_gives_the_same_quality_twice(stick_evaluator):
+    p, q = top_grasp((0.0, 0.05, 0.012))
+    first = stick_evaluator.evaluate(p, q)
+    other = stick_evaluator.evaluate(*top_grasp((0.1, 0.0, 0.0)))  # something in between
+    assert stick_evaluator.evaluate(p, q) == first
+    assert other == 0.0
+
+
+def test_start_inside_object_or_table_scores_zero(stick_evaluator):
+    p, q = top_grasp((0.0, 0.0, -0.04))  # the palm inside the stick
+    assert stick_evaluator.evaluate(p, q) == 0.0
+    p, q = top_grasp((0.0, 0.0, -0.09))  # below the table top
+    assert stick_evaluator.evaluate(p, q) == 0.0
+    assert stick_evaluator.evaluate(np.array([np.nan, 0, 0]), q) == 0.0
+
+
+def test_bullet_hand_palm_frame_is_the_optimisers(g1, stick_evaluator):
+    """Finger link frames relative to the palm: Bullet's extracted hand vs Pinocchio's G1."""
+    ev = stick_evaluator
+    palm_pos, palm_R = np.array([0.1, 0.2, 0.3]), np.eye(3)
+    ev._reset(palm_pos, palm_R)
+    full, data = g1.full_model, g1.full_model.createData()
+    q = pin.neutral(full)
+    for name, value in ev.hand.preshape.items():
+        q[full.joints[full.getJointId(name)].idx_q] = value
+    pin.framesForwardKinematics(full, data, q)
+    oMpalm = data.oMf[full.getFrameId(ev.hand.palm_link)]
+    pb = ev.pb
+    for j, link in ev.links.items():
+        state = pb.getLinkState(ev.hand_id, j, computeForwardKinematics=1, physicsClientId=ev.client)
+        bullet_in_palm = np.asarray(state[4]) - palm_pos
+        ref = oMpalm.actInv(data.oMf[full.getFrameId(link)]).translation
+        np.testing.assert_allclose(bullet_in_palm, ref, atol=1e-6, err_msg=link)
+    # ... and the map's hand frame is the optimiser's grasp centre in that palm.
+    np.testing.assert_allclose(ev.hand.grasp_center, g1.spec.grasp_center)
+    assert g1.hand_frame == f"{ev.hand.side}_grasp_center"
+
+
+def test_rrt_is_the_same_for_one_and_two_workers():
+    one = learn_rrt("cylinder", budget=10, workers=1, seed=5, quiet=True)
+    two = learn_rrt("cylinder", budget=10, workers=2, seed=5, quiet=True)
+    np.testing.assert_array_equal(one.task_map.positions, two.task_map.positions)
+    np.testing.assert_array_equal(one.task_map.quality, two.task_map.quality)
+    np.testing.assert_array_equal(one.task_map.parent, two.task_map.parent)
+    assert one.evaluations == 10 and one.valid >= 2
+    assert (one.task_map.parent[1:] >= 0).all() and one.task_map.parent[0] == -1
+
+
+def test_grasp_family_poses_are_rotations_with_the_grasp_axis_along_the_curve():
+    fam = grasp_family(arrangement("basket"))
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        theta = fam.lower + rng.random(4) * fam.span
+        theta[3] = 0.0
+        p, R = fam.pose(theta)
+        np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)
+        assert np.linalg.det(R) == pytest.approx(1.0)
+        _, t, _ = fam.curve(theta[0])
+        np.testing.assert_allclose(R[:, 2], t, atol=1e-12)
+
+
+# -- map files ---------------------------------------------------------------
+def small_map(n=4):
+    rng = np.random.default_rng(0)
+    q = rng.normal(size=(n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    meta = {"object": "cylinder", "hand": "g1_with_hands_right", "method": "rrt", "seed": 0,
+            "evaluations": 10, "date": "2026-12-14"}
+    return TaskMap(rng.normal(size=(n, 3)), q, rng.random(n), np.array([-1, 0, 1, 1][:n]), meta)
+
+
+def test_map_round_trip(tmp_path):
+    m = small_map()
+    path = m.save(tmp_path / "m.npz")
+    loaded = load_map(path)
+    np.testing.assert_array_equal(loaded.positions, m.positions)
+    assert loaded.meta == m.meta
+
+
+def write_raw(path, **arrays):
+    np.savez(path, **arrays)
+    return path
+
+
+@pytest.mark.parametrize("defect, message", [
+    ("shape", "positions must have shape"),
+    ("nan", "NaN"),
+    ("quaternion", "not 1"),
+    ("meta", "lacks ['meta']"),
+    ("meta_keys", "meta lacks"),
+])
+def test_bad_map_files_give_clear_errors(tmp_path, defect, message):
+    m = small_map()
+    arrays = dict(positions=m.positions, quaternions=m.quaternions, quality=m.quality,
+                  parent=m.parent, meta=np.array(json.dumps(m.meta)))
+    if defect == "shape":
+        arrays["positions"] = m.positions[:, :2]
+    elif defect == "nan":
+        arrays["positions"] = m.positions.copy()
+        arrays["positions"][2, 1] = np.nan
+    elif defect == "quaternion":
+        arrays["quaternions"] = 2 * m.quaternions
+    elif defect == "meta":
+        del arrays["meta"]
+    elif defect == "meta_keys":
+        arrays["meta"] = np.array(json.dumps({"object": "cylinder"}))
+    path = write_raw(tmp_path / "bad.npz", **arrays)
+    with pytest.raises(MapError) as err:
+        load_map(path)
+    assert message in str(err.value)
+
+
+def test_not_a_map_file(tmp_path):
+    bad = tmp_path / "x.npz"
+    bad.write_text("hello")
+    with pytest.raises(MapError, match="not a readable"):
+        load_map(bad)
