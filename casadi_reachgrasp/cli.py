@@ -183,14 +183,19 @@ def cmd_learn_map(args: argparse.Namespace) -> int:
         result = learn_rrt(args.object, budget=args.budget or 400, step=args.step, seed=args.seed,
                            workers=args.workers, quiet=args.quiet)
     elif args.method == "grid":
-        result = learn_grid(args.object, workers=args.workers, quiet=args.quiet, budget=args.budget)
+        result = learn_grid(args.object, workers=args.workers, quiet=args.quiet, budget=args.budget,
+                            **({"counts": tuple(args.grid)} if args.grid else {}))
     else:
         raise UnknownNameError("method", args.method, ["rrt", "grid"])
+    if not result.valid:
+        print(f"no valid grasp in {result.evaluations} evaluations; nothing written. Raise --budget "
+              "or widen the grid")
+        return EXIT_FAILED
     result.task_map.save(out)
-    per_valid = result.evaluations / max(result.valid, 1)
+    per_valid = result.evaluations / result.valid
     print(f"{result.valid} valid grasps in {result.evaluations} evaluations "
           f"({per_valid:.2f} evaluations per valid grasp) in {result.seconds:.1f} s; wrote {out}")
-    return EXIT_OK if result.valid else EXIT_FAILED
+    return EXIT_OK
 
 
 def cmd_map_info(args: argparse.Namespace) -> int:
@@ -260,6 +265,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="evaluations (rrt: default 400; grid: default the whole grid)")
     p.add_argument("--step", type=float, default=0.08,
                    help="RRT step ε in the grasp-parameter box normalised to unit edges (default 0.08)")
+    p.add_argument("--grid", type=int, nargs=4, metavar=("NU", "NPSI", "ND", "NBETA"),
+                   help="grid points per grasp parameter (grid method; default 11 8 5 8)")
     p.add_argument("--workers", type=int, default=1, help="worker processes, each with its own Bullet")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", metavar="PATH", help="map file (default maps/<object>_<hand>.npz)")

@@ -69,3 +69,35 @@ def test_unreachable_target_exits_one_with_best_iterate(capsys, tmp_path):
     assert code == EXIT_FAILED
     assert "NOT converged" in out and "out of reach" in out
     assert csv.is_file() and csv.with_suffix(".json").is_file()  # the best iterate is exported
+
+
+def test_learn_map_info_and_plot(capsys, tmp_path):
+    out = tmp_path / "cyl.npz"
+    code, stdout, _ = run(capsys, "learn-map", "cylinder", "--budget", "6", "--quiet", "--out", str(out))
+    assert code == 0 and "valid grasps in 6 evaluations" in stdout and out.is_file()
+    code, stdout, _ = run(capsys, "map-info", str(out))
+    assert code == 0 and "grasps of cylinder by g1_with_hands_right (rrt" in stdout
+    png = tmp_path / "cyl.png"
+    code, _, _ = run(capsys, "plot-map", str(out), "--out", str(png))
+    assert code == 0 and png.stat().st_size > 10_000
+
+
+def test_grid_map_plot(capsys, tmp_path):
+    out = tmp_path / "grid.npz"
+    code, _, _ = run(capsys, "learn-map", "cylinder", "--method", "grid", "--grid", "3", "4", "4", "2",
+                     "--quiet", "--out", str(out))
+    assert code == 0 and out.is_file()
+    code, _, _ = run(capsys, "plot-map", str(out), "--out", str(tmp_path / "grid.png"))
+    assert code == 0
+
+
+def test_learn_map_unknown_object_lists_valid_ones(capsys):
+    code, _, err = run(capsys, "learn-map", "teapot")
+    assert code == EXIT_BAD_INPUT and "basket" in err and "cylinder" in err
+
+
+def test_map_info_on_a_broken_file(capsys, tmp_path):
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a zip")
+    code, _, err = run(capsys, "map-info", str(bad))
+    assert code == EXIT_BAD_INPUT and "not a readable" in err
