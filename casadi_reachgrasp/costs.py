@@ -29,6 +29,8 @@ class BuildContext:
     collision: CollisionModel | None
     dt: float  # [s] per step
     hand_axis: ca.Function  # q -> grasp axis (unit vector, world)
+    hand_embedding: ca.Function | None = None  # q -> (p, √w_a a), for a task map
+    map_target: ca.MX | None = None  # the nearest map grasp, a parameter of the graph
 
 
 @dataclass
@@ -179,16 +181,17 @@ class CostStack:
 
 def default_collision_pairs(capsule_names: list[str], scene_names: list[str], *,
                             hand_capsules: tuple[str, ...], arm_capsules: tuple[str, ...],
-                            body_capsules: tuple[str, ...], target_object: str | None,
+                            body_capsules: tuple[str, ...], target_ssvs: set[str],
                             margin_m: float, hand_margin_m: float) -> list[CollisionPair]:
     """Every robot capsule against every scene SSV, and the reaching arm against the body.
 
-    The hand's capsules skip the object it grasps: touching it is the goal.
+    The hand's capsules skip the SSVs of the object it grasps (``target_ssvs``):
+    touching it is the goal.
     """
     pairs = []
     for cap in capsule_names:
         for other in scene_names:
-            if cap in hand_capsules and other == target_object:
+            if cap in hand_capsules and other in target_ssvs:
                 continue
             pairs.append(CollisionPair(cap, other, hand_margin_m if cap in hand_capsules else margin_m))
     for cap in arm_capsules + hand_capsules:

@@ -88,6 +88,8 @@ def write_solution(path: str | os.PathLike, solution, graph, problem_name: str) 
         "hand_frame": robot.hand_frame,
         "min_ssv_distance_m": solution.min_distance_m,
         "solver_stats": solution.solver_stats,
+        "grasp": solution.grasp,
+        "hand_history": solution.hand_history,
     }
     atomic_write(path, csv_text)
     side = sidecar_path(path)

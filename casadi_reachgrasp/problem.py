@@ -7,10 +7,12 @@ inspected, tested and code-generated before any solver runs.
 Example::
 
     problem = ReachProblem("g1_with_hands", steps=100, attractors=12)
-    problem.add_object(Table("table", position=(0.45, -0.1, 0.62)))
-    stick = problem.add_object(Cylinder("stick", position=(0.35, -0.2, 0.64)))
+    stick, fixtures = arrangement("cylinder").placed(position=(0.38, -0.15, 0.52))
+    for fixture in fixtures:
+        problem.add_object(fixture)
+    problem.add_object(stick, grasp=True)
     problem.add_cost(JointLimits(weight=1.0))
-    problem.add_cost(Collision(weight=1e3, margin_m=0.03))
+    problem.add_cost(Collision(weight=1e4, margin_m=0.03))
     problem.add_cost(ExactTarget(position=stick.position, axis=stick.axis))
     graph = problem.build()
 """
@@ -26,6 +28,7 @@ import numpy as np
 from .collision import CollisionModel, fit_robot_capsules
 from .controller import ControllerConfig, WholeBodyController
 from .costs import BuildContext, Collision, CostStack, CostTerm, ExactTarget, default_collision_pairs
+from .map_cost import MapTarget, NearestGrasp, PlacedMap
 from .exceptions import ProblemError, ReachGraspError
 from .kinematics import KinematicTree
 from .robot import Robot, load_robot
@@ -103,8 +106,10 @@ class ReachGraph:
         rollout: the attractor rollout (one mapaccum).
         terms: ``attractors -> c`` (unweighted term values, in ``term_names`` order).
         cost: ``attractors -> C`` (weighted sum).
-        cost_grad: ``attractors -> (C, dC/dx*, c)``, by reverse-mode AD
-            (an explicit adjoint sweep, :meth:`Rollout.cost_gradient`).
+        cost_grad: ``attractors -> (C, dC/dx*, c, hand_T)``, by reverse-mode AD
+            (an explicit adjoint sweep, :meth:`Rollout.cost_gradient`); hand_T is
+            the final hand position and grasp axis (world).
+        placed_map: the task map at the object's pose, for a MapTarget term.
         motion: ``attractors -> (Q, X, H)``: joint and task trajectories and the
             actual hand task values φ(q_t).
         distances: ``attractors -> D`` (pairs × (T+1)) signed SSV distances [m].
@@ -131,6 +136,20 @@ class ReachGraph:
         self.controller = controller = WholeBodyController(tree, problem.controller_config, avoidance)
         ctx = BuildContext(tree, controller, self.collision, problem.dt, hand_axis)
         self.context = ctx
+        self.placed_map = self.map_term = None
+        map_terms = [t for t in problem.costs.terms if isinstance(t, MapTarget)]
+        if len(map_terms) > 1:
+            raise ProblemError("a problem takes one MapTarget term")
+        if map_terms:
+            term = self.map_term = map_terms[0]
+            task_map = term.load(f"{robot.name}_{robot.active_hand}")
+            obj = problem.scene[term.scene_object]
+            self.placed_map = PlacedMap(task_map, obj.p, obj.R, robot.grasp_axis, term.axis_weight)
+            p_hand = tree.position_task(robot.hand_frame)(q)
+            ctx.hand_embedding = ca.Function(
+                "hand_embedding", [q], [ca.vertcat(p_hand, np.sqrt(term.axis_weight) * hand_axis(q))],
+                ["q"], ["e"])
+            ctx.map_target = ca.MX.sym("map_target", 6)
 
         terms = problem.costs.terms
         stage_exprs = [(i, t.stage(ctx, q)) for i, t in enumerate(terms)]
@@ -156,16 +175,30 @@ class ReachGraph:
         self.term_names = [t.name for t in terms]
         self.weights = np.array([t.weight for t in terms])
         c_traj = ca.vertcat(*values)
+        hand_T = ca.vertcat(tree.position_task(robot.hand_frame)(Q_s[:, -1]), hand_axis(Q_s[:, -1]))
+        params = [ctx.map_target] if ctx.map_target is not None else []
         trajectory_cost = ca.Function(
-            "trajectory_cost", [Q_s, X_s, S_s], [ca.dot(ca.DM(self.weights), c_traj), c_traj],
-            ["Q", "X", "S"], ["C", "c"])
+            "trajectory_cost", [Q_s, X_s, S_s, *params],
+            [ca.dot(ca.DM(self.weights), c_traj), c_traj, hand_T],
+            ["Q", "X", "S"] + [p.name() for p in params], ["C", "c", "hand_T"])
 
+        # Parametric functions (the map target an input): these are what gets compiled.
         A = ca.MX.sym("attractors", controller.TASK_DIM, K)
+        P = [ca.MX.sym(p.name(), p.sparsity()) for p in params]
         Q, X, S = self.rollout.function(ca.DM(problem.q0), A)
-        C, c = trajectory_cost(Q, X, S)
-        self.terms = ca.Function("cost_terms", [A], [c], ["attractors"], ["c"])
-        self.cost = ca.Function("cost", [A], [C], ["attractors"], ["C"])
-        self.cost_grad = self.rollout.cost_gradient(problem.q0, trajectory_cost)
+        C, c, _ = trajectory_cost(Q, X, S, *P)
+        self.final_hand = ca.Function(
+            "final_hand", [A], [ca.vertcat(tree.position_task(robot.hand_frame)(Q[:, -1]),
+                                           hand_axis(Q[:, -1]))], ["attractors"], ["hand_T"])
+        names = ["attractors"] + [p.name() for p in P]
+        self._cost_p = ca.Function("cost_p", [A, *P], [C], names, ["C"])
+        self._terms_p = ca.Function("cost_terms_p", [A, *P], [c], names, ["c"])
+        self._cost_grad_p = self.rollout.cost_gradient(problem.q0, trajectory_cost, "cost_grad_p")
+        self._final_embedding = None
+        if self.placed_map is not None:
+            self._final_embedding = ca.Function(
+                "final_embedding", [A], [ctx.hand_embedding(Q[:, -1])], ["attractors"], ["e"])
+        self._wrap()
         hand = controller.hand_task.map(Q.size2())(Q)
         self.motion = ca.Function("motion", [A], [Q, X, hand], ["attractors"], ["Q", "X", "hand"])
         if self.collision is not None and self.collision.pairs:
@@ -189,23 +222,41 @@ class ReachGraph:
         hand = tuple(n for n in names if n.startswith(f"{side}_palm") or n.startswith(f"{side}_fingers"))
         arm = tuple(n for n in names if n in (f"{side}_forearm",))
         body = tuple(n for n in names if n in ("torso", "pelvis", "left_thigh", "right_thigh"))
+        target = problem.target_object
+        target_ssvs = set(problem.scene[target].ssvs()) if target else set()
         pairs = default_collision_pairs(names, list(scene), hand_capsules=hand, arm_capsules=arm,
-                                        body_capsules=body, target_object=problem.target_object,
+                                        body_capsules=body, target_ssvs=target_ssvs,
                                         margin_m=margin_m, hand_margin_m=hand_margin_m)
         return CollisionModel(self.tree, capsules, scene, pairs)
+
+    def _wrap(self) -> None:
+        """cost, terms, cost_grad of the attractors alone: the map target, if any, is the
+        nearest map grasp to the final hand pose, looked up by the NearestGrasp Callback."""
+        A = ca.MX.sym("attractors", *self._cost_p.sparsity_in(0).shape)
+        params = []
+        if self.placed_map is not None:
+            self.nearest = NearestGrasp(self.placed_map)
+            params = [self.nearest(self._final_embedding(A))]
+        self.cost = ca.Function("cost", [A], [self._cost_p(A, *params)], ["attractors"], ["C"])
+        self.terms = ca.Function("cost_terms", [A], [self._terms_p(A, *params)], ["attractors"], ["c"])
+        self.cost_grad = ca.Function("cost_grad", [A], self._cost_grad_p.call([A, *params]),
+                                     ["attractors"], ["C", "dC_dx", "c", "hand_T"])
 
     def _compile(self, verbose: bool) -> None:
         from .codegen import compile_function
 
         t = time.perf_counter()
         try:
-            self.cost_grad = compile_function(self.cost_grad, verbose=verbose)
-            self.cost = compile_function(self.cost, verbose=verbose)
-            self.terms = compile_function(self.terms, verbose=verbose)
+            self._cost_grad_p = compile_function(self._cost_grad_p, verbose=verbose)
+            self._cost_p = compile_function(self._cost_p, verbose=verbose)
+            self._terms_p = compile_function(self._terms_p, verbose=verbose)
+            if self._final_embedding is not None:
+                self._final_embedding = compile_function(self._final_embedding, verbose=verbose)
             self.compiled = True
         except ReachGraspError as err:
             if verbose:
                 print(f"running uncompiled: {err}")
+        self._wrap()
         self.compile_s = time.perf_counter() - t
 
     def goal_task_point(self) -> np.ndarray:
@@ -213,6 +264,10 @@ class ReachGraph:
         targets = [t for t in self.problem.costs.terms if isinstance(t, ExactTarget)]
         if targets:
             return self.task_point(np.asarray(targets[0].position), np.asarray(targets[0].axis))
+        if self.placed_map is not None:  # the map grasp nearest to the map's centroid
+            pm = self.placed_map
+            i = int(np.argmin(np.linalg.norm(pm.positions - pm.positions.mean(axis=0), axis=1)))
+            return self.task_point(pm.positions[i], pm.axes[i])
         if self.problem.target_object is not None:
             obj = self.problem.scene[self.problem.target_object]
             return self.task_point(obj.p, getattr(obj, "axis", obj.R[:, 1]))

@@ -101,30 +101,33 @@ class Rollout:
             ["q0", "attractors"], ["Q", "X", "S"])
 
     def cost_gradient(self, q0: np.ndarray, cost: ca.Function, name: str = "cost_grad") -> ca.Function:
-        """``name: attractors -> (C, dC/dx*, *extras)`` by an explicit adjoint sweep.
+        """``name: (attractors, *params) -> (C, dC/dx*, *extras)`` by an explicit adjoint sweep.
 
-        ``cost`` maps the rollout's ``(Q, X, S)`` to ``(C, *extras)``; C must be
-        scalar. The initial posture ``q0`` is a constant of the graph.
+        ``cost`` maps the rollout's ``(Q, X, S, *params)`` to ``(C, *extras)``;
+        C must be scalar. Parameters (e.g. the task-map target) are inputs the
+        gradient treats as constants. The initial posture ``q0`` is a constant.
         """
         c = self.controller
         T, K, n = self.config.steps, self.config.attractors, c.tree.robot.nq
         dim, n_stage = c.TASK_DIM, self.stage.numel_out()
         A = ca.MX.sym("attractors", dim, K)
+        params = [ca.MX.sym(cost.name_in(i), cost.sparsity_in(i)) for i in range(3, cost.n_in())]
         q0 = ca.DM(q0)
         x0, held = c.hand_task(q0), c.held_targets(q0)
         R = A @ ca.DM(self.weights.T)
         H = ca.repmat(held, 1, T)
         Qn, Xn, Xc, Sn = self.steps(q0, x0, x0, R, H)
         Q, X = ca.horzcat(q0, Qn), ca.horzcat(x0, Xn)
-        outputs = cost.call([Q, X, ca.horzcat(Sn, self.stage(Qn[:, -1]))])
+        outputs = cost.call([Q, X, ca.horzcat(Sn, self.stage(Qn[:, -1])), *params])
 
         # Seeds ∂C/∂(Q, X, S_steps); the terminal stage term is folded into ∂C/∂q_T.
         Q_s, X_s = ca.MX.sym("Q", n, T + 1), ca.MX.sym("X", dim, T + 1)
         S_s = ca.MX.sym("S", n_stage, T)
-        C_s = cost.call([Q_s, X_s, ca.horzcat(S_s, self.stage(Q_s[:, -1]))])[0]
-        seeds = ca.Function("cost_seeds", [Q_s, X_s, S_s],
+        P_s = [ca.MX.sym(p.name(), p.sparsity()) for p in params]
+        C_s = cost.call([Q_s, X_s, ca.horzcat(S_s, self.stage(Q_s[:, -1])), *P_s])[0]
+        seeds = ca.Function("cost_seeds", [Q_s, X_s, S_s, *P_s],
                             [ca.gradient(C_s, Q_s), ca.gradient(C_s, X_s), ca.gradient(C_s, S_s)])
-        gQ, gX, gS = seeds(Q, X, Sn)
+        gQ, gX, gS = seeds(Q, X, Sn, *params)
 
         back = self._adjoint_step().mapaccum("rollout_adjoint", T, [0, 1, 2], [0, 1, 2])
         rev = list(range(T - 1, -1, -1))
@@ -133,8 +136,9 @@ class Rollout:
                          *(s[:, rev] for s in states), R[:, rev], H,
                          gQ[:, 1:][:, rev], gX[:, 1:][:, rev], gS[:, rev])
         grad = adj_R[:, rev] @ ca.DM(self.weights)  # R = x* Wᵀ  =>  ∂C/∂x* = ∂C/∂R · W
-        names = ["attractors"], ["C", "dC_dx"] + [f"out{i}" for i in range(1, len(outputs))]
-        return ca.Function(name, [A], [outputs[0], grad, *outputs[1:]], *names)
+        names = (["attractors"] + [p.name() for p in params],
+                 ["C", "dC_dx"] + [cost.name_out(i) for i in range(1, len(outputs))])
+        return ca.Function(name, [A, *params], [outputs[0], grad, *outputs[1:]], *names)
 
     def _adjoint_step(self) -> ca.Function:
         """``(λq, λx, λx_prev, q, x, x_prev, r, held, gq, gx, gs) -> (λq', λx', λx_prev', ∂C/∂r)``."""

@@ -244,10 +244,13 @@ def cylinder_arrangement() -> Arrangement:
 
 
 def basket_arrangement() -> Arrangement:
-    """A basket (floor at the object origin) standing on a table; its handle spans x."""
+    """A basket (floor at the object origin) on a table; its handle spans x. The
+    table's front edge runs 8 cm beyond the basket's +y side (turned toward the
+    robot when the basket is placed with yaw = π/2)."""
     basket = Basket("basket", position=(0.0, 0.0, 0.0))
-    return Arrangement("basket", basket, (Table("table", position=(0.0, 0.0, 0.0), size_x=0.8,
-                                                size_y=1.0),))
+    edge = 0.5 * basket.size_y + 0.08
+    return Arrangement("basket", basket, (Table("table", position=(0.0, edge - 0.3, 0.0),
+                                                size_x=1.0, size_y=0.6),))
 
 
 ARRANGEMENTS = {"cylinder": cylinder_arrangement, "basket": basket_arrangement}

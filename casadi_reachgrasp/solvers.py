@@ -40,6 +40,10 @@ class Solution:
         timings: build, compile and solve times [s].
         min_distance_m: the smallest SSV distance over the motion (None
             without collision pairs); closest_pair: its pair and step.
+        hand_history: per iteration, the final hand position and grasp axis
+            (world), so a plot can show the pregrasp travelling along a map.
+        grasp: with a task map: the object pose, the final hand pose in the
+            object frame, the nearest map grasp's index and the distance to it.
     """
 
     solver: str
@@ -57,13 +61,37 @@ class Solution:
     solver_stats: dict = field(default_factory=dict)
     min_distance_m: float | None = None
     closest_pair: str | None = None
+    hand_history: list[list[float]] = field(default_factory=list)
+    grasp: dict = field(default_factory=dict)
+
+
+def grasp_report(graph: ReachGraph, q_T: np.ndarray) -> dict:
+    """Where the final hand is relative to the mapped object, and its nearest map grasp."""
+    from scipy.spatial.transform import Rotation
+
+    term, pm = graph.map_term, graph.placed_map
+    obj = graph.problem.scene[term.scene_object]
+    p, R = (np.array(v) for v in graph.tree.frame_pose(graph.problem.robot.hand_frame)(q_T))
+    e = np.array(graph.context.hand_embedding(q_T)).ravel()
+    distance, index = pm.nearest(e)
+    return {"object": term.scene_object, "map": str(term.map_path),
+            "object_position": obj.p.tolist(), "object_yaw": obj.yaw,
+            "hand_position_in_object": (obj.R.T @ (p.ravel() - obj.p)).tolist(),
+            "hand_quaternion_in_object": Rotation.from_matrix(obj.R.T @ R).as_quat().tolist(),
+            "map_index": index, "map_distance_m": distance,
+            "map_grasp_position_in_object": pm.task_map.positions[index].tolist()}
 
 
 def _finish(graph: ReachGraph, solver: str, x_best: np.ndarray, history: list[dict[str, float]],
             converged: bool, reason: str, iterations: int, solve_s: float,
-            stats: dict | None = None) -> Solution:
+            stats: dict | None = None, hand_history: list | None = None) -> Solution:
     Q, X, hand = (np.array(v) for v in graph.motion(x_best))
     values = graph.term_values(x_best)
+    grasp = grasp_report(graph, Q[:, -1]) if graph.placed_map is not None else {}
+    if grasp and grasp["map_distance_m"] > graph.map_term.tolerance_m:
+        converged = False
+        reason = (f"{reason}; but the final hand is {100 * grasp['map_distance_m']:.1f} cm from "
+                  f"the nearest map grasp (tolerance {100 * graph.map_term.tolerance_m:.1f} cm)")
     for term in graph.problem.costs.terms:  # acceptance: did the hand get to its target?
         if isinstance(term, ExactTarget):
             dp, _ = term.offsets(graph.context, Q[:, -1])
@@ -85,7 +113,8 @@ def _finish(graph: ReachGraph, solver: str, x_best: np.ndarray, history: list[di
             reason = (f"{reason}; but swept-sphere volumes penetrate by {-1000 * d_min:.1f} mm "
                       f"({closest}): raise the collision weight or move the obstacle")
     return Solution(solver, converged, reason, iterations, history, x_best, Q, X, hand,
-                    values.values, values.total, timings, stats or {}, d_min, closest)
+                    values.values, values.total, timings, stats or {}, d_min, closest,
+                    hand_history or [], grasp)
 
 
 def solve_rprop(graph: ReachGraph, *, max_iter: int = 100, initial_step: float = 0.02,
@@ -109,13 +138,15 @@ def solve_rprop(graph: ReachGraph, *, max_iter: int = 100, initial_step: float =
     C_prev = np.inf
     best_x, best_C = x.copy(), np.inf
     history: list[dict[str, float]] = []
+    hand_history: list[list[float]] = []
     reason, converged = f"reached the iteration cap ({max_iter})", False
     it = 0
     for it in range(1, max_iter + 1):
-        C, g, c = graph.cost_grad(x)
+        C, g, c, hand_T = graph.cost_grad(x)
         C, g = float(C), np.array(g)
         values = dict(zip(graph.term_names, np.array(c).ravel().tolist()))
         history.append({**values, "total": C})
+        hand_history.append(np.array(hand_T).ravel().tolist())
         if callback:
             callback(it, C, values)
         if not (np.isfinite(C) and np.isfinite(g).all()):
@@ -145,7 +176,7 @@ def solve_rprop(graph: ReachGraph, *, max_iter: int = 100, initial_step: float =
                                      f"{window} iterations"), True
                 break
     return _finish(graph, "rprop", best_x, history, converged, reason, it,
-                   time.perf_counter() - t0)
+                   time.perf_counter() - t0, hand_history=hand_history)
 
 
 class _IterationRecorder(ca.Callback):
@@ -226,12 +257,13 @@ def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
                 obj_change_rtol: float = 1e-3,
                 hard_collisions: bool = False, callback: IterationCallback | None = None,
                 x0: np.ndarray | None = None, print_level: int = 0,
-                trust_box: tuple[float, float] = (0.5, 1.5),
+                trust_box: tuple[float, float] = (0.5, 1.5), hard_map: bool = False,
                 options: dict | None = None) -> Solution:
     """IPOPT through ``casadi.nlpsol``: exact gradients, limited-memory Hessian.
 
-    With ``hard_collisions`` every SSV distance at every step must be ≥ 0.
-    The SSV penalties make the cost stiff, so L-BFGS rarely meets a tight
+    With ``hard_collisions`` every SSV distance at every step must be ≥ 0;
+    with ``hard_map`` the final hand must lie within the map term's tolerance
+    of its nearest map grasp. The SSV penalties make the cost stiff, so L-BFGS rarely meets a tight
     dual-infeasibility ``tol``; IPOPT's "acceptable" exit is therefore set to
     fire when the objective changes by less than ``obj_change_rtol``
     (relative) for 10 iterations, and reports Solved_To_Acceptable_Level. A
@@ -248,8 +280,14 @@ def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
     nlp = {"x": x_sym, "f": cost(x_sym)}
     if hard_collisions:
         nlp["g"] = ca.vec(graph.distances(A))
+    if hard_map and graph.placed_map is not None:
+        # ‖e − e_map‖² ≤ tol²; e_map comes from the NearestGrasp Callback (zero derivative).
+        e = graph.context.hand_embedding(graph.motion(A)[0][:, -1])
+        gap = ca.sumsqr(e - graph.nearest(e)) - graph.map_term.tolerance_m ** 2
+        nlp["g"] = ca.vertcat(nlp["g"], -gap) if "g" in nlp else -gap
     ng = nlp["g"].numel() if "g" in nlp else 0
     history: list[dict[str, float]] = []
+    hand_history: list[list[float]] = []
     iterates: list[np.ndarray] = []
 
     def on_iterate(x_vec: np.ndarray) -> None:
@@ -257,6 +295,7 @@ def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
         values = graph.term_values(x_mat)
         iterates.append(x_mat)
         history.append({**values.values, "total": values.total})
+        hand_history.append(np.array(graph.final_hand(x_mat)).ravel().tolist())
         if callback:
             callback(len(history), values.total, values.values)
 
@@ -285,7 +324,7 @@ def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
     reason = f"IPOPT: {status}"
     return _finish(graph, "ipopt", x_best, history, converged, reason,
                    int(stats.get("iter_count", len(history))), time.perf_counter() - t0,
-                   {"return_status": status})
+                   {"return_status": status}, hand_history)
 
 
 SOLVERS: dict[str, Callable[..., Solution]] = {"rprop": solve_rprop, "ipopt": solve_ipopt}

@@ -4,12 +4,18 @@ The G1 stands in front of a table; a long cylinder lies across it on two
 blocks, to the robot's right (the ``cylinder`` arrangement that the grasp
 evaluator also simulates). The right hand reaches over the table's edge to
 grasp it, with the grasp axis along the stick. ``goal="exact"`` targets the
-stick's centre.
+stick's centre; ``goal="map"`` lets the optimiser choose among the stick's
+learned grasps (paper Fig. 7).
 """
+
+from pathlib import Path
 
 from casadi_reachgrasp import (Collision, ExactTarget, FinalHandVelocity, JointLimits, JointRange,
                                PathLength, ReachProblem)
+from casadi_reachgrasp.map_cost import MapTarget
 from casadi_reachgrasp.scene import arrangement
+
+MAPS = Path(__file__).resolve().parent.parent / "maps"
 
 DEFAULTS = dict(
     robot="g1_with_hands",
@@ -21,12 +27,14 @@ DEFAULTS = dict(
     stick_z=0.52,  # 10 cm above the table top
     stick_yaw=0.0,  # [rad] about z; 0: the stick runs along y
     target_dx=0.0,  # exact target offset from the stick's centre along x [m]
+    map="",  # task map file (goal=map); default maps/cylinder_<hand>.npz
     w_joint_limits=1.0,
     w_joint_range=1e4,
     w_collision=1e4,
     w_path=1e-3,
     w_velocity=1e-3,
-    w_target=1e5,
+    w_target=1e5,  # exact target
+    w_map=1e3,  # task map: light enough that the grasp can travel along the map
     margin_m=0.03,
 )
 
@@ -52,6 +60,11 @@ def make_problem(**overrides) -> ReachProblem:
         target = stick.p + stick.R @ [o["target_dx"], 0.0, 0.0]
         problem.add_cost(ExactTarget(position=tuple(target), axis=tuple(stick.axis),
                                      weight=o["w_target"]))
+    elif o["goal"] == "map":
+        hand = f"{problem.robot.name}_{problem.robot.active_hand}"
+        problem.add_cost(MapTarget(map_path=o["map"] or str(MAPS / f"cylinder_{hand}.npz"),
+                                   map_object="cylinder", scene_object=stick.name,
+                                   weight=o["w_map"]))
     else:
-        raise ValueError(f'goal must be "exact" (task maps come with the map cost); got "{o["goal"]}"')
+        raise ValueError(f'goal must be "exact" or "map"; got "{o["goal"]}"')
     return problem

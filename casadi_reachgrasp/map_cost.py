@@ -1,0 +1,115 @@
+"""The task-map cost: pull the final hand pose toward the nearest valid grasp (DESIGN §6).
+
+    C_map = ‖p − p_map‖² + w_a ‖a − a_map‖²
+
+p is the hand frame's position and a its grasp axis at q_T, in the world;
+(p_map, a_map) is the nearest grasp of the map, placed at the object's pose,
+under the *same* metric: the Euclidean distance between embedded points
+e = (p, √w_a · a). A ``scipy.spatial.cKDTree`` on the embedded map therefore
+returns the exact nearest neighbour. The lookup is a ``casadi.Callback`` with
+a zero derivative (the neighbour is piecewise constant), so dC_map/de is
+exactly 2 (e − e_map) almost everywhere, as in the paper's eq. 19.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .costs import CostTerm
+from .exceptions import ProblemError
+from .task_map import MapError, TaskMap, load_map
+
+
+class PlacedMap:
+    """A task map placed at an object's world pose, embedded for the metric."""
+
+    def __init__(self, task_map: TaskMap, p_obj: np.ndarray, R_obj: np.ndarray,
+                 grasp_axis: np.ndarray, axis_weight: float) -> None:
+        if len(task_map) == 0:
+            raise MapError("the task map is empty; learn it with a larger budget")
+        self.task_map = task_map
+        self.axis_weight = axis_weight
+        self.positions = p_obj + task_map.positions @ R_obj.T
+        self.axes = np.einsum("ij,njk,k->ni", R_obj, task_map.rotations(), grasp_axis)
+        self.points = np.hstack([self.positions, np.sqrt(axis_weight) * self.axes])
+        self.tree = cKDTree(self.points)
+
+    def nearest(self, e: np.ndarray) -> tuple[float, int]:
+        """(distance, index) of the map grasp nearest to the embedded pose e."""
+        d, i = self.tree.query(np.asarray(e, float).ravel())
+        return float(d), int(i)
+
+
+class NearestGrasp(ca.Callback):
+    """``nearest_grasp: e (6) -> e_map (6)``, the nearest embedded map grasp; zero derivative."""
+
+    def __init__(self, placed: PlacedMap, name: str = "nearest_grasp") -> None:
+        ca.Callback.__init__(self)
+        self.placed = placed
+        self.calls = 0
+        self.construct(name, {"enable_fd": False})
+
+    def get_n_in(self):
+        return 1
+
+    def get_n_out(self):
+        return 1
+
+    def get_sparsity_in(self, i):
+        return ca.Sparsity.dense(6, 1)
+
+    def get_sparsity_out(self, i):
+        return ca.Sparsity.dense(6, 1)
+
+    def eval(self, arg):
+        self.calls += 1
+        _, i = self.placed.nearest(np.array(arg[0]))
+        return [ca.DM(self.placed.points[i])]
+
+    def has_jacobian(self):
+        return True
+
+    def get_jacobian(self, name, inames, onames, opts):
+        e = ca.MX.sym("e", 6)
+        out = ca.MX.sym("e_map", 6)
+        return ca.Function(name, [e, out], [ca.MX(6, 6)], inames, onames)
+
+
+@dataclass
+class MapTarget(CostTerm):
+    """Terminal pull to the nearest grasp of a task map: C_map [m²].
+
+    ``map_path`` is the map file, ``map_object`` the object it was learned for
+    (its meta must say so), ``scene_object`` the problem's object it is placed
+    on. ``tolerance_m``: the largest embedded distance to the map that still
+    counts as "on the map".
+    """
+
+    map_path: str = ""
+    map_object: str = ""
+    scene_object: str = ""
+    axis_weight: float = 0.01  # w_a [m²]
+    tolerance_m: float = 0.01
+    name: str = "task_map"
+    weight: float = 1e5
+
+    def load(self, hand_name: str) -> TaskMap:
+        task_map = load_map(self.map_path)
+        meta = task_map.meta
+        if meta["object"] != self.map_object:
+            raise MapError(f"{self.map_path} is a map of \"{meta['object']}\", but the problem "
+                           f"needs one of \"{self.map_object}\"; learn it with "
+                           f"`reachgrasp learn-map {self.map_object}`")
+        if meta["hand"] != hand_name:
+            raise MapError(f"{self.map_path} was learned for hand \"{meta['hand']}\", but the "
+                           f"problem's hand is \"{hand_name}\"")
+        return task_map
+
+    def trajectory(self, ctx, Q, X):
+        if ctx.map_target is None:
+            raise ProblemError("MapTarget needs the graph's map target parameter")
+        return ca.sumsqr(ctx.hand_embedding(Q[:, -1]) - ctx.map_target)

@@ -1,0 +1,62 @@
+"""The paper's second scenario: grasping a basket by its handle at three placements.
+
+The basket (the ``basket`` arrangement the grasp evaluator simulates) stands
+on a table in front of the G1, its handle spanning left to right. The task
+map of the handle lets the optimiser choose where to grasp it; the three
+``placement``s move the basket from the robot's right to its left (paper
+Figs. 8–9).
+"""
+
+from pathlib import Path
+
+import numpy as np
+
+from casadi_reachgrasp import (Collision, FinalHandVelocity, JointLimits, JointRange, PathLength,
+                               ReachProblem)
+from casadi_reachgrasp.map_cost import MapTarget
+from casadi_reachgrasp.scene import arrangement
+
+MAPS = Path(__file__).resolve().parent.parent / "maps"
+PLACEMENTS = {0: (0.36, -0.30), 1: (0.38, -0.12), 2: (0.36, 0.06)}  # basket floor centre (x, y) [m]
+
+DEFAULTS = dict(
+    robot="g1_with_hands",
+    placement=0,
+    steps=100,
+    attractors=12,
+    table_height=0.40,  # [m]
+    yaw=float(np.pi / 2),  # the handle's arc spans the robot's y direction
+    map="",  # default maps/basket_<hand>.npz
+    w_joint_limits=1.0,
+    w_joint_range=1e4,
+    w_collision=1e4,
+    w_path=1e-3,
+    w_velocity=1e-3,
+    w_map=1e3,
+    margin_m=0.03,
+)
+
+
+def make_problem(**overrides) -> ReachProblem:
+    unknown = set(overrides) - set(DEFAULTS)
+    if unknown:
+        raise ValueError(f"unknown overrides {sorted(unknown)}; valid keys are: {sorted(DEFAULTS)}")
+    o = {**DEFAULTS, **overrides}
+    if o["placement"] not in PLACEMENTS:
+        raise ValueError(f"placement must be one of {sorted(PLACEMENTS)}; got {o['placement']}")
+    problem = ReachProblem(o["robot"], steps=o["steps"], attractors=o["attractors"],
+                           name=f"basket_placement{o['placement']}")
+    x, y = PLACEMENTS[o["placement"]]
+    basket, fixtures = arrangement("basket").placed((x, y, o["table_height"]), o["yaw"])
+    for fixture in fixtures:
+        problem.add_object(fixture)
+    problem.add_object(basket, grasp=True)
+    problem.add_cost(JointLimits(weight=o["w_joint_limits"]))
+    problem.add_cost(JointRange(weight=o["w_joint_range"]))
+    problem.add_cost(Collision(weight=o["w_collision"], margin_m=o["margin_m"]))
+    problem.add_cost(PathLength(weight=o["w_path"]))
+    problem.add_cost(FinalHandVelocity(weight=o["w_velocity"]))
+    hand = f"{problem.robot.name}_{problem.robot.active_hand}"
+    problem.add_cost(MapTarget(map_path=o["map"] or str(MAPS / f"basket_{hand}.npz"),
+                               map_object="basket", scene_object=basket.name, weight=o["w_map"]))
+    return problem

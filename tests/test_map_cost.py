@@ -1,0 +1,105 @@
+"""The task-map cost: exact nearest neighbour, its gradient, placement and bad maps."""
+
+import json
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from casadi_reachgrasp import solve
+from casadi_reachgrasp.map_cost import NearestGrasp, PlacedMap
+from casadi_reachgrasp.task_map import MapError, TaskMap
+from casadi_reachgrasp.scene import rotation_z
+
+
+def random_map(n, seed=0):
+    rng = np.random.default_rng(seed)
+    q = rng.normal(size=(n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    meta = {"object": "cylinder", "hand": "g1_with_hands_right", "method": "rrt", "seed": 0,
+            "evaluations": n, "date": "2026-12-14"}
+    return TaskMap(rng.uniform(-0.2, 0.2, (n, 3)), q, np.ones(n), -np.ones(n, int), meta)
+
+
+def test_callback_returns_the_true_nearest_neighbour_under_the_metric():
+    w_a = 0.01
+    placed = PlacedMap(random_map(300), np.array([0.4, -0.1, 0.5]), rotation_z(0.7),
+                       np.array([0.0, 0.0, 1.0]), w_a)
+    nearest = NearestGrasp(placed)
+    rng = np.random.default_rng(1)
+    for _ in range(50):
+        p = np.array([0.4, -0.1, 0.5]) + rng.uniform(-0.25, 0.25, 3)
+        a = rng.normal(size=3)
+        a /= np.linalg.norm(a)
+        e = np.concatenate([p, np.sqrt(w_a) * a])
+        # Brute force in the cost's own metric: ‖p − p_i‖² + w_a ‖a − a_i‖².
+        d2 = np.sum((placed.positions - p) ** 2, axis=1) + w_a * np.sum((placed.axes - a) ** 2, axis=1)
+        i = int(np.argmin(d2))
+        np.testing.assert_allclose(np.array(nearest(e)).ravel(), placed.points[i], atol=1e-15)
+
+
+def test_map_cost_gradient_matches_finite_differences(cylinder_problem_module):
+    graph = cylinder_problem_module.make_problem(goal="map", steps=40, attractors=6).build()
+    rng = np.random.default_rng(4)
+    h = 1e-6
+    checked = 0
+    for _ in range(6):
+        A = graph.x0 + rng.normal(0, 0.01, graph.x0.shape)
+        # Away from Voronoi boundaries: the nearest grasp must not change within ±h.
+        e = np.array(graph._final_embedding(A)).ravel()
+        d = np.sort(graph.placed_map.tree.query(e, k=2)[0])
+        if d[1] - d[0] < 1e-4:
+            continue
+        _, g, _, _ = graph.cost_grad(A)
+        g = np.array(g)
+        g_fd = np.zeros_like(A)
+        for idx in np.ndindex(*A.shape):
+            E = np.zeros_like(A)
+            E[idx] = h
+            g_fd[idx] = (float(graph.cost(A + E)) - float(graph.cost(A - E))) / (2 * h)
+        assert np.linalg.norm(g - g_fd) / np.linalg.norm(g_fd) < 1e-5
+        checked += 1
+    assert checked >= 2
+
+
+def test_a_map_at_a_moved_object_moves_the_chosen_grasp(cylinder_problem_module):
+    here = cylinder_problem_module.make_problem(goal="map").build()
+    moved = cylinder_problem_module.make_problem(goal="map", stick_y=-0.05).build()
+    np.testing.assert_allclose(moved.placed_map.positions - here.placed_map.positions,
+                               np.tile([0.0, 0.10, 0.0], (len(here.placed_map.positions), 1)),
+                               atol=1e-12)
+    s_here, s_moved = solve(here, "rprop", max_iter=40), solve(moved, "rprop", max_iter=40)
+    for s in (s_here, s_moved):
+        assert s.converged, s.reason
+        assert s.grasp["map_distance_m"] <= 0.01
+    shift = np.array(s_moved.grasp["object_position"]) - np.array(s_here.grasp["object_position"])
+    np.testing.assert_allclose(shift, [0.0, 0.10, 0.0], atol=1e-12)
+    hand_shift = s_moved.hand[:3, -1] - s_here.hand[:3, -1]
+    assert hand_shift[1] > 0.05  # the hand followed the map
+
+
+def write_map(path, task_map):
+    return task_map.save(path)
+
+
+def test_map_of_another_object_or_hand_is_rejected(cylinder_problem_module, tmp_path):
+    m = random_map(10)
+    m.meta["object"] = "basket"
+    path = write_map(tmp_path / "basket.npz", m)
+    with pytest.raises(MapError, match='map of "basket"'):
+        cylinder_problem_module.make_problem(goal="map", map=str(path)).build()
+    m = random_map(10)
+    m.meta["hand"] = "talos_right"
+    path = write_map(tmp_path / "talos.npz", m)
+    with pytest.raises(MapError, match="talos_right"):
+        cylinder_problem_module.make_problem(goal="map", map=str(path)).build()
+
+
+def test_empty_map_is_rejected(cylinder_problem_module, tmp_path):
+    meta = {"object": "cylinder", "hand": "g1_with_hands_right", "method": "rrt", "seed": 0,
+            "evaluations": 0, "date": "2026-12-14"}
+    path = tmp_path / "empty.npz"
+    np.savez(path, positions=np.zeros((0, 3)), quaternions=np.zeros((0, 4)), quality=np.zeros(0),
+             parent=np.zeros(0, int), meta=np.array(json.dumps(meta)))
+    with pytest.raises(MapError, match="no grasps"):
+        cylinder_problem_module.make_problem(goal="map", map=str(path)).build()
