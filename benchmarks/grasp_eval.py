@@ -46,7 +46,7 @@ def main() -> None:
     print(f"the RRT needs {grid_per / rrt_per:.1f}x fewer evaluations per valid grasp; "
           f"{100 * cov:.0f}% of the grid's valid grasps lie within eps = {args.step} of an RRT node")
     span = np.ptp(rrt.task_map.params, axis=0) / fam.span
-    print(f"RRT spread over the box (share of each parameter's range): "
+    print("RRT spread over the box (share of each parameter's range): "
           + ", ".join(f"{n} {100 * s:.0f}%" for n, s in zip(("u", "psi", "d", "beta"), span)))
 
 

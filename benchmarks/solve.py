@@ -1,10 +1,13 @@
-"""Solve benchmark: cylinder_table (exact target) under RPROP and IPOPT.
+"""Solve benchmark: the reference problems under RPROP and IPOPT.
 
     python benchmarks/solve.py [--repeats N] [--no-compile]
 
-Prints, per solver: the graph build time (first run: build + C compile into an
-empty cache; cached: build + loading the compiled library), the median solve
-time over N runs, iterations, convergence and the final cost terms.
+For cylinder_table with its exact target, cylinder_table with its task map
+and the basket (placement 1), prints: the graph build time (first run: build
++ C compile into an empty cache; cached: build + loading the compiled
+library), per solver the median solve time over N runs, iterations,
+convergence and the final cost terms, and for map problems the time of one
+nearest-grasp Callback call.
 """
 
 from __future__ import annotations
@@ -15,8 +18,12 @@ import statistics
 import tempfile
 import time
 
+import numpy as np
+
 from casadi_reachgrasp import solve
 from casadi_reachgrasp.cli import load_problem_module
+
+CASES = [("cylinder_table", {}), ("cylinder_table", {"goal": "map"}), ("basket", {"placement": 1})]
 
 
 def main() -> None:
@@ -24,30 +31,44 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--no-compile", action="store_true", help="run on CasADi's virtual machine")
     args = parser.parse_args()
-    make_problem = load_problem_module("cylinder_table").make_problem
     compile_ = not args.no_compile
 
     with tempfile.TemporaryDirectory() as cache:
         os.environ["REACHGRASP_CACHE"] = cache  # an empty cache: the first build compiles
-        t = time.perf_counter()
-        first = make_problem().build(compile=compile_)
-        first_s = time.perf_counter() - t
-        t = time.perf_counter()
-        graph = make_problem().build(compile=compile_)
-        cached_s = time.perf_counter() - t
-        mode = "compiled C" if graph.compiled else "CasADi VM"
-        print(f"cylinder_table, exact target, {mode}")
-        print(f"build: first run {first_s:.1f} s (of which C compile {first.compile_s:.1f} s), "
-              f"cached {cached_s:.2f} s (of which loading the library {graph.compile_s:.2f} s)")
-        for solver in ("rprop", "ipopt"):
-            times, solution = [], None
-            for _ in range(args.repeats):
-                solution = solve(graph, solver)
-                times.append(solution.timings["solve_s"])
-            terms = ", ".join(f"{k}={v:.4g}" for k, v in solution.terms.items())
-            print(f"{solver:6s} median solve {statistics.median(times):.3f} s over {args.repeats} runs, "
-                  f"{solution.iterations} iterations, converged={solution.converged}")
-            print(f"       final cost {solution.cost:.5g}: {terms}")
+        for name, overrides in CASES:
+            make_problem = load_problem_module(name).make_problem
+            t = time.perf_counter()
+            first = make_problem(**overrides).build(compile=compile_)
+            first_s = time.perf_counter() - t
+            t = time.perf_counter()
+            graph = make_problem(**overrides).build(compile=compile_)
+            cached_s = time.perf_counter() - t
+            mode = "compiled C" if graph.compiled else "CasADi VM"
+            print(f"{name} {overrides or ''} ({mode})")
+            print(f"  build: first run {first_s:.1f} s (of which C compile {first.compile_s:.1f} s), "
+                  f"cached {cached_s:.2f} s")
+            if graph.placed_map is not None:
+                rng = np.random.default_rng(0)
+                es = graph.placed_map.points[rng.integers(len(graph.placed_map.points), size=2000)]
+                es = es + rng.normal(0, 0.02, es.shape)
+                t = time.perf_counter()
+                for e in es:
+                    graph.nearest(e)
+                print(f"  nearest-grasp Callback: {1e6 * (time.perf_counter() - t) / len(es):.1f} µs "
+                      f"per call ({len(graph.placed_map.points)} map grasps)")
+            for solver in ("rprop", "ipopt"):
+                times, solution = [], None
+                for _ in range(args.repeats):
+                    solution = solve(graph, solver)
+                    times.append(solution.timings["solve_s"])
+                terms = ", ".join(f"{k}={v:.4g}" for k, v in solution.terms.items())
+                print(f"  {solver:6s} median solve {statistics.median(times):.3f} s over {args.repeats} "
+                      f"runs, {solution.iterations} iterations, converged={solution.converged}")
+                print(f"         final cost {solution.cost:.5g}: {terms}")
+                if solution.grasp:
+                    g = solution.grasp
+                    print(f"         grasp {g['map_index']} at {np.round(g['map_grasp_position_in_object'], 3).tolist()} "
+                          f"(object frame), {1000 * g['map_distance_m']:.1f} mm from the hand")
 
 
 if __name__ == "__main__":

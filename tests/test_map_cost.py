@@ -2,7 +2,6 @@
 
 import json
 
-import casadi as ca
 import numpy as np
 import pytest
 

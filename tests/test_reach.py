@@ -88,7 +88,7 @@ def test_cost_gradient_matches_central_differences(cylinder_problem_module):
     h = 1e-6
     for _ in range(2):
         A = graph.x0 + rng.normal(0, 0.01, graph.x0.shape)
-        _, g, _ = graph.cost_grad(A)
+        _, g, _, _ = graph.cost_grad(A)
         g = np.array(g)
         g_fd = np.zeros_like(A)
         for idx in np.ndindex(*A.shape):
@@ -111,8 +111,8 @@ def test_zero_weight_equals_removed_term(g1):
 
     zero, removed = problem(0.0), problem(None)
     A = zero.x0 + 0.02
-    C0, g0, _ = zero.cost_grad(A)
-    C1, g1_, _ = removed.cost_grad(A)
+    C0, g0, _, _ = zero.cost_grad(A)
+    C1, g1_, _, _ = removed.cost_grad(A)
     assert float(C0) == pytest.approx(float(C1), rel=1e-12)
     np.testing.assert_allclose(np.array(g0), np.array(g1_), rtol=1e-12, atol=1e-15)
     assert zero.term_values(A).values["collision"] > 0  # the term is there, just unweighted
