@@ -28,6 +28,15 @@ from .exceptions import ReachGraspError
 REQUIRED_META = ("object", "hand", "method", "seed", "evaluations", "date")
 
 
+def maps_dir() -> Path:
+    """The committed maps: ``maps/`` of the repository, installed as ``casadi_reachgrasp.maps``."""
+    try:
+        from . import maps
+    except ImportError:  # a source checkout: the package's sibling folder
+        return Path(__file__).resolve().parent.parent / "maps"
+    return Path(maps.__file__).parent
+
+
 class MapError(ReachGraspError, ValueError):
     """A map file that is missing, malformed or inconsistent."""
 

@@ -7,16 +7,15 @@ map of the handle lets the optimiser choose where to grasp it; the three
 Figs. 8–9).
 """
 
-from pathlib import Path
-
 import numpy as np
 
 from casadi_reachgrasp import (Collision, FinalHandVelocity, JointLimits, JointRange, PathLength,
                                ReachProblem)
 from casadi_reachgrasp.map_cost import MapTarget
 from casadi_reachgrasp.scene import arrangement
+from casadi_reachgrasp.task_map import maps_dir
 
-MAPS = Path(__file__).resolve().parent.parent / "maps"
+MAPS = maps_dir()
 PLACEMENTS = {0: (0.36, -0.30), 1: (0.38, -0.12), 2: (0.36, 0.06)}  # basket floor centre (x, y) [m]
 
 DEFAULTS = dict(

@@ -8,14 +8,13 @@ stick's centre; ``goal="map"`` lets the optimiser choose among the stick's
 learned grasps (paper Fig. 7).
 """
 
-from pathlib import Path
-
 from casadi_reachgrasp import (Collision, ExactTarget, FinalHandVelocity, JointLimits, JointRange,
                                PathLength, ReachProblem)
 from casadi_reachgrasp.map_cost import MapTarget
 from casadi_reachgrasp.scene import arrangement
+from casadi_reachgrasp.task_map import maps_dir
 
-MAPS = Path(__file__).resolve().parent.parent / "maps"
+MAPS = maps_dir()
 
 DEFAULTS = dict(
     robot="g1_with_hands",
