@@ -27,13 +27,39 @@ import numpy as np
 
 from .collision import CollisionModel, fit_robot_capsules
 from .controller import ControllerConfig, WholeBodyController
-from .costs import BuildContext, Collision, CostStack, CostTerm, ExactTarget, default_collision_pairs
-from .map_cost import MapTarget, NearestGrasp, PlacedMap
+from .costs import (
+    BuildContext,
+    Collision,
+    CostStack,
+    CostTerm,
+    ExactTarget,
+    default_collision_pairs,
+)
 from .exceptions import ProblemError, ReachGraspError
 from .kinematics import KinematicTree
+from .map_cost import MapTarget, NearestGrasp, PlacedMap
 from .robot import Robot, load_robot
 from .rollout import AttractorConfig, Rollout
 from .scene import Scene, SceneObject
+
+
+def with_overrides(defaults: dict, overrides: dict) -> dict:
+    """``defaults`` updated by ``overrides``; an unknown key raises, listing the valid ones."""
+    unknown = set(overrides) - set(defaults)
+    if unknown:
+        raise ValueError(f"unknown overrides {sorted(unknown)}; valid keys are: {sorted(defaults)}")
+    return {**defaults, **overrides}
+
+
+def add_motion_costs(problem: "ReachProblem", o: dict) -> None:
+    """The reference problems' motion terms, weighted by ``o``'s ``w_*`` and ``margin_m`` keys."""
+    from .costs import FinalHandVelocity, JointLimits, JointRange, PathLength
+
+    problem.add_cost(JointLimits(weight=o["w_joint_limits"]))
+    problem.add_cost(JointRange(weight=o["w_joint_range"]))
+    problem.add_cost(Collision(weight=o["w_collision"], margin_m=o["margin_m"]))
+    problem.add_cost(PathLength(weight=o["w_path"]))
+    problem.add_cost(FinalHandVelocity(weight=o["w_velocity"]))
 
 
 class ReachProblem:

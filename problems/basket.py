@@ -9,9 +9,9 @@ Figs. 8–9).
 
 import numpy as np
 
-from casadi_reachgrasp import (Collision, FinalHandVelocity, JointLimits, JointRange, PathLength,
-                               ReachProblem)
+from casadi_reachgrasp import ReachProblem
 from casadi_reachgrasp.map_cost import MapTarget
+from casadi_reachgrasp.problem import add_motion_costs, with_overrides
 from casadi_reachgrasp.scene import arrangement
 from casadi_reachgrasp.task_map import maps_dir
 
@@ -37,10 +37,7 @@ DEFAULTS = dict(
 
 
 def make_problem(**overrides) -> ReachProblem:
-    unknown = set(overrides) - set(DEFAULTS)
-    if unknown:
-        raise ValueError(f"unknown overrides {sorted(unknown)}; valid keys are: {sorted(DEFAULTS)}")
-    o = {**DEFAULTS, **overrides}
+    o = with_overrides(DEFAULTS, overrides)
     if o["placement"] not in PLACEMENTS:
         raise ValueError(f"placement must be one of {sorted(PLACEMENTS)}; got {o['placement']}")
     problem = ReachProblem(o["robot"], steps=o["steps"], attractors=o["attractors"],
@@ -50,11 +47,7 @@ def make_problem(**overrides) -> ReachProblem:
     for fixture in fixtures:
         problem.add_object(fixture)
     problem.add_object(basket, grasp=True)
-    problem.add_cost(JointLimits(weight=o["w_joint_limits"]))
-    problem.add_cost(JointRange(weight=o["w_joint_range"]))
-    problem.add_cost(Collision(weight=o["w_collision"], margin_m=o["margin_m"]))
-    problem.add_cost(PathLength(weight=o["w_path"]))
-    problem.add_cost(FinalHandVelocity(weight=o["w_velocity"]))
+    add_motion_costs(problem, o)
     hand = f"{problem.robot.name}_{problem.robot.active_hand}"
     problem.add_cost(MapTarget(map_path=o["map"] or str(MAPS / f"basket_{hand}.npz"),
                                map_object="basket", scene_object=basket.name, weight=o["w_map"]))

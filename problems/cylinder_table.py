@@ -8,9 +8,9 @@ stick's centre; ``goal="map"`` lets the optimiser choose among the stick's
 learned grasps (paper Fig. 7).
 """
 
-from casadi_reachgrasp import (Collision, ExactTarget, FinalHandVelocity, JointLimits, JointRange,
-                               PathLength, ReachProblem)
+from casadi_reachgrasp import ExactTarget, ReachProblem
 from casadi_reachgrasp.map_cost import MapTarget
+from casadi_reachgrasp.problem import add_motion_costs, with_overrides
 from casadi_reachgrasp.scene import arrangement
 from casadi_reachgrasp.task_map import maps_dir
 
@@ -39,10 +39,7 @@ DEFAULTS = dict(
 
 
 def make_problem(**overrides) -> ReachProblem:
-    unknown = set(overrides) - set(DEFAULTS)
-    if unknown:
-        raise ValueError(f"unknown overrides {sorted(unknown)}; valid keys are: {sorted(DEFAULTS)}")
-    o = {**DEFAULTS, **overrides}
+    o = with_overrides(DEFAULTS, overrides)
     problem = ReachProblem(o["robot"], steps=o["steps"], attractors=o["attractors"],
                            name="cylinder_table")
     stick, fixtures = arrangement("cylinder").placed(
@@ -50,11 +47,7 @@ def make_problem(**overrides) -> ReachProblem:
     for fixture in fixtures:
         problem.add_object(fixture)
     problem.add_object(stick, grasp=True)
-    problem.add_cost(JointLimits(weight=o["w_joint_limits"]))
-    problem.add_cost(JointRange(weight=o["w_joint_range"]))
-    problem.add_cost(Collision(weight=o["w_collision"], margin_m=o["margin_m"]))
-    problem.add_cost(PathLength(weight=o["w_path"]))
-    problem.add_cost(FinalHandVelocity(weight=o["w_velocity"]))
+    add_motion_costs(problem, o)
     if o["goal"] == "exact":
         target = stick.p + stick.R @ [o["target_dx"], 0.0, 0.0]
         problem.add_cost(ExactTarget(position=tuple(target), axis=tuple(stick.axis),

@@ -29,6 +29,16 @@ def g1_rollout(g1_controller):
     return Rollout(g1_controller)
 
 
+def central_difference(cost, A, h=1e-6):
+    """∂cost/∂A by central differences, entry by entry."""
+    g = np.zeros_like(A)
+    for idx in np.ndindex(*A.shape):
+        E = np.zeros_like(A)
+        E[idx] = h
+        g[idx] = (float(cost(A + E)) - float(cost(A - E))) / (2 * h)
+    return g
+
+
 def random_configurations(robot, n, seed):
     """n configurations with joints uniform within limits and a random base pose."""
     rng = np.random.default_rng(seed)

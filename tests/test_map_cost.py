@@ -4,11 +4,12 @@ import json
 
 import numpy as np
 import pytest
+from conftest import central_difference
 
 from casadi_reachgrasp import solve
 from casadi_reachgrasp.map_cost import NearestGrasp, PlacedMap
-from casadi_reachgrasp.task_map import MapError, TaskMap
 from casadi_reachgrasp.scene import rotation_z
+from casadi_reachgrasp.task_map import MapError, TaskMap
 
 
 def random_map(n, seed=0):
@@ -51,11 +52,7 @@ def test_map_cost_gradient_matches_finite_differences(cylinder_problem_module):
             continue
         _, g, _, _ = graph.cost_grad(A)
         g = np.array(g)
-        g_fd = np.zeros_like(A)
-        for idx in np.ndindex(*A.shape):
-            E = np.zeros_like(A)
-            E[idx] = h
-            g_fd[idx] = (float(graph.cost(A + E)) - float(graph.cost(A - E))) / (2 * h)
+        g_fd = central_difference(graph.cost, A, h)
         assert np.linalg.norm(g - g_fd) / np.linalg.norm(g_fd) < 1e-5
         checked += 1
     assert checked >= 2

@@ -5,10 +5,11 @@ import json
 import numpy as np
 import pinocchio as pin
 import pytest
+from conftest import central_difference
 
 from casadi_reachgrasp import Collision, JointLimits, ReachProblem, Table, solve
-from casadi_reachgrasp.export import read_trajectory, write_solution
 from casadi_reachgrasp.exceptions import UnknownNameError
+from casadi_reachgrasp.export import read_trajectory, write_solution
 
 SOLVERS = ["rprop", "ipopt"]
 
@@ -90,11 +91,7 @@ def test_cost_gradient_matches_central_differences(cylinder_problem_module):
         A = graph.x0 + rng.normal(0, 0.01, graph.x0.shape)
         _, g, _, _ = graph.cost_grad(A)
         g = np.array(g)
-        g_fd = np.zeros_like(A)
-        for idx in np.ndindex(*A.shape):
-            E = np.zeros_like(A)
-            E[idx] = h
-            g_fd[idx] = (float(graph.cost(A + E)) - float(graph.cost(A - E))) / (2 * h)
+        g_fd = central_difference(graph.cost, A, h)
         assert np.linalg.norm(g - g_fd) / np.linalg.norm(g_fd) < 1e-5
 
 
