@@ -268,7 +268,7 @@ class Robot:
 def _srdf_configuration(model: pin.Model, srdf: Path, name: str) -> np.ndarray | None:
     pin.loadReferenceConfigurations(model, str(srdf), False)
     configs = model.referenceConfigurations
-    return np.array(configs[name]) if configs.__contains__(name) else None
+    return np.array(configs[name]) if name in configs else None
 
 
 def load_robot(
