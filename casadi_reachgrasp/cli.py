@@ -117,6 +117,8 @@ def cmd_solve(args: argparse.Namespace) -> int:
 
     if args.solver not in SOLVERS:
         raise UnknownNameError("solver", args.solver, SOLVERS)
+    if args.check and not args.csv:
+        raise ProblemError("--check needs --csv PATH: the check reads the exported trajectory")
     for out in (args.csv, args.plot):  # fail before the work, not after
         if out:
             check_writable(out)
@@ -163,7 +165,11 @@ def cmd_solve(args: argparse.Namespace) -> int:
         posture = Path(args.plot).with_name(Path(args.plot).stem + "_posture.png")
         plot_posture(graph, [(f"{args.solver}: final posture", solution)], posture, title=problem.name)
         print(f"wrote {args.plot} and {posture}")
-    return EXIT_OK if solution.converged else EXIT_FAILED
+    code = EXIT_OK if solution.converged else EXIT_FAILED
+    if args.check:
+        args.trajectory = args.csv
+        code = max(code, cmd_check(args))
+    return code
 
 
 def cmd_learn_map(args: argparse.Namespace) -> int:
@@ -226,6 +232,15 @@ def cmd_plot_map(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_check(args: argparse.Namespace) -> int:
+    from .check import check_solution
+
+    verdicts = check_solution(args.trajectory)
+    for v in verdicts:
+        print(f"{'PASS' if v.passed else 'FAIL'} {v.name}: {v.detail}", flush=True)
+    return EXIT_OK if all(v.passed for v in verdicts) else EXIT_FAILED
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="reachgrasp",
@@ -252,8 +267,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help="compile the cost and gradient to C first (one-time cost, then cached)")
     p.add_argument("--hard-collisions", action="store_true",
                    help="with ipopt: every SSV distance >= 0 as a hard constraint")
+    p.add_argument("--check", action="store_true",
+                   help="then run `reachgrasp check` on the exported CSV (needs --csv)")
     p.add_argument("--quiet", action="store_true", help="no per-iteration progress")
     p.set_defaults(func=cmd_solve)
+
+    p = sub.add_parser(
+        "check", help="check an exported solution in Bullet and against the URDF meshes",
+        description="Independent checks of a trajectory: (a) the final grasp replayed in the "
+                    "Bullet evaluator, (b) the URDF collision meshes against the scene at every "
+                    "step, (c) joint limits and feet / centre-of-mass drift. Exits 1 if one fails.")
+    p.add_argument("trajectory", help="a CSV written by `reachgrasp solve --csv` (with its .json)")
+    p.set_defaults(func=cmd_check)
 
     p = sub.add_parser(
         "learn-map", help="learn a task map of valid grasps in Bullet",

@@ -89,6 +89,8 @@ def write_solution(path: str | os.PathLike, solution, graph, problem_name: str) 
         "min_ssv_distance_m": solution.min_distance_m,
         "solver_stats": solution.solver_stats,
         "grasp": solution.grasp,
+        "scene": problem.arrangement,
+        "hand_side": robot.active_hand,
         "hand_history": solution.hand_history,
     }
     atomic_write(path, csv_text)

@@ -93,6 +93,7 @@ class ReachProblem:
         self.scene = Scene()
         self.costs = CostStack()
         self.target_object: str | None = None
+        self.arrangement: dict | None = None  # which reference arrangement, placed where
         self.q0 = self.robot.q_default.copy() if q0 is None else np.asarray(q0, dtype=float)
         if self.q0.shape != (self.robot.nq,):
             raise ProblemError(f"q0 must have {self.robot.nq} entries: {self.robot.names}")
@@ -106,6 +107,20 @@ class ReachProblem:
         self.scene.add(obj)
         if grasp:
             self.target_object = obj.name
+        return obj
+
+    def add_arrangement(self, name: str, position: tuple[float, float, float],
+                        yaw: float = 0.0) -> SceneObject:
+        """Place a reference object arrangement (``cylinder``, ``basket``): its
+        fixtures, and the object as the one to grasp. Returns the object."""
+        from .scene import arrangement
+
+        obj, fixtures = arrangement(name).placed(tuple(position), yaw)
+        for fixture in fixtures:
+            self.add_object(fixture)
+        self.add_object(obj, grasp=True)
+        self.arrangement = {"arrangement": name, "position": [float(v) for v in position],
+                            "yaw": float(yaw)}
         return obj
 
     def add_cost(self, term: CostTerm) -> CostTerm:

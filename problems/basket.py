@@ -12,7 +12,6 @@ import numpy as np
 from casadi_reachgrasp import ReachProblem
 from casadi_reachgrasp.map_cost import MapTarget
 from casadi_reachgrasp.problem import add_motion_costs, with_overrides
-from casadi_reachgrasp.scene import arrangement
 from casadi_reachgrasp.task_map import maps_dir
 
 MAPS = maps_dir()
@@ -43,10 +42,7 @@ def make_problem(**overrides) -> ReachProblem:
     problem = ReachProblem(o["robot"], steps=o["steps"], attractors=o["attractors"],
                            name=f"basket_placement{o['placement']}")
     x, y = PLACEMENTS[o["placement"]]
-    basket, fixtures = arrangement("basket").placed((x, y, o["table_height"]), o["yaw"])
-    for fixture in fixtures:
-        problem.add_object(fixture)
-    problem.add_object(basket, grasp=True)
+    basket = problem.add_arrangement("basket", (x, y, o["table_height"]), o["yaw"])
     add_motion_costs(problem, o)
     hand = f"{problem.robot.name}_{problem.robot.active_hand}"
     problem.add_cost(MapTarget(map_path=o["map"] or str(MAPS / f"basket_{hand}.npz"),

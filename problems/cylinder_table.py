@@ -11,7 +11,6 @@ learned grasps (paper Fig. 7).
 from casadi_reachgrasp import ExactTarget, ReachProblem
 from casadi_reachgrasp.map_cost import MapTarget
 from casadi_reachgrasp.problem import add_motion_costs, with_overrides
-from casadi_reachgrasp.scene import arrangement
 from casadi_reachgrasp.task_map import maps_dir
 
 MAPS = maps_dir()
@@ -42,11 +41,8 @@ def make_problem(**overrides) -> ReachProblem:
     o = with_overrides(DEFAULTS, overrides)
     problem = ReachProblem(o["robot"], steps=o["steps"], attractors=o["attractors"],
                            name="cylinder_table")
-    stick, fixtures = arrangement("cylinder").placed(
-        (o["stick_x"], o["stick_y"], o["stick_z"]), o["stick_yaw"])
-    for fixture in fixtures:
-        problem.add_object(fixture)
-    problem.add_object(stick, grasp=True)
+    stick = problem.add_arrangement("cylinder", (o["stick_x"], o["stick_y"], o["stick_z"]),
+                                    o["stick_yaw"])
     add_motion_costs(problem, o)
     if o["goal"] == "exact":
         target = stick.p + stick.R @ [o["target_dx"], 0.0, 0.0]

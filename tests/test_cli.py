@@ -101,3 +101,24 @@ def test_map_info_on_a_broken_file(capsys, tmp_path):
     bad.write_bytes(b"not a zip")
     code, _, err = run(capsys, "map-info", str(bad))
     assert code == EXIT_BAD_INPUT and "not a readable" in err
+
+
+def test_check_passes_a_map_solution_and_flags_a_broken_one(capsys, tmp_path):
+    csv = tmp_path / "map.csv"
+    code, out, _ = run(capsys, "solve", "cylinder_table", "--set", "goal=map", "--quiet",
+                       "--csv", str(csv), "--check")
+    assert code == 0, out
+    for name in ("grasp", "collisions", "robot"):
+        assert f"PASS {name}" in out
+    assert "Bullet replay" in out and "URDF meshes" in out
+    # Push the right elbow past its limit in the last row: the robot check must fail.
+    lines = csv.read_text().splitlines()
+    header = lines[0].split(",")
+    col = header.index("right_elbow_joint")
+    row = lines[-1].split(",")
+    row[col] = "9.0"
+    lines[-1] = ",".join(row)
+    csv.write_text("\n".join(lines) + "\n")
+    code, out, _ = run(capsys, "check", str(csv))
+    assert code == EXIT_FAILED
+    assert "FAIL robot" in out and "right_elbow_joint" in out

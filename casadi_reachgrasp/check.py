@@ -1,0 +1,164 @@
+"""Independent checks of an exported solution (``reachgrasp check TRAJ.csv``).
+
+They use neither the optimiser's model nor its costs:
+
+- **grasp**: the final hand pose relative to the object is replayed in the
+  Bullet grasp evaluator, which must succeed;
+- **collisions**: the robot's real collision meshes from the URDF (Pinocchio's
+  geometry model, with the locked fingers at their preshape) against the
+  scene's primitives, at every step: minimum distance, and any contact with
+  link names and time;
+- **robot**: joint limits, and the drift of the feet and the centre of mass.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .exceptions import ProblemError
+from .export import read_trajectory, sidecar_path
+from .robot import load_robot
+
+
+@dataclass
+class Verdict:
+    name: str
+    passed: bool
+    detail: str
+
+
+def _scene_from_meta(meta: dict):
+    from .scene import arrangement
+
+    grasp = meta.get("grasp") or {}
+    scene = meta.get("scene")
+    if not scene:
+        raise ProblemError("the sidecar has no scene; export the solution with this version")
+    arr = arrangement(scene["arrangement"])
+    obj, fixtures = arr.placed(tuple(scene["position"]), scene["yaw"], scene.get("prefix", ""))
+    return arr, obj, fixtures, grasp
+
+
+def check_grasp(meta: dict) -> Verdict:
+    from .grasp_eval import GraspEvaluator, load_hand
+
+    arr, obj, _, grasp = _scene_from_meta(meta)
+    if not grasp:
+        return Verdict("grasp", True, "no task map: no grasp to replay (exact target)")
+    evaluator = GraspEvaluator(arr, load_hand(meta["robot"], meta.get("hand_side", "right")))
+    try:
+        quality = evaluator.evaluate(np.array(grasp["hand_position_in_object"]),
+                                     np.array(grasp["hand_quaternion_in_object"]))
+    finally:
+        evaluator.close()
+    return Verdict("grasp", quality > 0,
+                   f"Bullet replay of the final hand pose: quality {quality:.3f}"
+                   + ("" if quality > 0 else " (the grasp fails)"))
+
+
+def check_collisions(robot, Q: np.ndarray, meta: dict, dt: float) -> Verdict:
+    import coal
+
+    _, obj, fixtures, _ = _scene_from_meta(meta)
+    full = robot.full_model
+    geom = pin.buildGeomFromUrdf(full, str(robot.urdf_path), pin.COLLISION,
+                                 package_dirs=robot.package_dirs)
+    n_robot = len(geom.geometryObjects)
+    hand_links = {f.name for f in full.frames if "hand" in f.name or "wrist_yaw" in f.name}
+    scene_ids = []
+    for body in [obj, *fixtures]:
+        for k, prim in enumerate(body.primitives()):
+            if prim.kind == "box":
+                shape = coal.Box(*prim.size)
+            elif prim.kind == "cylinder":
+                shape = coal.Cylinder(prim.size[0], prim.size[1])
+            else:
+                shape = coal.Capsule(prim.size[0], prim.size[1])
+            M = pin.SE3(body.R @ prim.rotation, body.p + body.R @ prim.position)
+            gid = geom.addGeometryObject(pin.GeometryObject(f"{body.name}_{k}", 0, 0, M, shape))
+            scene_ids.append((gid, body.name == obj.name))
+    for i in range(n_robot):
+        link = full.frames[geom.geometryObjects[i].parentFrame].name
+        for gid, is_target in scene_ids:
+            if is_target and link in hand_links:
+                continue  # the hand touches what it grasps
+            geom.addCollisionPair(pin.CollisionPair(i, gid))
+    data, gdata = full.createData(), geom.createData()
+    worst = (np.inf, "", 0)
+    contacts = []
+    for t, q in enumerate(Q.T):
+        q_full = _full_configuration(robot, q)
+        pin.computeDistances(full, data, geom, gdata, q_full)
+        for k, res in enumerate(gdata.distanceResults):
+            d = res.min_distance
+            pair = geom.collisionPairs[k]
+            if d < worst[0]:
+                worst = (d, f"{geom.geometryObjects[pair.first].name}–{geom.geometryObjects[pair.second].name}", t)
+            if d <= 0 and len(contacts) < 5:
+                contacts.append(f"{geom.geometryObjects[pair.first].name}–"
+                                f"{geom.geometryObjects[pair.second].name} at t = {t * dt:.2f} s")
+    d, pair, t = worst
+    detail = f"URDF meshes against the scene: minimum distance {1000 * d:.1f} mm ({pair}, t = {t * dt:.2f} s)"
+    if contacts:
+        detail += "; collisions: " + "; ".join(contacts)
+    return Verdict("collisions", not contacts, detail)
+
+
+def _full_configuration(robot, q: np.ndarray) -> np.ndarray:
+    full = robot.full_model
+    q_full = pin.neutral(full)
+    q_full[:7] = robot.to_pinocchio(q)[:7]
+    for name in robot.joint_names:
+        q_full[full.joints[full.getJointId(name)].idx_q] = q[robot.joint_index(name)]
+    for name, value in robot.spec.preshape.items():
+        q_full[full.joints[full.getJointId(name)].idx_q] = value
+    return q_full
+
+
+def check_robot(robot, Q: np.ndarray, dt: float, *, feet_tol_m: float = 1e-3,
+                com_tol_m: float = 1e-3) -> Verdict:
+    lo, hi = robot.lower[6:, None], robot.upper[6:, None]
+    over = np.maximum(Q[6:] - hi, lo - Q[6:])
+    problems = []
+    if (over > 1e-9).any():
+        j, t = np.unravel_index(int(np.argmax(over)), over.shape)
+        problems.append(f"{robot.joint_names[j]} {over[j, t]:.4f} rad past its limit at t = {t * dt:.2f} s")
+    model, data = robot.model, robot.model.createData()
+    feet0 = com0 = None
+    feet_drift = com_drift = 0.0
+    for q in Q.T:
+        q_pin = robot.to_pinocchio(q)
+        pin.framesForwardKinematics(model, data, q_pin)
+        feet = [data.oMf[model.getFrameId(f)].translation.copy() for f in robot.feet_frames]
+        com = pin.centerOfMass(model, data, q_pin)[:2]
+        feet0 = feet if feet0 is None else feet0
+        com0 = com if com0 is None else com0
+        feet_drift = max(feet_drift, *(np.linalg.norm(a - b) for a, b in zip(feet, feet0)))
+        com_drift = max(com_drift, float(np.linalg.norm(com - com0)))
+    if feet_drift > feet_tol_m:
+        problems.append(f"the feet drift more than {1000 * feet_tol_m:g} mm")
+    if com_drift > com_tol_m:
+        problems.append(f"the centre of mass drifts more than {1000 * com_tol_m:g} mm")
+    detail = (f"joint limits {'kept' if not (over > 1e-9).any() else 'violated'}; feet drift "
+              f"{1000 * feet_drift:.3f} mm; centre-of-mass drift {1000 * com_drift:.3f} mm")
+    return Verdict("robot", not problems, detail + ("; " + "; ".join(problems) if problems else ""))
+
+
+def check_solution(csv_path: str | Path) -> list[Verdict]:
+    """All three checks of an exported trajectory and its JSON sidecar."""
+    side = sidecar_path(csv_path)
+    if not Path(csv_path).is_file() or not side.is_file():
+        raise ProblemError(f"need {csv_path} and its sidecar {side}; export with `reachgrasp solve --csv`")
+    meta = json.loads(side.read_text())
+    robot = load_robot(meta["robot"])
+    header, data = read_trajectory(csv_path)
+    if header[1:1 + robot.nq] != robot.names:
+        raise ProblemError(f"{csv_path}: the columns do not match the joints of {meta['robot']}")
+    Q = data[:, 1:1 + robot.nq].T
+    dt = float(meta["dt_s"])
+    return [check_grasp(meta), check_collisions(robot, Q, meta, dt), check_robot(robot, Q, dt)]
