@@ -1,7 +1,5 @@
 """The reachgrasp command line: bad input gives a clear message and exit code 2."""
 
-import time
-
 import pytest
 
 from casadi_reachgrasp.cli import EXIT_BAD_INPUT, EXIT_FAILED, main
@@ -49,12 +47,10 @@ def test_unknown_solver_lists_valid_ones(capsys):
 
 
 def test_unwritable_csv_path_fails_before_solving(capsys, tmp_path):
-    start = time.perf_counter()
     code, out, err = run(capsys, "solve", "--csv", str(tmp_path / "missing" / "traj.csv"))
     assert code == EXIT_BAD_INPUT
     assert "does not exist" in err
-    assert "iter" not in out  # nothing was built or solved
-    assert time.perf_counter() - start < 2.0
+    assert out == ""  # nothing was built or solved: not even the problem line
 
 
 def test_unknown_set_key_lists_valid_keys(capsys):
