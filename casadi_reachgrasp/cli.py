@@ -151,7 +151,8 @@ def cmd_solve(args: argparse.Namespace) -> int:
     print(f"cost {solution.cost:.6g}; terms: "
           + ", ".join(f"{k}={v:.4g}" for k, v in solution.terms.items()))
     hand = solution.hand[:, -1]
-    print(f"final hand [x y z phi theta] = [{' '.join(f'{v:.4f}' for v in hand)}]")
+    print(f"final hand [{' '.join(graph.controller.task_names())}] = "
+          f"[{' '.join(f'{v:.4f}' for v in hand)}]")
     if solution.min_distance_m is not None:
         print(f"smallest SSV distance {1000 * solution.min_distance_m:.1f} mm ({solution.closest_pair})")
     print(f"solve time {solution.timings['solve_s']:.3f} s (build {solution.timings['build_s']:.2f} s)")

@@ -6,13 +6,14 @@
 followed (by default) by one chord-Newton correction q_{t+1} += J# e(q_{t+1})
 that reuses J# and removes the second-order task error left by the step.
 
-J stacks every controlled task row: the driven hand task (position and
-grasp-axis polar angles, 5 rows), both feet's 6-D poses and the centre of mass
+J stacks every controlled task row: the driven hand task (position,
+grasp-axis polar angles and, by default, the roll of the palm about that
+axis: 6 rows), both feet's 6-D poses and the centre of mass
 along the held axes (held at their initial values). W⁻¹ = diag(q_max − q_min),
 and H = ½ Σ ((q_i − q_mid,i)/(q_max,i − q_min,i))² is the joint-limit cost.
 As the paper suggests, a collision potential β P(q) may be added to H: the
-null space then also turns the hand about its free grasp axis, and the rest
-of the body, away from obstacles.
+null space then also turns the rest of the body (and, with ``hand_roll``
+off, the hand about its free grasp axis) away from obstacles.
 """
 
 from __future__ import annotations
@@ -41,17 +42,20 @@ class ControllerConfig:
     polar_frame: tuple[tuple[float, ...], ...] = tuple(map(tuple, DEFAULT_POLAR_FRAME))
     corrector: bool = True  # one chord-Newton correction of the task errors per step
     avoidance_gain: float = 1000.0  # β: weight of the collision potential added to H [1/m²]
+    # Drive the palm's roll about the grasp axis as a sixth task row. The paper's
+    # 5-D task leaves it to the null space, which on the G1 turns the palm away
+    # from every grasp of a map: a map grasp fixes the approach direction too.
+    hand_roll: bool = True
 
 
 class WholeBodyController:
     """Builds the controller's task functions and its one-step ``casadi.Function``.
 
-    The driven task is x = [p_hand (3), φ, θ] (5-D). The held targets are a
+    The driven task is x = [p_hand (3), φ, θ, ρ] (6-D; 5-D without
+    ``hand_roll``). The held targets are a
     vector ``held = [p_lfoot, vec(R_lfoot), p_rfoot, vec(R_rfoot), com_held]``
     taken from the initial posture by :meth:`held_targets`.
     """
-
-    TASK_DIM = 5
 
     def __init__(self, tree: KinematicTree, config: ControllerConfig | None = None,
                  avoidance: ca.Function | None = None) -> None:
@@ -72,12 +76,15 @@ class WholeBodyController:
         self.q_range = np.concatenate([np.full(6, np.inf), rng])  # base: no limits, no H
 
         q = tree.q
-        self.hand_task = ca.Function(
-            "hand_task", [q], [ca.vertcat(
-                tree.position_task(robot.hand_frame)(q),
-                tree.polar_axis_task(robot.hand_frame, robot.grasp_axis,
-                                     np.array(config.polar_frame))(q))],
-            ["q"], ["x"])
+        R_ref = np.array(config.polar_frame)
+        rows = [tree.position_task(robot.hand_frame)(q),
+                tree.polar_axis_task(robot.hand_frame, robot.grasp_axis, R_ref)(q)]
+        if config.hand_roll:
+            rows.append(tree.polar_roll_task(robot.hand_frame, robot.grasp_axis,
+                                             robot.approach_axis, R_ref)(q))
+        self.TASK_DIM = 6 if config.hand_roll else 5
+        self.ANGLE_ROWS = [3, 5] if config.hand_roll else [3]  # wrapped to (−π, π]
+        self.hand_task = ca.Function("hand_task", [q], [ca.vertcat(*rows)], ["q"], ["x"])
         self.joint_limit_cost = ca.Function(
             "joint_limit_cost", [q], [self._H(q)], ["q"], ["H"])
 
@@ -89,6 +96,10 @@ class WholeBodyController:
         held_expr = ca.vertcat(*held)
         self.held_dim = held_expr.numel()
         self.held_targets = ca.Function("held_targets", [q], [held_expr], ["q"], ["held"])
+
+    def task_names(self) -> list[str]:
+        """The hand task's coordinates, in order: x, y, z [m], phi, theta(, roll) [rad]."""
+        return ["x", "y", "z", "phi", "theta", "roll"][:self.TASK_DIM]
 
     def _H(self, q: ca.SX) -> ca.SX:
         n = 6
@@ -103,10 +114,11 @@ class WholeBodyController:
         x_next = ca.SX.sym("x_next", self.TASK_DIM)
         held = ca.SX.sym("held", self.held_dim)
 
-        # Driven task: error and Jacobian. φ's error is wrapped to (−π, π].
+        # Driven task: error and Jacobian. The azimuth and roll errors are wrapped to (−π, π].
         x_now = self.hand_task(q)
         err = x_next - x_now
-        err[3] = ca.atan2(ca.sin(err[3]), ca.cos(err[3]))
+        for i in self.ANGLE_ROWS:
+            err[i] = ca.atan2(ca.sin(err[i]), ca.cos(err[i]))
         errors, jacobians = [err], [ca.jacobian(x_now, q)]
 
         # Held feet: position error and rotation-vector error in world axes.

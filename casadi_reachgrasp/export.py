@@ -1,7 +1,7 @@
 """Solution export: a CSV trajectory and a JSON sidecar, written completely or not at all.
 
 CSV: one row per time step, header
-``t, base_x … base_yaw, <URDF joints of the active model>, hand_x, hand_y, hand_z, hand_phi, hand_theta``
+``t, base_x … base_yaw, <URDF joints of the active model>, hand_x, hand_y, hand_z, hand_phi, hand_theta, hand_roll`` (no ``hand_roll`` with a 5-D hand task)
 where t is in seconds, joints in rad (or m), and the hand columns are the
 actual hand task values φ(q_t): the grasp-centre position [m] and the grasp
 axis' polar angles [rad]. The sidecar ``<csv stem>.json`` holds the robot,
@@ -21,7 +21,8 @@ import numpy as np
 
 from .exceptions import OutputPathError
 
-HAND_COLUMNS = ["hand_x", "hand_y", "hand_z", "hand_phi", "hand_theta"]
+def hand_columns(task_dim: int) -> list[str]:
+    return ["hand_x", "hand_y", "hand_z", "hand_phi", "hand_theta", "hand_roll"][:task_dim]
 
 
 def check_writable(path: str | os.PathLike) -> Path:
@@ -59,7 +60,7 @@ def trajectory_table(joint_names: list[str], dt: float, Q: np.ndarray, hand: np.
     """The CSV text of a trajectory."""
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(["t", *joint_names, *HAND_COLUMNS])
+    writer.writerow(["t", *joint_names, *hand_columns(hand.shape[0])])
     for k in range(Q.shape[1]):
         writer.writerow([f"{k * dt:.6f}", *(f"{v:.12g}" for v in Q[:, k]),
                          *(f"{v:.12g}" for v in hand[:, k])])
@@ -82,7 +83,7 @@ def write_solution(path: str | os.PathLike, solution, graph, problem_name: str) 
         "terms": solution.terms,
         "weights": dict(zip(graph.term_names, graph.weights.tolist())),
         "attractors": np.asarray(solution.attractors).tolist(),
-        "attractor_rows": HAND_COLUMNS,
+        "attractor_rows": hand_columns(np.asarray(solution.attractors).shape[0]),
         "timings": solution.timings,
         "dt_s": problem.dt,
         "hand_frame": robot.hand_frame,

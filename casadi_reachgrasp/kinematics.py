@@ -172,6 +172,28 @@ class KinematicTree:
             return ca.Function(f"polar_{frame}", [self.q], [angles], ["q"], ["phi_theta"])
         return self._memo(key, build)
 
+    def polar_roll_task(self, frame: str, axis: np.ndarray, approach: np.ndarray,
+                        R_ref: np.ndarray) -> ca.Function:
+        """``roll_<frame>: q -> ρ [rad]``, the turn of a body-fixed ``approach``
+        direction about the (polar) ``axis``.
+
+        With a, n the two directions in R_ref's axes, e₂ = ẑ × a and e₁ = e₂ × a
+        (the φ and −θ directions of the polar angles), ρ = atan2(n·e₂, n·e₁):
+        (φ, θ, ρ) are z-y-z Euler angles, singular at the same pole as φ.
+        """
+        axis = np.asarray(axis, float) / np.linalg.norm(axis)
+        approach = np.asarray(approach, float) / np.linalg.norm(approach)
+        key = ("roll", frame, tuple(axis), tuple(approach), tuple(np.asarray(R_ref, float).ravel()))
+
+        def build() -> ca.Function:
+            R = ca.DM(R_ref).T @ self.frame_pose_expr(frame)[1]
+            a, n = R @ ca.DM(axis), R @ ca.DM(approach)
+            e2 = ca.vertcat(-a[1], a[0], 0)
+            e1 = ca.cross(e2, a)
+            return ca.Function(f"roll_{frame}", [self.q], [ca.atan2(ca.dot(n, e2), ca.dot(n, e1))],
+                               ["q"], ["rho"])
+        return self._memo(key, build)
+
     def relative_pose_task(self, frame: str) -> ca.Function:
         """``rel_<frame>: (q, p_obj, R_obj) -> (p, R)``: the frame's pose in an object frame.
 

@@ -1,11 +1,12 @@
 """The task-map cost: pull the final hand pose toward the nearest valid grasp (DESIGN §6).
 
-    C_map = ‖p − p_map‖² + w_a ‖a − a_map‖²
+    C_map = ‖p − p_map‖² + w_a (‖a − a_map‖² + ‖n − n_map‖²)
 
-p is the hand frame's position and a its grasp axis at q_T, in the world;
-(p_map, a_map) is the nearest grasp of the map, placed at the object's pose,
-under the *same* metric: the Euclidean distance between embedded points
-e = (p, √w_a · a). A ``scipy.spatial.cKDTree`` on the embedded map therefore
+p is the hand frame's position, a its grasp axis and n its approach direction
+(palm normal) at q_T, in the world; n is left out when the hand task does not
+control the roll about a. (p_map, a_map, n_map) is the nearest grasp of the
+map, placed at the object's pose, under the *same* metric: the Euclidean
+distance between embedded points e = (p, √w_a · a, √w_a · n). A ``scipy.spatial.cKDTree`` on the embedded map therefore
 returns the exact nearest neighbour. The lookup is a ``casadi.Callback`` with
 a zero derivative (the neighbour is piecewise constant), so dC_map/de is
 exactly 2 (e − e_map) almost everywhere, as in the paper's eq. 19.
@@ -28,14 +29,22 @@ class PlacedMap:
     """A task map placed at an object's world pose, embedded for the metric."""
 
     def __init__(self, task_map: TaskMap, p_obj: np.ndarray, R_obj: np.ndarray,
-                 grasp_axis: np.ndarray, axis_weight: float) -> None:
+                 grasp_axis: np.ndarray, axis_weight: float,
+                 approach_axis: np.ndarray | None = None) -> None:
         if len(task_map) == 0:
             raise MapError("the task map is empty; learn it with a larger budget")
         self.task_map = task_map
         self.axis_weight = axis_weight
         self.positions = p_obj + task_map.positions @ R_obj.T
-        self.axes = np.einsum("ij,njk,k->ni", R_obj, task_map.rotations(), grasp_axis)
-        self.points = np.hstack([self.positions, np.sqrt(axis_weight) * self.axes])
+        rotations = np.einsum("ij,njk->nik", R_obj, task_map.rotations())
+        self.axes = rotations @ np.asarray(grasp_axis, float)
+        parts = [self.positions, np.sqrt(axis_weight) * self.axes]
+        self.approaches = None
+        if approach_axis is not None:
+            self.approaches = rotations @ np.asarray(approach_axis, float)
+            parts.append(np.sqrt(axis_weight) * self.approaches)
+        self.points = np.hstack(parts)
+        self.dim = self.points.shape[1]
         self.tree = cKDTree(self.points)
 
     def nearest(self, e: np.ndarray) -> tuple[float, int]:
@@ -45,7 +54,7 @@ class PlacedMap:
 
 
 class NearestGrasp(ca.Callback):
-    """``nearest_grasp: e (6) -> e_map (6)``, the nearest embedded map grasp; zero derivative."""
+    """``nearest_grasp: e -> e_map``, the nearest embedded map grasp; zero derivative."""
 
     def __init__(self, placed: PlacedMap, name: str = "nearest_grasp") -> None:
         ca.Callback.__init__(self)
@@ -60,10 +69,10 @@ class NearestGrasp(ca.Callback):
         return 1
 
     def get_sparsity_in(self, i):
-        return ca.Sparsity.dense(6, 1)
+        return ca.Sparsity.dense(self.placed.dim, 1)
 
     def get_sparsity_out(self, i):
-        return ca.Sparsity.dense(6, 1)
+        return ca.Sparsity.dense(self.placed.dim, 1)
 
     def eval(self, arg):
         self.calls += 1
@@ -74,9 +83,9 @@ class NearestGrasp(ca.Callback):
         return True
 
     def get_jacobian(self, name, inames, onames, opts):
-        e = ca.MX.sym("e", 6)
-        out = ca.MX.sym("e_map", 6)
-        return ca.Function(name, [e, out], [ca.MX(6, 6)], inames, onames)
+        n = self.placed.dim
+        e, out = ca.MX.sym("e", n), ca.MX.sym("e_map", n)
+        return ca.Function(name, [e, out], [ca.MX(n, n)], inames, onames)
 
 
 @dataclass
@@ -86,7 +95,8 @@ class MapTarget(CostTerm):
     ``map_path`` is the map file, ``map_object`` the object it was learned for
     (its meta must say so), ``scene_object`` the problem's object it is placed
     on. ``tolerance_m``: the largest embedded distance to the map that still
-    counts as "on the map".
+    counts as "on the map". ``seeds``: how many map grasps the initial guess
+    compares (1: the grasp nearest the map's centroid).
     """
 
     map_path: str = ""
@@ -94,6 +104,7 @@ class MapTarget(CostTerm):
     scene_object: str = ""
     axis_weight: float = 0.01  # w_a [m²]
     tolerance_m: float = 0.01
+    seeds: int = 256  # map grasps scored for the initial guess (ReachGraph.initial_guess)
     name: str = "task_map"
     weight: float = 1e5
 

@@ -68,7 +68,7 @@ class ReachProblem:
     Args:
         robot: example-robot-data name, URDF path or a loaded :class:`Robot`.
         steps: T, controller steps.
-        attractors: K, attractor points (5 coordinates each).
+        attractors: K, attractor points (hand task coordinates each).
         duration_s: duration of the motion [s]; Δt = duration_s / T.
         controller: gains of the whole-body controller.
         stiffness: attractor gain a per step.
@@ -140,6 +140,18 @@ class TermValues:
     total: float
 
 
+def farthest_points(points: np.ndarray, n: int) -> np.ndarray:
+    """Indices of n points spread over ``points`` (greedy farthest-point sampling,
+    starting at the point nearest the centroid)."""
+    n = min(n, len(points))
+    chosen = [int(np.argmin(np.linalg.norm(points - points.mean(axis=0), axis=1)))]
+    d = np.linalg.norm(points - points[chosen[0]], axis=1)
+    while len(chosen) < n:
+        chosen.append(int(np.argmax(d)))
+        d = np.minimum(d, np.linalg.norm(points - points[chosen[-1]], axis=1))
+    return np.array(chosen)
+
+
 class ReachGraph:
     """The transcribed problem: C(x*), dC/dx* and the motion, as CasADi Functions.
 
@@ -185,12 +197,15 @@ class ReachGraph:
             term = self.map_term = map_terms[0]
             task_map = term.load(f"{robot.name}_{robot.active_hand}")
             obj = problem.scene[term.scene_object]
-            self.placed_map = PlacedMap(task_map, obj.p, obj.R, robot.grasp_axis, term.axis_weight)
-            p_hand = tree.position_task(robot.hand_frame)(q)
-            ctx.hand_embedding = ca.Function(
-                "hand_embedding", [q], [ca.vertcat(p_hand, np.sqrt(term.axis_weight) * hand_axis(q))],
-                ["q"], ["e"])
-            ctx.map_target = ca.MX.sym("map_target", 6)
+            roll = problem.controller_config.hand_roll
+            self.placed_map = PlacedMap(task_map, obj.p, obj.R, robot.grasp_axis, term.axis_weight,
+                                        robot.approach_axis if roll else None)
+            R_hand = tree.frame_pose_expr(robot.hand_frame)[1]
+            parts = [tree.position_task(robot.hand_frame)(q), np.sqrt(term.axis_weight) * hand_axis(q)]
+            if roll:
+                parts.append(np.sqrt(term.axis_weight) * R_hand @ ca.DM(robot.approach_axis))
+            ctx.hand_embedding = ca.Function("hand_embedding", [q], [ca.vertcat(*parts)], ["q"], ["e"])
+            ctx.map_target = ca.MX.sym("map_target", self.placed_map.dim)
 
         terms = problem.costs.terms
         stage_exprs = [(i, t.stage(ctx, q)) for i, t in enumerate(terms)]
@@ -247,12 +262,13 @@ class ReachGraph:
         else:
             D = ca.MX.zeros(0, Q.size2())
         self.distances = ca.Function("ssv_distances_traj", [A], [D], ["attractors"], ["D"])
-        self.x0 = self.rollout.initial_attractors(problem.q0, self.goal_task_point())
         self.build_s = time.perf_counter() - t_start
         self.compile_s = 0.0
         self.compiled = False
         if compile:
             self._compile(verbose)
+        self.seed_costs: dict[int, float] = {}
+        self.x0 = self.initial_guess()
 
     def _collision_model(self, margin_m: float, hand_margin_m: float) -> CollisionModel:
         problem, robot = self.problem, self.problem.robot
@@ -300,6 +316,26 @@ class ReachGraph:
         self._wrap()
         self.compile_s = time.perf_counter() - t
 
+    def initial_guess(self) -> np.ndarray:
+        """The initial attractors: a straight line to the goal point.
+
+        With a task map the goal is itself a choice: straight-line reaches to
+        ``map_term.seeds`` map grasps spread over the map (farthest-point
+        sampling in the embedding) are scored with the full cost, and the
+        cheapest one starts the descent. The NN pull is sticky between
+        neighbouring grasps, so this coarse pass is what lets distant parts of
+        the map compete; ``seed_costs`` keeps every score.
+        """
+        if self.placed_map is None or self.map_term.seeds <= 1:
+            return self.rollout.initial_attractors(self.problem.q0, self.goal_task_point())
+        pm, q0 = self.placed_map, self.problem.q0
+        seeds = farthest_points(pm.points, self.map_term.seeds)
+        X = [self.rollout.initial_attractors(q0, self.map_task_point(i)) for i in seeds]
+        batch = self._cost_p.map(len(seeds), "thread", 2)
+        costs = np.array(batch(np.hstack(X), pm.points[seeds].T)).ravel()
+        self.seed_costs = dict(zip(seeds.tolist(), costs.tolist()))
+        return X[int(np.argmin(costs))]
+
     def goal_task_point(self) -> np.ndarray:
         """Where the initial attractors lead: the exact target, else the grasped object."""
         targets = [t for t in self.problem.costs.terms if isinstance(t, ExactTarget)]
@@ -308,18 +344,34 @@ class ReachGraph:
         if self.placed_map is not None:  # the map grasp nearest to the map's centroid
             pm = self.placed_map
             i = int(np.argmin(np.linalg.norm(pm.positions - pm.positions.mean(axis=0), axis=1)))
-            return self.task_point(pm.positions[i], pm.axes[i])
+            return self.map_task_point(i)
         if self.problem.target_object is not None:
             obj = self.problem.scene[self.problem.target_object]
             return self.task_point(obj.p, getattr(obj, "axis", obj.R[:, 1]))
         raise ProblemError("the problem has no target: add an ExactTarget cost or an object "
                            "with add_object(..., grasp=True)")
 
-    def task_point(self, position: np.ndarray, axis: np.ndarray) -> np.ndarray:
-        """The 5-D hand task point [x, y, z, φ, θ] of a position and grasp axis."""
+    def task_point(self, position: np.ndarray, axis: np.ndarray,
+                   approach: np.ndarray | None = None) -> np.ndarray:
+        """The hand task point [x, y, z, φ, θ(, ρ)] of a position, grasp axis and
+        approach direction; without an approach the roll is the initial posture's."""
         R_ref = np.asarray(self.controller.config.polar_frame)
         a = R_ref.T @ (axis / np.linalg.norm(axis))
-        return np.concatenate([position, [np.arctan2(a[1], a[0]), np.arctan2(np.hypot(a[0], a[1]), a[2])]])
+        point = [*position, np.arctan2(a[1], a[0]), np.arctan2(np.hypot(a[0], a[1]), a[2])]
+        if self.controller.TASK_DIM == 6:
+            if approach is None:
+                point.append(float(self.controller.hand_task(self.problem.q0)[5]))
+            else:
+                n = R_ref.T @ np.asarray(approach, float)
+                e2 = np.array([-a[1], a[0], 0.0])
+                point.append(np.arctan2(n @ e2, n @ np.cross(e2, a)))
+        return np.array(point)
+
+    def map_task_point(self, index: int) -> np.ndarray:
+        """The hand task point of the placed map's grasp ``index``."""
+        pm = self.placed_map
+        approach = pm.approaches[index] if pm.approaches is not None else None
+        return self.task_point(pm.positions[index], pm.axes[index], approach)
 
     def term_values(self, attractors: np.ndarray) -> TermValues:
         c = np.array(self.terms(attractors)).ravel()

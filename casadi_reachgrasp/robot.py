@@ -39,6 +39,8 @@ class RobotSpec:
     srdf_posture: str | None = None  # reference configuration name in the SRDF
     sole_height_m: float = 0.0  # height of the foot frames above the ground
     grasp_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)  # in the palm frame
+    # The palm normal in the grasp-centre frame: the y-axis, as task maps store it.
+    approach_axis: tuple[float, float, float] = (0.0, 1.0, 0.0)
     # Grasp centre in the palm frame [m]: where an enclosed object's axis lies.
     # The hand task controls this point; it becomes the frame "<side>_grasp_center".
     grasp_center: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -184,6 +186,7 @@ class Robot:
         self.hand_frame = self._add_grasp_center_frame(active_hand)
         self.feet_frames = tuple(self.check_frame(f) for f in spec.feet_frames)
         self.grasp_axis = np.asarray(spec.grasp_axis, dtype=float)
+        self.approach_axis = np.asarray(spec.approach_axis, dtype=float)
         self.active_hand = active_hand
         self.srdf_path = Path(srdf_path) if srdf_path else None
         self.q_default = self._default_posture()

@@ -37,7 +37,7 @@ class AttractorConfig:
     """Discretisation of the motion."""
 
     steps: int = 100  # T, controller steps
-    attractors: int = 12  # K, attractor points in the 5-D hand task
+    attractors: int = 12  # K, attractor points in the hand task
     stiffness: float = 0.1  # a, per-step attractor gain [-]; settles in ≈ 4/√a steps
     hold_fraction: float = 0.2  # share of T during which the last attractor is held
 
@@ -171,13 +171,13 @@ class Rollout:
             {"cse": True})
 
     def check_attractors(self, attractors: np.ndarray) -> np.ndarray:
-        """Return the attractors as a (5, K) array, or raise a clear ShapeError."""
+        """Return the attractors as a (task dim, K) array, or raise a clear ShapeError."""
         shape = (self.controller.TASK_DIM, self.config.attractors)
         arr = np.asarray(attractors, dtype=float)
         if arr.shape != shape:
             raise ShapeError(
                 f"attractors must have shape {shape} (task dimension × K: "
-                f"[x, y, z, phi, theta] per attractor); got {arr.shape}")
+                f"{self.controller.task_names()} per attractor); got {arr.shape}")
         return arr
 
     def initial_attractors(self, q0: np.ndarray, x_goal: Sequence[float]) -> np.ndarray:
@@ -185,9 +185,11 @@ class Rollout:
         x0 = np.array(self.controller.hand_task(q0)).ravel()
         x_goal = np.asarray(x_goal, float).ravel()
         if x_goal.shape != x0.shape:
-            raise ShapeError(f"x_goal must have {x0.size} entries [x, y, z, phi, theta]; got {x_goal.size}")
+            raise ShapeError(f"x_goal must have {x0.size} entries {self.controller.task_names()}; "
+                             f"got {x_goal.size}")
         d = x_goal - x0
-        d[3] = np.arctan2(np.sin(d[3]), np.cos(d[3]))
+        for i in self.controller.ANGLE_ROWS:
+            d[i] = np.arctan2(np.sin(d[i]), np.cos(d[i]))
         s = np.linspace(1.0 / self.config.attractors, 1.0, self.config.attractors)
         return x0[:, None] + d[:, None] * s[None, :]
 

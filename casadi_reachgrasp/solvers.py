@@ -33,9 +33,9 @@ class Solution:
         reason: why it stopped, in words.
         iterations: iterations run.
         history: per iteration, the unweighted term values and "total".
-        attractors: the best attractors found (5 × K).
-        Q: joint trajectory (nq × (T+1)); X: task trajectory (5 × (T+1));
-        hand: the actual hand task values φ(q_t) (5 × (T+1)).
+        attractors: the best attractors found (task dim × K).
+        Q: joint trajectory (nq × (T+1)); X: task trajectory (task dim × (T+1));
+        hand: the actual hand task values φ(q_t) (task dim × (T+1)).
         terms: unweighted term values at the solution; cost: weighted total.
         timings: build, compile and solve times [s].
         min_distance_m: the smallest SSV distance over the motion (None
@@ -308,7 +308,8 @@ def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
             "iteration_callback": recorder, **(options or {})}
     solver = ca.nlpsol("reach_ipopt", "ipopt", nlp, opts)
     start = np.asarray(graph.x0 if x0 is None else x0)
-    box = np.repeat(np.array([trust_box[0]] * 3 + [trust_box[1]] * 2)[:, None], shape[1], axis=1)
+    box = np.repeat(np.array([trust_box[0]] * 3 + [trust_box[1]] * (shape[0] - 3))[:, None],
+                    shape[1], axis=1)
     args = {"x0": start.ravel(order="F"), "lbx": (graph.x0 - box).ravel(order="F"),
             "ubx": (graph.x0 + box).ravel(order="F")}
     if ng:

@@ -15,7 +15,7 @@ from casadi_reachgrasp.problem import add_motion_costs, with_overrides
 from casadi_reachgrasp.task_map import maps_dir
 
 MAPS = maps_dir()
-PLACEMENTS = {0: (0.36, -0.30), 1: (0.38, -0.12), 2: (0.36, 0.06)}  # basket floor centre (x, y) [m]
+PLACEMENTS = {0: (0.42, -0.45), 1: (0.42, -0.22), 2: (0.42, 0.12)}  # basket floor centre (x, y) [m]
 
 DEFAULTS = dict(
     robot="g1_with_hands",
