@@ -7,7 +7,7 @@ import pytest
 from conftest import central_difference
 
 from casadi_reachgrasp import solve
-from casadi_reachgrasp.map_cost import NearestGrasp, PlacedMap
+from casadi_reachgrasp.map_cost import MapTarget, NearestGrasp, PlacedMap
 from casadi_reachgrasp.scene import rotation_z
 from casadi_reachgrasp.task_map import MapError, TaskMap
 
@@ -58,9 +58,17 @@ def test_map_cost_gradient_matches_finite_differences(cylinder_problem_module):
     assert checked >= 2
 
 
+def _map_graph(module, **overrides):
+    """A map problem started from the map grasp nearest its centroid (no seed choice),
+    so that the same grasp is the natural one wherever the object is."""
+    problem = module.make_problem(goal="map", **overrides)
+    next(t for t in problem.costs.terms if isinstance(t, MapTarget)).seeds = 1
+    return problem.build()
+
+
 def test_a_map_at_a_moved_object_moves_the_chosen_grasp(cylinder_problem_module):
-    here = cylinder_problem_module.make_problem(goal="map").build()
-    moved = cylinder_problem_module.make_problem(goal="map", stick_y=-0.05).build()
+    here = _map_graph(cylinder_problem_module)
+    moved = _map_graph(cylinder_problem_module, stick_y=-0.05)
     np.testing.assert_allclose(moved.placed_map.positions - here.placed_map.positions,
                                np.tile([0.0, 0.10, 0.0], (len(here.placed_map.positions), 1)),
                                atol=1e-12)
@@ -72,6 +80,8 @@ def test_a_map_at_a_moved_object_moves_the_chosen_grasp(cylinder_problem_module)
     np.testing.assert_allclose(shift, [0.0, 0.10, 0.0], atol=1e-12)
     hand_shift = s_moved.hand[:3, -1] - s_here.hand[:3, -1]
     assert hand_shift[1] > 0.05  # the hand followed the map
+    on_map = moved.placed_map.positions[s_moved.grasp["map_index"]]
+    assert np.linalg.norm(s_moved.hand[:3, -1] - on_map) < 0.01
 
 
 def write_map(path, task_map):

@@ -41,10 +41,10 @@ def test_exported_trajectory_meets_the_task(cylinder_graph, exported, solver):
     header, data = read_trajectory(exported[solver])
     assert header[:7] == ["t", "base_x", "base_y", "base_z", "base_roll", "base_pitch", "base_yaw"]
     assert header[7:7 + len(robot.joint_names)] == robot.joint_names
-    assert header[-5:] == ["hand_x", "hand_y", "hand_z", "hand_phi", "hand_theta"]
+    assert header[-6:] == ["hand_x", "hand_y", "hand_z", "hand_phi", "hand_theta", "hand_roll"]
     Q = data[:, 1:1 + robot.nq].T
     target = np.array(next(t for t in problem.costs.terms if t.name == "target").position)
-    assert np.linalg.norm(data[-1, -5:-2] - target) < 0.01
+    assert np.linalg.norm(data[-1, -6:-3] - target) < 0.01
     # Joint limits at every step.
     assert np.all(Q[6:] >= robot.lower[6:, None] - 1e-9)
     assert np.all(Q[6:] <= robot.upper[6:, None] + 1e-9)
@@ -64,7 +64,7 @@ def test_exported_trajectory_meets_the_task(cylinder_graph, exported, solver):
     meta = json.loads(exported[solver].with_suffix(".json").read_text())
     assert meta["solver"] == solver and meta["converged"] is True
     assert meta["robot"] == "g1_with_hands" and meta["problem"] == "cylinder_table"
-    assert np.array(meta["attractors"]).shape == (5, problem.attractor_config.attractors)
+    assert np.array(meta["attractors"]).shape == (6, problem.attractor_config.attractors)
     assert set(meta["terms"]) == set(cylinder_graph.term_names)
 
 
@@ -78,9 +78,12 @@ def test_csv_round_trip_reproduces_the_hand_with_pinocchio(cylinder_graph, expor
         pin.framesForwardKinematics(model, pdata, robot.to_pinocchio(row[1:1 + robot.nq]))
         M = pdata.oMf[fid]
         a = R_ref.T @ M.rotation @ robot.grasp_axis
+        n = R_ref.T @ M.rotation @ robot.approach_axis
+        e2 = np.array([-a[1], a[0], 0.0])  # the roll is measured from the φ direction
+        roll = np.arctan2(n @ e2, n @ np.cross(e2, a))
         expected = np.concatenate([M.translation, [np.arctan2(a[1], a[0]),
-                                                   np.arctan2(np.hypot(a[0], a[1]), a[2])]])
-        np.testing.assert_allclose(row[-5:], expected, atol=1e-9)
+                                                   np.arctan2(np.hypot(a[0], a[1]), a[2]), roll]])
+        np.testing.assert_allclose(row[-6:], expected, atol=1e-9)
 
 
 def test_cost_gradient_matches_central_differences(cylinder_problem_module):

@@ -11,7 +11,7 @@ FD_STEP = 1e-5  # [m] / [rad]
 
 def reachable_goal(controller, q0):
     x0 = np.array(controller.hand_task(q0)).ravel()
-    return x0 + np.array([0.15, 0.05, 0.08, 0.3, 0.2])
+    return x0 + np.array([0.15, 0.05, 0.08, 0.3, 0.2, -0.3][:x0.size])
 
 
 def held_drift(g1, g1_tree, Q):
@@ -63,7 +63,7 @@ def test_null_space_term_lowers_joint_limit_cost_when_task_is_met(g1, g1_control
 
 def rollout_cost(g1, g1_tree, g1_rollout, goal):
     """C = ‖p_hand(q_T) − p_goal‖² + 0.1 Σ_t H(q_t), as a Function of the attractors."""
-    A = ca.MX.sym("attractors", 5, g1_rollout.config.attractors)
+    A = ca.MX.sym("attractors", g1_rollout.controller.TASK_DIM, g1_rollout.config.attractors)
     Q, _, S = g1_rollout.function(g1.q_default, A)
     p_T = g1_tree.position_task(g1.hand_frame)(Q[:, -1])
     cost = ca.sumsqr(p_T - goal[:3]) + 0.1 * ca.sum2(S[0, :])
@@ -77,8 +77,8 @@ def test_reverse_mode_gradient_matches_central_differences(g1, g1_tree, g1_contr
     cost, grad = rollout_cost(g1, g1_tree, g1_rollout, goal)
     rng = np.random.default_rng(7)
     for _ in range(3):
-        target = goal + rng.normal(0, [0.05, 0.05, 0.05, 0.2, 0.2])
-        A = g1_rollout.initial_attractors(q0, target) + rng.normal(0, 0.01, (5, 12))
+        target = goal + rng.normal(0, [0.05, 0.05, 0.05, 0.2, 0.2, 0.2])
+        A = g1_rollout.initial_attractors(q0, target) + rng.normal(0, 0.01, (6, 12))
         g = np.array(grad(A))
         g_fd = np.zeros_like(A)
         for idx in np.ndindex(*A.shape):
@@ -99,7 +99,7 @@ def test_rollout_holds_one_step_not_inlined_copies(g1_rollout):
 def test_wrong_attractor_shape_is_a_clear_error(g1, g1_rollout):
     with pytest.raises(ShapeError) as err:
         g1_rollout(g1.q_default, np.zeros((3, 12)))
-    assert "(5, 12)" in str(err.value) and "(3, 12)" in str(err.value)
+    assert "(6, 12)" in str(err.value) and "(3, 12)" in str(err.value)
 
 
 def test_adjoint_sweep_equals_casadi_reverse_mode(g1, g1_tree, g1_controller, g1_rollout):
@@ -107,14 +107,14 @@ def test_adjoint_sweep_equals_casadi_reverse_mode(g1, g1_tree, g1_controller, g1
     q0 = g1.q_default
     goal = reachable_goal(g1_controller, q0)
     T = g1_rollout.config.steps
-    Q_s, X_s, S_s = ca.MX.sym("Q", g1.nq, T + 1), ca.MX.sym("X", 5, T + 1), ca.MX.sym("S", 1, T + 1)
+    Q_s, X_s, S_s = ca.MX.sym("Q", g1.nq, T + 1), ca.MX.sym("X", 6, T + 1), ca.MX.sym("S", 1, T + 1)
     p_T = g1_tree.position_task(g1.hand_frame)(Q_s[:, -1])
     C = ca.sumsqr(p_T - goal[:3]) + 0.1 * ca.sum2(S_s) + ca.sumsqr(X_s[:, T // 2] - goal)
     cost = ca.Function("c", [Q_s, X_s, S_s], [C])
     sweep = g1_rollout.cost_gradient(q0, cost)
-    A = ca.MX.sym("A", 5, g1_rollout.config.attractors)
+    A = ca.MX.sym("A", 6, g1_rollout.config.attractors)
     auto = ca.Function("auto", [A], [ca.gradient(cost(*g1_rollout.function(q0, A)), A)])
     rng = np.random.default_rng(2)
     for _ in range(3):
-        x = g1_rollout.initial_attractors(q0, goal) + rng.normal(0, 0.02, (5, 12))
+        x = g1_rollout.initial_attractors(q0, goal) + rng.normal(0, 0.02, (6, 12))
         np.testing.assert_allclose(np.array(sweep(x)[1]), np.array(auto(x)), rtol=1e-10, atol=1e-13)
