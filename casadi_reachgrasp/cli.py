@@ -4,6 +4,8 @@
                      [--max-iter N] [--set KEY=VALUE ...] [--compile] [--quiet]
     reachgrasp learn-map OBJECT [--method rrt|grid] [--budget N] [--step M]
                      [--workers N] [--seed S] [--out PATH]
+    reachgrasp check TRAJ.csv
+    reachgrasp reproduce [--out DIR] [--solver rprop|ipopt ...] [--csv-dir DIR] [--compile]
     reachgrasp map-info PATH
     reachgrasp plot-map PATH --out PNG
 
@@ -242,6 +244,27 @@ def cmd_check(args: argparse.Namespace) -> int:
     return EXIT_OK if all(v.passed for v in verdicts) else EXIT_FAILED
 
 
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from .export import check_writable
+    from .reproduce import reproduce
+    from .solvers import SOLVERS
+
+    solvers = args.solver or ["rprop", "ipopt"]
+    for name in solvers:
+        if name not in SOLVERS:
+            raise UnknownNameError("solver", name, SOLVERS)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    check_writable(out / "RESULTS.md")  # fail now, not after minutes of solving
+    if args.csv_dir:
+        Path(args.csv_dir).mkdir(parents=True, exist_ok=True)
+    command = "reachgrasp reproduce" + "".join(f" --solver {s}" for s in args.solver or [])
+    command += " --compile" * args.compile
+    checks, _ = reproduce(out, solvers=solvers, csv_dir=args.csv_dir, compile=args.compile,
+                          command=command)
+    return EXIT_OK if all(ok for _, ok in checks) else EXIT_FAILED
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="reachgrasp",
@@ -298,6 +321,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="PATH", help="map file (default maps/<object>_<hand>.npz)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=cmd_learn_map)
+
+    p = sub.add_parser(
+        "reproduce", help="solve, check and plot the paper's scenarios (Figs. 7-9, RESULTS.md)",
+        description="Solve the cylinder (exact target and task map) and the three basket "
+                    "placements, check every solution as `reachgrasp check` does, and write "
+                    "fig7_cylinder_exact_vs_map.png, fig8_basket_pregrasp_travel.png, "
+                    "fig9_basket_placements.png and RESULTS.md. Exits 1 if a claim of the paper "
+                    "is not met (RESULTS.md says which).")
+    p.add_argument("--out", default="plots", metavar="DIR", help="output folder (default plots)")
+    p.add_argument("--solver", action="append", metavar="NAME",
+                   help="rprop and/or ipopt (repeatable; default both). The figures use the first")
+    p.add_argument("--csv-dir", metavar="DIR", help="keep the trajectories (CSV + sidecar) here")
+    p.add_argument("--compile", action="store_true",
+                   help="compile the cost graphs to C first (slow the first time; cached)")
+    p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("map-info", help="summarise a task map file")
     p.add_argument("path")

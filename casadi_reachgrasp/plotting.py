@@ -3,6 +3,8 @@
 - ``plot_cost_history``: each cost term against the iterations; the
   joint-limit integral has its own panel, as in the paper's Fig. 7.
 - ``plot_posture``: the final posture in 3-D: robot capsules, table, object.
+- ``plot_exact_vs_map``, ``plot_pregrasp_travel``: the paper's Figs. 7 and 8
+  (``reachgrasp reproduce``; Fig. 9 is ``plot_posture`` of three problems).
 """
 
 from __future__ import annotations
@@ -87,28 +89,106 @@ def draw_ssv(ax, ssv, color: str, alpha: float = 0.35) -> None:
         ax.add_collection3d(Poly3DCollection(faces, color=color, alpha=alpha))
 
 
+def draw_posture(ax, graph, solution, label: str, *, view: tuple[float, float] = (18, -130)) -> None:
+    """One solution's final posture (capsules), the scene and the hand path in a 3-D axis;
+    with a task map its grasps (grey) and the chosen one (red), else the goal (red)."""
+    E = np.array(graph.collision.world_capsules(solution.Q[:, -1]))
+    for j, cap in enumerate(graph.collision.capsules.values()):
+        draw_ssv(ax, Capsule(E[:, 2 * j], E[:, 2 * j + 1], cap.radius), "tab:blue")
+    for name, ssv in graph.problem.scene.ssvs().items():
+        draw_ssv(ax, ssv, "tab:orange" if name == graph.problem.target_object else "tab:brown")
+    ax.plot(*solution.hand[:3], color="k", lw=1.5, label="hand path")
+    if graph.placed_map is not None and solution.grasp:
+        pm = graph.placed_map
+        ax.scatter(*pm.positions.T, color="0.5", s=3, alpha=0.5, label="map grasps")
+        ax.scatter(*pm.positions[solution.grasp["map_index"]], color="red", s=40,
+                   label=f"chosen grasp #{solution.grasp['map_index']}")
+    else:
+        ax.scatter(*graph.goal_task_point()[:3], color="red", s=30, label="goal")
+    ax.set(xlabel="x [m]", ylabel="y [m]", zlabel="z [m]", title=label)
+    ax.set_box_aspect((1, 1, 1))
+    centre = np.array([0.2, -0.1, 0.5])
+    for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre):
+        setter(c - 0.55, c + 0.55)
+    ax.view_init(*view)
+    ax.legend(loc="upper left", fontsize=7)
+
+
 def plot_posture(graph, solutions: Sequence[tuple[str, object]], path: str | os.PathLike,
                  *, title: str = "") -> None:
     """Final posture of each solution (capsules), with the scene and the hand path."""
-    n = len(solutions)
-    fig = plt.figure(figsize=(5.5 * n, 5.5))
-    scene = graph.problem.scene.ssvs()
-    for k, (label, solution) in enumerate(solutions):
-        ax = fig.add_subplot(1, n, k + 1, projection="3d")
-        E = np.array(graph.collision.world_capsules(solution.Q[:, -1]))
-        for j, cap in enumerate(graph.collision.capsules.values()):
-            draw_ssv(ax, Capsule(E[:, 2 * j], E[:, 2 * j + 1], cap.radius), "tab:blue")
-        for name, ssv in scene.items():
-            draw_ssv(ax, ssv, "tab:orange" if name == graph.problem.target_object else "tab:brown")
-        ax.plot(*solution.hand[:3], color="k", lw=1.5, label="hand path")
-        ax.scatter(*graph.goal_task_point()[:3], color="red", s=30, label="goal")
-        ax.set(xlabel="x [m]", ylabel="y [m]", zlabel="z [m]", title=label)
-        ax.set_box_aspect((1, 1, 1))
-        centre = np.array([0.2, -0.1, 0.5])
-        for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre):
-            setter(c - 0.55, c + 0.55)
-        ax.view_init(elev=18, azim=-130)
-        ax.legend(loc="upper left", fontsize=8)
+    plot_postures([(label, graph, solution) for label, solution in solutions], path, title=title)
+
+
+def plot_postures(runs: Sequence[tuple[str, object, object]], path: str | os.PathLike,
+                  *, title: str = "") -> None:
+    """Final posture of each (label, graph, solution), side by side (paper Fig. 9)."""
+    fig = plt.figure(figsize=(5.5 * len(runs), 5.5))
+    for k, (label, graph, solution) in enumerate(runs):
+        draw_posture(fig.add_subplot(1, len(runs), k + 1, projection="3d"), graph, solution, label)
+    if title:
+        fig.suptitle(title)
+    _save(fig, path)
+
+
+def plot_exact_vs_map(runs: Sequence[tuple[str, object, object]], postures: Sequence[tuple[str, object, object]],
+                      path: str | os.PathLike, *, title: str = "") -> None:
+    """Paper Fig. 7: the joint-limit integral against iteration for every (label,
+    graph, solution) in ``runs``, in one axis, and the final posture of each of
+    ``postures`` beside it."""
+    fig = plt.figure(figsize=(6 + 5 * len(postures), 5))
+    ax = fig.add_subplot(1, 1 + len(postures), 1)
+    for label, _, solution in runs:
+        jl = [h["joint_limits"] for h in solution.history]
+        ax.plot(np.arange(1, len(jl) + 1), jl, lw=2, ls="--" if "ipopt" in label else "-",
+                label=f"{label}: {jl[-1]:.4f} → best {solution.terms['joint_limits']:.4f}")
+    ax.set(xlabel="iteration", ylabel="joint-limit integral ∫H dt", title="joint-limit cost")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    for k, (label, graph, solution) in enumerate(postures):
+        draw_posture(fig.add_subplot(1, 1 + len(postures), k + 2, projection="3d"), graph, solution,
+                     label, view=(25, -150))
+    if title:
+        fig.suptitle(title)
+    _save(fig, path)
+
+
+def plot_pregrasp_travel(runs: Sequence[tuple[str, object, object]], path: str | os.PathLike,
+                         *, title: str = "") -> None:
+    """Paper Fig. 8: per (label, graph, solution) of a map problem, the final hand
+    position at every iteration in the object frame (side view of the handle's
+    plane), over the map's grasps coloured by the cost of a straight reach to them."""
+    fig, axes = plt.subplots(1, len(runs), figsize=(5.2 * len(runs), 4.8), squeeze=False,
+                             layout="constrained")
+    colour = None
+    for ax, (label, graph, solution) in zip(axes[0], runs):
+        pm, grasp = graph.placed_map, solution.grasp
+        obj = graph.problem.scene[graph.map_term.scene_object]
+        P = pm.task_map.positions
+        ax.scatter(P[:, 0], P[:, 2], s=5, color="0.8", label="map grasps")
+        if graph.seed_costs:  # excess over the cheapest straight reach, in percent
+            idx = np.array(list(graph.seed_costs))
+            cost = np.array(list(graph.seed_costs.values()))
+            excess = 100 * (cost / cost.min() - 1)
+            order = np.argsort(-excess)  # the cheapest drawn on top
+            colour = ax.scatter(P[idx[order], 0], P[idx[order], 2], c=excess[order], s=12,
+                                cmap="viridis_r", vmin=0, vmax=10)
+        H = np.array(solution.hand_history)[:, :3]
+        H = (H - obj.p) @ obj.R  # world -> object frame
+        ax.plot(H[:, 0], H[:, 2], ".-", color="crimson", lw=1.2, ms=4, zorder=3,
+                label=f"final hand, {len(H)} iterations")
+        ax.scatter(*H[0, [0, 2]], marker="o", s=50, facecolor="none", edgecolor="crimson", zorder=4,
+                   label="iteration 1")
+        g = grasp["map_grasp_position_in_object"]
+        ax.scatter([g[0]], [g[2]], marker="*", s=220, color="red", edgecolor="k", zorder=5,
+                   label=f"chosen grasp #{grasp['map_index']}")
+        ax.set(xlabel="x along the handle (basket frame) [m]", ylabel="z [m]", title=label,
+               aspect="equal")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=2)
+    if colour is not None:
+        fig.colorbar(colour, ax=axes[0].tolist(), shrink=0.8,
+                     label="straight reach to the grasp: cost above the cheapest [%]")
     if title:
         fig.suptitle(title)
     _save(fig, path)

@@ -1,11 +1,11 @@
 """The paper's first scenario: a stick lying on a table, grasped around the table's edge.
 
 The G1 stands in front of a table; a long cylinder lies across it on two
-blocks, to the robot's right (the ``cylinder`` arrangement that the grasp
-evaluator also simulates). The right hand reaches over the table's edge to
-grasp it, with the grasp axis along the stick. ``goal="exact"`` targets the
-stick's centre; ``goal="map"`` lets the optimiser choose among the stick's
-learned grasps (paper Fig. 7).
+blocks, centred in front of the robot (the ``cylinder`` arrangement that the
+grasp evaluator also simulates). The right hand reaches over the table's edge
+to grasp it, with the grasp axis along the stick. ``goal="exact"`` targets the
+stick's centre, across the body from the right shoulder; ``goal="map"`` lets
+the optimiser choose among the stick's learned grasps (paper Fig. 7).
 """
 
 from casadi_reachgrasp import ExactTarget, ReachProblem
@@ -21,7 +21,7 @@ DEFAULTS = dict(
     steps=100,
     attractors=12,
     stick_x=0.38,  # stick centre [m]; the table's front edge is 8 cm closer to the robot
-    stick_y=-0.15,
+    stick_y=0.0,
     stick_z=0.52,  # 10 cm above the table top
     stick_yaw=0.0,  # [rad] about z; 0: the stick runs along y
     target_dx=0.0,  # exact target offset from the stick's centre along x [m]

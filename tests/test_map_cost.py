@@ -68,7 +68,7 @@ def _map_graph(module, **overrides):
 
 def test_a_map_at_a_moved_object_moves_the_chosen_grasp(cylinder_problem_module):
     here = _map_graph(cylinder_problem_module)
-    moved = _map_graph(cylinder_problem_module, stick_y=-0.05)
+    moved = _map_graph(cylinder_problem_module, stick_y=0.10)
     np.testing.assert_allclose(moved.placed_map.positions - here.placed_map.positions,
                                np.tile([0.0, 0.10, 0.0], (len(here.placed_map.positions), 1)),
                                atol=1e-12)

@@ -1,0 +1,206 @@
+"""``reachgrasp reproduce``: the paper's two scenarios, solved, checked and plotted.
+
+Writes into an output folder (default ``plots/``):
+
+- ``fig7_cylinder_exact_vs_map.png``: the joint-limit integral against the
+  iterations, exact target against task map, with both final postures;
+- ``fig8_basket_pregrasp_travel.png``: the final hand pose over the
+  iterations, in the basket's frame, over the handle's map;
+- ``fig9_basket_placements.png``: the three basket placements and the grasps
+  chosen for them;
+- ``RESULTS.md``: every run as a table (iterations, times, joint-limit
+  integrals, grasps, check verdicts) and the claims of the paper, each
+  marked as met or not.
+
+Every solution is exported (CSV + sidecar) and checked by
+:func:`check.check_solution` exactly as ``reachgrasp check`` would.
+"""
+
+from __future__ import annotations
+
+import datetime
+import itertools
+import os
+import platform
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .check import Verdict, check_solution
+from .export import atomic_write, write_solution
+from .problem import ReachGraph
+from .solvers import Solution, solve
+
+MIN_GRASP_SEPARATION_M = 0.03  # basket: the three grasps pairwise at least this far apart
+MIN_OFF_CENTRE_M = 0.03  # cylinder: the map grasp at least this far from the centre
+
+
+@dataclass
+class Run:
+    """One solved and checked case."""
+
+    label: str
+    problem: str
+    overrides: dict
+    solver: str
+    graph: ReachGraph
+    solution: Solution
+    verdicts: list[Verdict] = field(default_factory=list)
+
+    @property
+    def checks_passed(self) -> bool:
+        return all(v.passed for v in self.verdicts)
+
+
+def _solve_and_check(label: str, problem: str, overrides: dict, graph: ReachGraph, solver: str,
+                     csv_dir: Path, log: Callable[[str], None]) -> Run:
+    solution = solve(graph, solver)
+    log(f"  {label}: {'converged' if solution.converged else 'NOT converged'} after "
+        f"{solution.iterations} iterations in {solution.timings['solve_s']:.2f} s; "
+        f"joint limits {solution.terms['joint_limits']:.4f}")
+    csv_path, _ = write_solution(csv_dir / f"{label}.csv", solution, graph, problem)
+    verdicts = check_solution(csv_path)
+    for v in verdicts:
+        log(f"    {'PASS' if v.passed else 'FAIL'} {v.name}: {v.detail}")
+    return Run(label, problem, overrides, solver, graph, solution, verdicts)
+
+
+def run_cases(solvers: Sequence[str], csv_dir: Path, *, compile: bool = False,
+              log: Callable[[str], None] = print) -> tuple[list[Run], list[Run]]:
+    """Solve and check the cylinder (exact, map) and basket (placements 0–2) cases."""
+    from .cli import load_problem_module
+
+    cylinder, basket = [], []
+    for problem, cases, runs in (
+            ("cylinder_table", [("exact", {"goal": "exact"}), ("map", {"goal": "map"})], cylinder),
+            ("basket", [(f"placement{p}", {"placement": p}) for p in (0, 1, 2)], basket)):
+        make_problem = load_problem_module(problem).make_problem
+        for name, overrides in cases:
+            t = time.perf_counter()
+            graph = make_problem(**overrides).build(compile=compile)
+            log(f"{problem} {name}: graph built in {time.perf_counter() - t:.1f} s")
+            for solver in solvers:
+                runs.append(_solve_and_check(f"{problem}_{name}_{solver}", problem, overrides,
+                                             graph, solver, csv_dir, log))
+    return cylinder, basket
+
+
+def claims(cylinder: list[Run], basket: list[Run]) -> list[tuple[str, bool]]:
+    """The issue's "what must be shown", each with whether this run shows it."""
+    out = []
+    for solver in dict.fromkeys(r.solver for r in cylinder):
+        exact = next(r for r in cylinder if r.solver == solver and r.overrides["goal"] == "exact")
+        mapped = next(r for r in cylinder if r.solver == solver and r.overrides["goal"] == "map")
+        g = mapped.solution.grasp
+        off_centre = abs(g["hand_position_in_object"][1])  # the stick's axis is its y-axis
+        out += [
+            (f"cylinder, {solver}: both runs converge",
+             exact.solution.converged and mapped.solution.converged),
+            (f"cylinder, {solver}: the map grasp is on the map "
+             f"({1000 * g['map_distance_m']:.1f} mm ≤ {1000 * mapped.graph.map_term.tolerance_m:.0f} mm) "
+             "and passes the Bullet check",
+             g["map_distance_m"] <= mapped.graph.map_term.tolerance_m and next(v for v in mapped.verdicts if v.name == "grasp").passed),
+            (f"cylinder, {solver}: joint-limit integral map {mapped.solution.terms['joint_limits']:.4f} "
+             f"< exact {exact.solution.terms['joint_limits']:.4f}",
+             mapped.solution.terms["joint_limits"] < exact.solution.terms["joint_limits"]),
+            (f"cylinder, {solver}: the map grasp is {100 * off_centre:.1f} cm from the stick's centre "
+             f"(≥ {100 * MIN_OFF_CENTRE_M:.0f} cm)", off_centre >= MIN_OFF_CENTRE_M),
+        ]
+    for solver in dict.fromkeys(r.solver for r in basket):
+        runs = [r for r in basket if r.solver == solver]
+        for a, b in itertools.combinations(runs, 2):
+            d = grasp_separation(a, b)
+            out.append((f"basket, {solver}: placements {a.overrides['placement']} and "
+                        f"{b.overrides['placement']} grasp {100 * d:.1f} cm apart "
+                        f"(≥ {100 * MIN_GRASP_SEPARATION_M:.0f} cm)", d >= MIN_GRASP_SEPARATION_M))
+        for r in runs:
+            out.append((f"basket, {solver}: placement {r.overrides['placement']} converges and "
+                        "passes the grasp, collision and robot checks",
+                        r.solution.converged and r.checks_passed))
+    return out
+
+
+def grasp_separation(a: Run, b: Run) -> float:
+    """Distance between two runs' chosen map grasps in the object frame [m]."""
+    return float(np.linalg.norm(np.subtract(a.solution.grasp["map_grasp_position_in_object"],
+                                            b.solution.grasp["map_grasp_position_in_object"])))
+
+
+def results_markdown(cylinder: list[Run], basket: list[Run], checks: list[tuple[str, bool]],
+                     *, compiled: bool, command: str) -> str:
+    def fmt_grasp(s: Solution) -> str:
+        if not s.grasp:
+            return "exact target"
+        p = ", ".join(f"{v:+.3f}" for v in s.grasp["map_grasp_position_in_object"])
+        return f"#{s.grasp['map_index']} ({p}), {1000 * s.grasp['map_distance_m']:.1f} mm"
+
+    lines = [
+        "# Results of `reachgrasp reproduce`",
+        "",
+        f"Generated by `{command}` on {datetime.date.today().isoformat()}, "
+        f"{platform.machine()} with {os.cpu_count()} cores, Python {platform.python_version()}; "
+        f"cost graphs {'compiled to C' if compiled else 'on the CasADi virtual machine (not compiled)'}. "
+        "Times are wall-clock seconds of this run.",
+        "",
+        "| run | solver | iterations | converged | build [s] | solve [s] | joint-limit integral "
+        "| grasp: map index (position in object frame [m]), distance to it | grasp check "
+        "| collision check | robot check |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in cylinder + basket:
+        s = r.solution
+        case = ", ".join(f"{k}={v}" for k, v in r.overrides.items())
+        verdicts = [("pass" if v.passed else "**FAIL**") + f": {v.detail}" for v in r.verdicts]
+        lines.append(f"| {r.problem} {case} | {r.solver} | {s.iterations} | "
+                     f"{'yes' if s.converged else '**no**'} | {s.timings['build_s']:.1f} | "
+                     f"{s.timings['solve_s']:.2f} | {s.terms['joint_limits']:.4f} | {fmt_grasp(s)} | "
+                     + " | ".join(verdicts) + " |")
+    lines += ["", "## What must be shown", ""]
+    lines += [f"- [{'x' if ok else ' '}] {text}" for text, ok in checks]
+    lines += ["", "## Figures", "",
+              "- `fig7_cylinder_exact_vs_map.png`: joint-limit integral per iteration, exact "
+              "target against task map, and both final postures.",
+              "- `fig8_basket_pregrasp_travel.png`: the final hand position at every iteration "
+              "in the basket's frame, over the handle map coloured by the cost of a straight "
+              "reach to each grasp (the initial choice).",
+              "- `fig9_basket_placements.png`: the three placements and their chosen grasps.", ""]
+    return "\n".join(lines)
+
+
+def reproduce(out_dir: str | os.PathLike = "plots", *, solvers: Sequence[str] = ("rprop", "ipopt"),
+              csv_dir: str | os.PathLike | None = None, compile: bool = False,
+              log: Callable[[str], None] = print,
+              command: str = "reachgrasp reproduce") -> tuple[list[tuple[str, bool]], list[Run]]:
+    """Run both scenarios, write the figures and RESULTS.md; return the claims and runs."""
+    from .plotting import plot_exact_vs_map, plot_postures, plot_pregrasp_travel
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        cylinder, basket = run_cases(solvers, Path(csv_dir or tmp), compile=compile, log=log)
+    first = solvers[0]
+    runs7 = [(f"{r.overrides['goal']} ({r.solver})", r.graph, r.solution) for r in cylinder]
+    postures = [(f"{r.overrides['goal']} target ({first})" if r.overrides["goal"] == "exact"
+                 else f"task map ({first}): grasp #{r.solution.grasp['map_index']}", r.graph, r.solution)
+                for r in cylinder if r.solver == first]
+    plot_exact_vs_map(runs7, postures, out / "fig7_cylinder_exact_vs_map.png",
+                      title="Stick on the table: exact target against task map (paper Fig. 7)")
+    b = [r for r in basket if r.solver == first]
+    plot_pregrasp_travel([(f"placement {r.overrides['placement']}", r.graph, r.solution) for r in b],
+                         out / "fig8_basket_pregrasp_travel.png",
+                         title=f"Basket handle: the final hand over the {first} iterations (paper Fig. 8)")
+    plot_postures([(f"placement {r.overrides['placement']}: grasp #{r.solution.grasp['map_index']}",
+                    r.graph, r.solution) for r in b], out / "fig9_basket_placements.png",
+                  title="Three basket placements and the chosen grasps (paper Fig. 9)")
+    checks = claims(cylinder, basket)
+    atomic_write(out / "RESULTS.md", results_markdown(cylinder, basket, checks, compiled=compile,
+                                                      command=command))
+    log(f"wrote {out}/fig7_cylinder_exact_vs_map.png, fig8_basket_pregrasp_travel.png, "
+        "fig9_basket_placements.png and RESULTS.md")
+    for text, ok in checks:
+        log(f"{'MET' if ok else 'NOT MET'}: {text}")
+    return checks, cylinder + basket
