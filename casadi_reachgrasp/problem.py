@@ -160,13 +160,14 @@ class ReachGraph:
         terms: ``attractors -> c`` (unweighted term values, in ``term_names`` order).
         cost: ``attractors -> C`` (weighted sum).
         cost_grad: ``attractors -> (C, dC/dx*, c, hand_T)``, by reverse-mode AD
-            (an explicit adjoint sweep, :meth:`Rollout.cost_gradient`); hand_T is
-            the final hand position and grasp axis (world).
+            (one forward rollout, then the explicit adjoint sweep of
+            :meth:`Rollout.adjoint`); hand_T is the final hand position and grasp
+            axis (world).
         placed_map: the task map at the object's pose, for a MapTarget term.
         motion: ``attractors -> (Q, X, H)``: joint and task trajectories and the
             actual hand task values φ(q_t).
         distances: ``attractors -> D`` (pairs × (T+1)) signed SSV distances [m].
-        x0: initial attractors (straight line to the goal point).
+        x0: initial attractors (:meth:`initial_guess`).
     """
 
     def __init__(self, problem: ReachProblem, *, compile: bool = False, verbose: bool = False) -> None:
@@ -238,22 +239,16 @@ class ReachGraph:
             [ca.dot(ca.DM(self.weights), c_traj), c_traj, hand_T],
             ["Q", "X", "S"] + [p.name() for p in params], ["C", "c", "hand_T"])
 
-        # Parametric functions (the map target an input): these are what gets compiled.
+        # The three pieces that get compiled: the forward rollout, the trajectory's cost
+        # and the backward sweep. The map target, looked up in between, is a parameter.
         A = ca.MX.sym("attractors", controller.TASK_DIM, K)
-        P = [ca.MX.sym(p.name(), p.sparsity()) for p in params]
         Q, X, S = self.rollout.function(ca.DM(problem.q0), A)
-        C, c, _ = trajectory_cost(Q, X, S, *P)
+        self._forward = ca.Function("forward", [A], [Q, X, S], ["attractors"], ["Q", "X", "S"])
+        self._trajectory_cost = trajectory_cost
+        self._adjoint = self.rollout.adjoint(problem.q0, trajectory_cost, "adjoint")
         self.final_hand = ca.Function(
             "final_hand", [A], [ca.vertcat(tree.position_task(robot.hand_frame)(Q[:, -1]),
                                            hand_axis(Q[:, -1]))], ["attractors"], ["hand_T"])
-        names = ["attractors"] + [p.name() for p in P]
-        self._cost_p = ca.Function("cost_p", [A, *P], [C], names, ["C"])
-        self._terms_p = ca.Function("cost_terms_p", [A, *P], [c], names, ["c"])
-        self._cost_grad_p = self.rollout.cost_gradient(problem.q0, trajectory_cost, "cost_grad_p")
-        self._final_embedding = None
-        if self.placed_map is not None:
-            self._final_embedding = ca.Function(
-                "final_embedding", [A], [ctx.hand_embedding(Q[:, -1])], ["attractors"], ["e"])
         self._wrap()
         hand = controller.hand_task.map(Q.size2())(Q)
         self.motion = ca.Function("motion", [A], [Q, X, hand], ["attractors"], ["Q", "X", "hand"])
@@ -287,16 +282,25 @@ class ReachGraph:
         return CollisionModel(self.tree, capsules, scene, pairs)
 
     def _wrap(self) -> None:
-        """cost, terms, cost_grad of the attractors alone: the map target, if any, is the
-        nearest map grasp to the final hand pose, looked up by the NearestGrasp Callback."""
-        A = ca.MX.sym("attractors", *self._cost_p.sparsity_in(0).shape)
+        """cost, terms, cost_grad of the attractors alone: one forward rollout, then the
+        map target, if any (the nearest map grasp to the final hand pose, looked up by
+        the NearestGrasp Callback), then the cost and the backward sweep."""
+        A = ca.MX.sym("attractors", *self._forward.sparsity_in(0).shape)
+        Q, X, S = self._forward(A)
+        P = [ca.MX.sym(p.name(), p.sparsity()) for p in
+             ([self.context.map_target] if self.placed_map is not None else [])]
+        # With the map target as an input: the initial guess scores seeds with it.
+        self._cost_p = ca.Function("cost_p", [A, *P], [self._trajectory_cost(Q, X, S, *P)[0]])
         params = []
         if self.placed_map is not None:
             self.nearest = NearestGrasp(self.placed_map)
-            params = [self.nearest(self._final_embedding(A))]
-        self.cost = ca.Function("cost", [A], [self._cost_p(A, *params)], ["attractors"], ["C"])
-        self.terms = ca.Function("cost_terms", [A], [self._terms_p(A, *params)], ["attractors"], ["c"])
-        self.cost_grad = ca.Function("cost_grad", [A], self._cost_grad_p.call([A, *params]),
+            params = [self.nearest(self.context.hand_embedding(Q[:, -1]))]
+        C, c, _ = self._trajectory_cost(Q, X, S, *params)
+        self.cost = ca.Function("cost", [A], [C], ["attractors"], ["C"])
+        self.terms = ca.Function("cost_terms", [A], [c], ["attractors"], ["c"])
+        self.final_embedding = (ca.Function("final_embedding", [A], [self.context.hand_embedding(Q[:, -1])])
+                                if self.placed_map is not None else None)
+        self.cost_grad = ca.Function("cost_grad", [A], self._adjoint.call([A, Q, X, S, *params]),
                                      ["attractors"], ["C", "dC_dx", "c", "hand_T"])
 
     def _compile(self, verbose: bool) -> None:
@@ -304,11 +308,9 @@ class ReachGraph:
 
         t = time.perf_counter()
         try:
-            self._cost_grad_p = compile_function(self._cost_grad_p, verbose=verbose)
-            self._cost_p = compile_function(self._cost_p, verbose=verbose)
-            self._terms_p = compile_function(self._terms_p, verbose=verbose)
-            if self._final_embedding is not None:
-                self._final_embedding = compile_function(self._final_embedding, verbose=verbose)
+            self._forward = compile_function(self._forward, verbose=verbose)
+            self._trajectory_cost = compile_function(self._trajectory_cost, verbose=verbose)
+            self._adjoint = compile_function(self._adjoint, verbose=verbose)
             self.compiled = True
         except ReachGraspError as err:
             if verbose:

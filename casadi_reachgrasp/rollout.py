@@ -101,24 +101,38 @@ class Rollout:
             ["q0", "attractors"], ["Q", "X", "S"])
 
     def cost_gradient(self, q0: np.ndarray, cost: ca.Function, name: str = "cost_grad") -> ca.Function:
-        """``name: (attractors, *params) -> (C, dC/dx*, *extras)`` by an explicit adjoint sweep.
+        """``name: (attractors, *params) -> (C, dC/dx*, *extras)`` by an explicit adjoint sweep:
+        the forward rollout, then :meth:`adjoint` on its trajectory.
 
         ``cost`` maps the rollout's ``(Q, X, S, *params)`` to ``(C, *extras)``;
         C must be scalar. Parameters (e.g. the task-map target) are inputs the
         gradient treats as constants. The initial posture ``q0`` is a constant.
         """
+        A = ca.MX.sym("attractors", self.controller.TASK_DIM, self.config.attractors)
+        params = [ca.MX.sym(cost.name_in(i), cost.sparsity_in(i)) for i in range(3, cost.n_in())]
+        adjoint = self.adjoint(q0, cost)
+        outputs = adjoint.call([A, *self.function(ca.DM(q0), A), *params])
+        return ca.Function(name, [A, *params], outputs, ["attractors"] + [p.name() for p in params],
+                           [adjoint.name_out(i) for i in range(adjoint.n_out())])
+
+    def adjoint(self, q0: np.ndarray, cost: ca.Function, name: str = "rollout_adjoint") -> ca.Function:
+        """``name: (attractors, Q, X, S, *params) -> (C, dC/dx*, *extras)``: the cost of a
+        rolled-out trajectory (Q, X, S from :attr:`function` at ``q0``) and its gradient
+        by the backward sweep. Split from the forward pass so that a caller can look
+        at the trajectory (e.g. the task-map lookup at q_T) in between."""
         c = self.controller
         T, K, n = self.config.steps, self.config.attractors, c.tree.robot.nq
         dim, n_stage = c.TASK_DIM, self.stage.numel_out()
         A = ca.MX.sym("attractors", dim, K)
+        Q, X = ca.MX.sym("Q", n, T + 1), ca.MX.sym("X", dim, T + 1)
+        S = ca.MX.sym("S", n_stage, T + 1)
         params = [ca.MX.sym(cost.name_in(i), cost.sparsity_in(i)) for i in range(3, cost.n_in())]
         q0 = ca.DM(q0)
         x0, held = c.hand_task(q0), c.held_targets(q0)
         R = A @ ca.DM(self.weights.T)
         H = ca.repmat(held, 1, T)
-        Qn, Xn, Xc, Sn = self.steps(q0, x0, x0, R, H)
-        Q, X = ca.horzcat(q0, Qn), ca.horzcat(x0, Xn)
-        outputs = cost.call([Q, X, ca.horzcat(Sn, self.stage(Qn[:, -1])), *params])
+        Sn = S[:, :-1]
+        outputs = cost.call([Q, X, S, *params])
 
         # Seeds ∂C/∂(Q, X, S_steps); the terminal stage term is folded into ∂C/∂q_T.
         Q_s, X_s = ca.MX.sym("Q", n, T + 1), ca.MX.sym("X", dim, T + 1)
@@ -129,16 +143,16 @@ class Rollout:
                             [ca.gradient(C_s, Q_s), ca.gradient(C_s, X_s), ca.gradient(C_s, S_s)])
         gQ, gX, gS = seeds(Q, X, Sn, *params)
 
-        back = self._adjoint_step().mapaccum("rollout_adjoint", T, [0, 1, 2], [0, 1, 2])
+        back = self._adjoint_step().mapaccum("adjoint_sweep", T, [0, 1, 2], [0, 1, 2])
         rev = list(range(T - 1, -1, -1))
-        states = (ca.horzcat(q0, Qn[:, :-1]), ca.horzcat(x0, Xn[:, :-1]), ca.horzcat(x0, Xc[:, :-1]))
+        states = (Q[:, :-1], X[:, :-1], ca.horzcat(x0, X[:, :-2]))  # (q_t, x_t, x_{t-1}), x_{-1} = x_0
         *_, adj_R = back(ca.DM.zeros(n), ca.DM.zeros(dim), ca.DM.zeros(dim),
                          *(s[:, rev] for s in states), R[:, rev], H,
                          gQ[:, 1:][:, rev], gX[:, 1:][:, rev], gS[:, rev])
         grad = adj_R[:, rev] @ ca.DM(self.weights)  # R = x* Wᵀ  =>  ∂C/∂x* = ∂C/∂R · W
-        names = (["attractors"] + [p.name() for p in params],
+        names = (["attractors", "Q", "X", "S"] + [p.name() for p in params],
                  ["C", "dC_dx"] + [cost.name_out(i) for i in range(1, len(outputs))])
-        return ca.Function(name, [A, *params], [outputs[0], grad, *outputs[1:]], *names)
+        return ca.Function(name, [A, Q, X, S, *params], [outputs[0], grad, *outputs[1:]], *names)
 
     def _adjoint_step(self) -> ca.Function:
         """``(λq, λx, λx_prev, q, x, x_prev, r, held, gq, gx, gs) -> (λq', λx', λx_prev', ∂C/∂r)``."""

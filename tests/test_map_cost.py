@@ -8,6 +8,7 @@ from conftest import central_difference
 
 from casadi_reachgrasp import solve
 from casadi_reachgrasp.map_cost import MapTarget, NearestGrasp, PlacedMap
+from casadi_reachgrasp.problem import farthest_points
 from casadi_reachgrasp.scene import rotation_z
 from casadi_reachgrasp.task_map import MapError, TaskMap
 
@@ -21,21 +22,55 @@ def random_map(n, seed=0):
     return TaskMap(rng.uniform(-0.2, 0.2, (n, 3)), q, np.ones(n), -np.ones(n, int), meta)
 
 
-def test_callback_returns_the_true_nearest_neighbour_under_the_metric():
+def unit(rng):
+    v = rng.normal(size=3)
+    return v / np.linalg.norm(v)
+
+
+@pytest.mark.parametrize("with_approach", [False, True])
+def test_callback_returns_the_true_nearest_neighbour_under_the_metric(with_approach):
     w_a = 0.01
     placed = PlacedMap(random_map(300), np.array([0.4, -0.1, 0.5]), rotation_z(0.7),
-                       np.array([0.0, 0.0, 1.0]), w_a)
+                       np.array([0.0, 0.0, 1.0]), w_a,
+                       np.array([0.0, 1.0, 0.0]) if with_approach else None)
     nearest = NearestGrasp(placed)
     rng = np.random.default_rng(1)
     for _ in range(50):
         p = np.array([0.4, -0.1, 0.5]) + rng.uniform(-0.25, 0.25, 3)
-        a = rng.normal(size=3)
-        a /= np.linalg.norm(a)
-        e = np.concatenate([p, np.sqrt(w_a) * a])
-        # Brute force in the cost's own metric: ‖p − p_i‖² + w_a ‖a − a_i‖².
+        a, n = unit(rng), unit(rng)
+        e = np.concatenate([p, np.sqrt(w_a) * a] + ([np.sqrt(w_a) * n] if with_approach else []))
+        # Brute force in the cost's own metric: ‖p − p_i‖² + w_a (‖a − a_i‖² + ‖n − n_i‖²).
         d2 = np.sum((placed.positions - p) ** 2, axis=1) + w_a * np.sum((placed.axes - a) ** 2, axis=1)
+        if with_approach:
+            d2 += w_a * np.sum((placed.approaches - n) ** 2, axis=1)
         i = int(np.argmin(d2))
         np.testing.assert_allclose(np.array(nearest(e)).ravel(), placed.points[i], atol=1e-15)
+
+
+def test_farthest_points_spread_greedily_from_the_centroid():
+    points = np.random.default_rng(2).uniform(-1, 1, (200, 3))
+    chosen = farthest_points(points, 12)
+    assert len(set(chosen.tolist())) == 12
+    assert chosen[0] == np.argmin(np.linalg.norm(points - points.mean(axis=0), axis=1))
+    for k in range(1, 12):  # each one is the farthest from those chosen before it
+        d = np.min(np.linalg.norm(points[:, None] - points[chosen[:k]][None], axis=2), axis=1)
+        assert chosen[k] == np.argmax(d)
+    assert len(farthest_points(points[:5], 12)) == 5
+
+
+def test_initial_guess_is_the_cheapest_straight_reach_to_a_map_grasp(cylinder_problem_module):
+    problem = cylinder_problem_module.make_problem(goal="map", steps=40, attractors=6)
+    next(t for t in problem.costs.terms if isinstance(t, MapTarget)).seeds = 8
+    graph = problem.build()
+    assert len(graph.seed_costs) == 8
+    best = min(graph.seed_costs, key=graph.seed_costs.get)
+    q0 = problem.q0
+    np.testing.assert_allclose(graph.x0, graph.rollout.initial_attractors(q0, graph.map_task_point(best)))
+    # The batched (threaded) scores equal one-by-one evaluations of the cost with that target.
+    for i, c in list(graph.seed_costs.items())[:3]:
+        x = graph.rollout.initial_attractors(q0, graph.map_task_point(i))
+        assert float(graph._cost_p(x, graph.placed_map.points[i])) == pytest.approx(c, rel=1e-12)
+    assert all(c >= graph.seed_costs[best] for c in graph.seed_costs.values())
 
 
 def test_map_cost_gradient_matches_finite_differences(cylinder_problem_module):
@@ -46,7 +81,7 @@ def test_map_cost_gradient_matches_finite_differences(cylinder_problem_module):
     for _ in range(6):
         A = graph.x0 + rng.normal(0, 0.01, graph.x0.shape)
         # Away from Voronoi boundaries: the nearest grasp must not change within ±h.
-        e = np.array(graph._final_embedding(A)).ravel()
+        e = np.array(graph.final_embedding(A)).ravel()
         d = np.sort(graph.placed_map.tree.query(e, k=2)[0])
         if d[1] - d[0] < 1e-4:
             continue

@@ -1,0 +1,19 @@
+"""`reachgrasp reproduce`: the paper's claims hold on this build, and its outputs are written."""
+
+from casadi_reachgrasp.cli import main
+
+
+def test_reproduce_meets_every_claim_and_writes_figures_and_table(tmp_path, capsys):
+    out, csv_dir = tmp_path / "plots", tmp_path / "csv"
+    code = main(["reproduce", "--out", str(out), "--solver", "rprop", "--csv-dir", str(csv_dir)])
+    printed = capsys.readouterr().out
+    assert "NOT MET" not in printed, printed
+    assert code == 0
+    for name in ("fig7_cylinder_exact_vs_map.png", "fig8_basket_pregrasp_travel.png",
+                 "fig9_basket_placements.png"):
+        assert (out / name).stat().st_size > 10_000
+    results = (out / "RESULTS.md").read_text()
+    assert results.count("| basket placement=") == 3 and results.count("| cylinder_table goal=") == 2
+    assert "- [ ]" not in results and results.count("- [x]") == 10
+    # Every run's trajectory is kept, with its sidecar, for `reachgrasp check`.
+    assert len(list(csv_dir.glob("*.csv"))) == 5 and len(list(csv_dir.glob("*.json"))) == 5
