@@ -3,11 +3,13 @@
     python benchmarks/solve.py [--repeats N] [--no-compile]
 
 For cylinder_table with its exact target, cylinder_table with its task map
-and the basket (placement 1), prints: the graph build time (first run: build
-+ C compile into an empty cache; cached: build + loading the compiled
-library), per solver the median solve time over N runs, iterations,
-convergence and the final cost terms, and for map problems the time of one
-nearest-grasp Callback call.
+and the basket with its handle map (placement 1; `--all-placements` for 0-2),
+prints: the graph build time (first run: build + C compile into an empty
+cache; cached: build + loading the compiled library), per solver the median
+solve time over N runs, iterations, convergence and the final cost terms, and
+for map problems the time of one nearest-grasp Callback call, the time of one
+cost-and-gradient evaluation and the chosen grasp. The map problems' build
+includes scoring straight reaches to every map grasp (the initial guess).
 """
 
 from __future__ import annotations
@@ -30,12 +32,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--no-compile", action="store_true", help="run on CasADi's virtual machine")
+    parser.add_argument("--all-placements", action="store_true", help="basket placements 0, 1 and 2")
     args = parser.parse_args()
     compile_ = not args.no_compile
+    cases = CASES + ([("basket", {"placement": p}) for p in (0, 2)] if args.all_placements else [])
 
     with tempfile.TemporaryDirectory() as cache:
         os.environ["REACHGRASP_CACHE"] = cache  # an empty cache: the first build compiles
-        for name, overrides in CASES:
+        for name, overrides in cases:
             make_problem = load_problem_module(name).make_problem
             t = time.perf_counter()
             first = make_problem(**overrides).build(compile=compile_)
@@ -56,6 +60,11 @@ def main() -> None:
                     graph.nearest(e)
                 print(f"  nearest-grasp Callback: {1e6 * (time.perf_counter() - t) / len(es):.1f} µs "
                       f"per call ({len(graph.placed_map.points)} map grasps)")
+            t = time.perf_counter()
+            for _ in range(20):
+                graph.cost_grad(graph.x0)
+            print(f"  one cost-and-gradient evaluation (rollout, map lookup if any, adjoint sweep): "
+                  f"{1e3 * (time.perf_counter() - t) / 20:.2f} ms")
             for solver in ("rprop", "ipopt"):
                 times, solution = [], None
                 for _ in range(args.repeats):

@@ -44,21 +44,28 @@ def _scene_from_meta(meta: dict):
     return arr, obj, fixtures, grasp
 
 
-def check_grasp(meta: dict) -> Verdict:
+def check_grasp(robot, q_T: np.ndarray, meta: dict) -> Verdict:
+    """Replay the final hand pose (Pinocchio's, from the trajectory's last row) relative
+    to the object in the Bullet evaluator, whatever the problem's goal was."""
+    from scipy.spatial.transform import Rotation
+
     from .grasp_eval import GraspEvaluator, load_hand
 
-    arr, obj, _, grasp = _scene_from_meta(meta)
-    if not grasp:
-        return Verdict("grasp", True, "no task map: no grasp to replay (exact target)")
+    arr, obj, _, _ = _scene_from_meta(meta)
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, robot.to_pinocchio(q_T))
+    hand = data.oMf[robot.model.getFrameId(robot.hand_frame)]
+    p = obj.R.T @ (hand.translation - obj.p)
+    quat = Rotation.from_matrix(obj.R.T @ hand.rotation).as_quat()
     evaluator = GraspEvaluator(arr, load_hand(meta["robot"], meta.get("hand_side", "right")))
     try:
-        quality = evaluator.evaluate(np.array(grasp["hand_position_in_object"]),
-                                     np.array(grasp["hand_quaternion_in_object"]))
+        quality = evaluator.evaluate(p, quat)
     finally:
         evaluator.close()
+    where = ", ".join(f"{v:+.3f}" for v in p)
     return Verdict("grasp", quality > 0,
-                   f"Bullet replay of the final hand pose: quality {quality:.3f}"
-                   + ("" if quality > 0 else " (the grasp fails)"))
+                   f"Bullet replay of the final hand pose (at ({where}) m in the {obj.name}'s frame): "
+                   f"quality {quality:.3f}" + ("" if quality > 0 else " (the grasp fails)"))
 
 
 def check_collisions(robot, Q: np.ndarray, meta: dict, dt: float) -> Verdict:
@@ -161,4 +168,5 @@ def check_solution(csv_path: str | Path) -> list[Verdict]:
         raise ProblemError(f"{csv_path}: the columns do not match the joints of {meta['robot']}")
     Q = data[:, 1:1 + robot.nq].T
     dt = float(meta["dt_s"])
-    return [check_grasp(meta), check_collisions(robot, Q, meta, dt), check_robot(robot, Q, dt)]
+    return [check_grasp(robot, Q[:, -1], meta), check_collisions(robot, Q, meta, dt),
+            check_robot(robot, Q, dt)]

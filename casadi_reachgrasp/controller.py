@@ -83,7 +83,7 @@ class WholeBodyController:
             rows.append(tree.polar_roll_task(robot.hand_frame, robot.grasp_axis,
                                              robot.approach_axis, R_ref)(q))
         self.TASK_DIM = 6 if config.hand_roll else 5
-        self.ANGLE_ROWS = [3, 5] if config.hand_roll else [3]  # wrapped to (−π, π]
+        self.angle_rows = [3, 5] if config.hand_roll else [3]  # wrapped to (−π, π]
         self.hand_task = ca.Function("hand_task", [q], [ca.vertcat(*rows)], ["q"], ["x"])
         self.joint_limit_cost = ca.Function(
             "joint_limit_cost", [q], [self._H(q)], ["q"], ["H"])
@@ -117,7 +117,7 @@ class WholeBodyController:
         # Driven task: error and Jacobian. The azimuth and roll errors are wrapped to (−π, π].
         x_now = self.hand_task(q)
         err = x_next - x_now
-        for i in self.ANGLE_ROWS:
+        for i in self.angle_rows:
             err[i] = ca.atan2(ca.sin(err[i]), ca.cos(err[i]))
         errors, jacobians = [err], [ca.jacobian(x_now, q)]
 

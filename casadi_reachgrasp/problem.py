@@ -262,8 +262,10 @@ class ReachGraph:
         self.compiled = False
         if compile:
             self._compile(verbose)
+        t_seed = time.perf_counter()
         self.seed_costs: dict[int, float] = {}
         self.x0 = self.initial_guess()
+        self.build_s += time.perf_counter() - t_seed  # scoring the map's seeds is part of the build
 
     def _collision_model(self, margin_m: float, hand_margin_m: float) -> CollisionModel:
         problem, robot = self.problem, self.problem.robot
@@ -298,8 +300,10 @@ class ReachGraph:
         C, c, _ = self._trajectory_cost(Q, X, S, *params)
         self.cost = ca.Function("cost", [A], [C], ["attractors"], ["C"])
         self.terms = ca.Function("cost_terms", [A], [c], ["attractors"], ["c"])
-        self.final_embedding = (ca.Function("final_embedding", [A], [self.context.hand_embedding(Q[:, -1])])
-                                if self.placed_map is not None else None)
+        self.final_embedding = None
+        if self.placed_map is not None:
+            self.final_embedding = ca.Function("final_embedding", [A],
+                                               [self.context.hand_embedding(Q[:, -1])])
         self.cost_grad = ca.Function("cost_grad", [A], self._adjoint.call([A, Q, X, S, *params]),
                                      ["attractors"], ["C", "dC_dx", "c", "hand_T"])
 

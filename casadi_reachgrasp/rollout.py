@@ -202,7 +202,7 @@ class Rollout:
             raise ShapeError(f"x_goal must have {x0.size} entries {self.controller.task_names()}; "
                              f"got {x_goal.size}")
         d = x_goal - x0
-        for i in self.controller.ANGLE_ROWS:
+        for i in self.controller.angle_rows:
             d[i] = np.arctan2(np.sin(d[i]), np.cos(d[i]))
         s = np.linspace(1.0 / self.config.attractors, 1.0, self.config.attractors)
         return x0[:, None] + d[:, None] * s[None, :]

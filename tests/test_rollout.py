@@ -4,7 +4,9 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from casadi_reachgrasp.controller import ControllerConfig, WholeBodyController
 from casadi_reachgrasp.exceptions import ShapeError
+from casadi_reachgrasp.rollout import Rollout
 
 FD_STEP = 1e-5  # [m] / [rad]
 
@@ -118,3 +120,14 @@ def test_adjoint_sweep_equals_casadi_reverse_mode(g1, g1_tree, g1_controller, g1
     for _ in range(3):
         x = g1_rollout.initial_attractors(q0, goal) + rng.normal(0, 0.02, (6, 12))
         np.testing.assert_allclose(np.array(sweep(x)[1]), np.array(auto(x)), rtol=1e-10, atol=1e-13)
+
+
+def test_five_row_task_without_the_roll_still_reaches_and_holds_the_feet(g1, g1_tree):
+    controller = WholeBodyController(g1_tree, ControllerConfig(hand_roll=False))
+    assert controller.TASK_DIM == 5 and controller.task_names()[-1] == "theta"
+    rollout = Rollout(controller)
+    goal = reachable_goal(controller, g1.q_default)
+    Q, _, _ = rollout(g1.q_default, np.repeat(goal[:, None], rollout.config.attractors, axis=1))
+    x_final = np.array(controller.hand_task(Q[:, -1])).ravel()
+    assert np.abs(x_final - goal).max() < 1e-3
+    assert held_drift(g1, g1_tree, Q)[0] <= 1e-4
