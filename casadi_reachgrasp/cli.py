@@ -1,7 +1,8 @@
 """The ``reachgrasp`` command line.
 
     reachgrasp solve [PROBLEM] [--solver rprop|ipopt] [--csv PATH] [--plot PATH]
-                     [--max-iter N] [--set KEY=VALUE ...] [--compile] [--quiet]
+                     [--max-iter N] [--set KEY=VALUE ...] [--compile] [--check]
+                     [--hard-collisions] [--hard-map] [--quiet]
     reachgrasp learn-map OBJECT [--method rrt|grid] [--budget N] [--step M]
                      [--workers N] [--seed S] [--out PATH]
     reachgrasp check TRAJ.csv
@@ -119,6 +120,9 @@ def cmd_solve(args: argparse.Namespace) -> int:
 
     if args.solver not in SOLVERS:
         raise UnknownNameError("solver", args.solver, SOLVERS)
+    for flag, wanted in (("--hard-collisions", args.hard_collisions), ("--hard-map", args.hard_map)):
+        if wanted and args.solver != "ipopt":
+            raise ProblemError(f"{flag} needs --solver ipopt")
     if args.check and not args.csv:
         raise ProblemError("--check needs --csv PATH: the check reads the exported trajectory")
     for out in (args.csv, args.plot):  # fail before the work, not after
@@ -143,9 +147,11 @@ def cmd_solve(args: argparse.Namespace) -> int:
     if args.max_iter:
         options["max_iter"] = args.max_iter
     if args.hard_collisions:
-        if args.solver != "ipopt":
-            raise ProblemError("--hard-collisions needs --solver ipopt")
         options["hard_collisions"] = True
+    if args.hard_map:
+        if graph.placed_map is None:
+            raise ProblemError("--hard-map needs a problem with a task map (a MapTarget cost)")
+        options["hard_map"] = True
     solution = solve(graph, args.solver, **options)
 
     status = "converged" if solution.converged else "NOT converged"
@@ -291,6 +297,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="compile the cost and gradient to C first (one-time cost, then cached)")
     p.add_argument("--hard-collisions", action="store_true",
                    help="with ipopt: every SSV distance >= 0 as a hard constraint")
+    p.add_argument("--hard-map", action="store_true",
+                   help="with ipopt: the final hand within the map's tolerance of its nearest "
+                        "grasp as a hard constraint (e.g. with --set w_map=0)")
     p.add_argument("--check", action="store_true",
                    help="then run `reachgrasp check` on the exported CSV (needs --csv)")
     p.add_argument("--quiet", action="store_true", help="no per-iteration progress")

@@ -281,9 +281,11 @@ def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
     if hard_collisions:
         nlp["g"] = ca.vec(graph.distances(A))
     if hard_map and graph.placed_map is not None:
-        # ‖e − e_map‖² ≤ tol²; e_map comes from the NearestGrasp Callback (zero derivative).
+        # ‖e − e_map‖² ≤ tol², scaled by tol² so that IPOPT's absolute constraint
+        # tolerances mean something; e_map comes from the NearestGrasp Callback.
         e = graph.context.hand_embedding(graph.motion(A)[0][:, -1])
-        gap = ca.sumsqr(e - graph.nearest(e)) - graph.map_term.tolerance_m ** 2
+        tol2 = graph.map_term.tolerance_m ** 2
+        gap = (ca.sumsqr(e - graph.nearest(e)) - tol2) / tol2
         nlp["g"] = ca.vertcat(nlp["g"], -gap) if "g" in nlp else -gap
     ng = nlp["g"].numel() if "g" in nlp else 0
     history: list[dict[str, float]] = []

@@ -118,3 +118,11 @@ def test_check_passes_a_map_solution_and_flags_a_broken_one(capsys, tmp_path):
     code, out, _ = run(capsys, "check", str(csv))
     assert code == EXIT_FAILED
     assert "FAIL robot" in out and "right_elbow_joint" in out
+
+
+def test_hard_map_needs_ipopt_and_a_map(capsys):
+    code, _, err = run(capsys, "solve", "--hard-map")
+    assert code == EXIT_BAD_INPUT and "--hard-map needs --solver ipopt" in err
+    code, _, err = run(capsys, "solve", "--solver", "ipopt", "--hard-map", "--set", "steps=20",
+                       "--set", "attractors=4")
+    assert code == EXIT_BAD_INPUT and "needs a problem with a task map" in err

@@ -144,3 +144,14 @@ def test_empty_map_is_rejected(cylinder_problem_module, tmp_path):
              parent=np.zeros(0, int), meta=np.array(json.dumps(meta)))
     with pytest.raises(MapError, match="no grasps"):
         cylinder_problem_module.make_problem(goal="map", map=str(path)).build()
+
+
+def test_hard_map_constraint_alone_puts_the_hand_on_the_map(cylinder_problem_module):
+    # No pull at all (w_map = 0): only IPOPT's constraint keeps the hand on the map.
+    graph = cylinder_problem_module.make_problem(goal="map", steps=40, attractors=6,
+                                                 w_map=0.0).build()
+    free = solve(graph, "ipopt")
+    assert free.grasp["map_distance_m"] > graph.map_term.tolerance_m  # it wanders off unconstrained
+    held = solve(graph, "ipopt", hard_map=True)
+    assert held.converged, held.reason
+    assert held.grasp["map_distance_m"] <= graph.map_term.tolerance_m
