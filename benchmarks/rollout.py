@@ -41,16 +41,16 @@ def main() -> None:
     controller = WholeBodyController(KinematicTree(robot))
     rollout = Rollout(controller)
     q0 = robot.q_default
-    A = ca.MX.sym("attractors", 5, rollout.config.attractors)
+    A = ca.MX.sym("attractors", controller.TASK_DIM, rollout.config.attractors)
     Q, _, S = rollout.function(q0, A)
     x0 = np.array(controller.hand_task(q0)).ravel()
-    goal = x0 + np.array([0.15, 0.05, 0.08, 0.3, 0.2])
+    goal = x0 + np.array([0.15, 0.05, 0.08, 0.3, 0.2, -0.3][:x0.size])
     cost = ca.sumsqr(controller.tree.position_task(robot.hand_frame)(Q[:, -1]) - goal[:3]) \
         + 0.1 * ca.sum2(S[0, :])
     forward = ca.Function("bench_forward", [A], [cost])
     auto_gradient = ca.Function("bench_gradient", [A], [cost, ca.gradient(cost, A)])
     T = rollout.config.steps
-    Q_s, X_s, S_s = ca.MX.sym("Q", robot.nq, T + 1), ca.MX.sym("X", 5, T + 1), ca.MX.sym("S", 1, T + 1)
+    Q_s, X_s, S_s = ca.MX.sym("Q", robot.nq, T + 1), ca.MX.sym("X", controller.TASK_DIM, T + 1), ca.MX.sym("S", 1, T + 1)
     p_T = controller.tree.position_task(robot.hand_frame)(Q_s[:, -1])
     traj_cost = ca.Function("bench_cost", [Q_s, X_s, S_s], [ca.sumsqr(p_T - goal[:3]) + 0.1 * ca.sum2(S_s)])
     sweep = rollout.cost_gradient(q0, traj_cost, name="bench_adjoint_sweep")

@@ -1,6 +1,7 @@
 """Solve benchmark: the reference problems under RPROP and IPOPT.
 
-    python benchmarks/solve.py [--repeats N] [--no-compile]
+    python benchmarks/solve.py [--repeats N] [--no-compile] [--all-placements]
+                               [--case I ...] [--avoidance-gain BETA]
 
 For cylinder_table with its exact target, cylinder_table with its task map
 and the basket with its handle map (placement 1; `--all-placements` for 0-2),
@@ -24,6 +25,7 @@ import numpy as np
 
 from casadi_reachgrasp import solve
 from casadi_reachgrasp.cli import load_problem_module
+from casadi_reachgrasp.controller import ControllerConfig
 
 CASES = [("cylinder_table", {}), ("cylinder_table", {"goal": "map"}), ("basket", {"placement": 1})]
 
@@ -33,19 +35,31 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--no-compile", action="store_true", help="run on CasADi's virtual machine")
     parser.add_argument("--all-placements", action="store_true", help="basket placements 0, 1 and 2")
+    parser.add_argument("--case", type=int, action="append", metavar="I",
+                        help="run only these cases (0: cylinder exact, 1: cylinder map, 2: basket)")
+    parser.add_argument("--avoidance-gain", type=float, metavar="BETA",
+                        help="the controller's null-space collision-avoidance gain (default 1000)")
     args = parser.parse_args()
     compile_ = not args.no_compile
     cases = CASES + ([("basket", {"placement": p}) for p in (0, 2)] if args.all_placements else [])
+    if args.case:
+        cases = [cases[i] for i in args.case]
+
+    def build(make_problem, overrides):
+        problem = make_problem(**overrides)
+        if args.avoidance_gain is not None:
+            problem.controller_config = ControllerConfig(avoidance_gain=args.avoidance_gain)
+        return problem.build(compile=compile_)
 
     with tempfile.TemporaryDirectory() as cache:
         os.environ["REACHGRASP_CACHE"] = cache  # an empty cache: the first build compiles
         for name, overrides in cases:
             make_problem = load_problem_module(name).make_problem
             t = time.perf_counter()
-            first = make_problem(**overrides).build(compile=compile_)
+            first = build(make_problem, overrides)
             first_s = time.perf_counter() - t
             t = time.perf_counter()
-            graph = make_problem(**overrides).build(compile=compile_)
+            graph = build(make_problem, overrides)
             cached_s = time.perf_counter() - t
             mode = "compiled C" if graph.compiled else "CasADi VM"
             print(f"{name} {overrides or ''} ({mode})")
