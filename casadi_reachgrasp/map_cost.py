@@ -6,10 +6,11 @@ p is the hand frame's position, a its grasp axis and n its approach direction
 (palm normal) at q_T, in the world; n is left out when the hand task does not
 control the roll about a. (p_map, a_map, n_map) is the nearest grasp of the
 map, placed at the object's pose, under the *same* metric: the Euclidean
-distance between embedded points e = (p, √w_a · a, √w_a · n). A ``scipy.spatial.cKDTree`` on the embedded map therefore
-returns the exact nearest neighbour. The lookup is a ``casadi.Callback`` with
-a zero derivative (the neighbour is piecewise constant), so dC_map/de is
-exactly 2 (e − e_map) almost everywhere, as in the paper's eq. 19.
+distance between embedded points e = (p, √w_a · a, √w_a · n). A
+``scipy.spatial.cKDTree`` on the embedded map therefore returns the exact
+nearest neighbour. The lookup is a ``casadi.Callback`` with a zero derivative
+(the neighbour is piecewise constant), so dC_map/de is exactly 2 (e − e_map)
+almost everywhere, as in the paper's eq. 19.
 """
 
 from __future__ import annotations

@@ -138,6 +138,12 @@ def results_markdown(cylinder: list[Run], basket: list[Run], checks: list[tuple[
         p = ", ".join(f"{v:+.3f}" for v in s.grasp["map_grasp_position_in_object"])
         return f"#{s.grasp['map_index']} ({p}), {1000 * s.grasp['map_distance_m']:.1f} mm"
 
+    def fmt_seed(graph: ReachGraph) -> str:
+        if not graph.seed_costs:
+            return "–"
+        (best, c0), (second, c1) = sorted(graph.seed_costs.items(), key=lambda kv: kv[1])[:2]
+        return f"#{best} (runner-up #{second}: +{100 * (c1 / c0 - 1):.2f} %)"
+
     lines = [
         "# Results of `reachgrasp reproduce`",
         "",
@@ -147,9 +153,9 @@ def results_markdown(cylinder: list[Run], basket: list[Run], checks: list[tuple[
         "Times are wall-clock seconds of this run.",
         "",
         "| run | solver | iterations | converged | build [s] | solve [s] | joint-limit integral "
-        "| grasp: map index (position in object frame [m]), distance to it | grasp check "
-        "| collision check | robot check |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| initial choice: cheapest straight reach | grasp: map index (position in object "
+        "frame [m]), distance to it | grasp check | collision check | robot check |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in cylinder + basket:
         s = r.solution
@@ -157,7 +163,8 @@ def results_markdown(cylinder: list[Run], basket: list[Run], checks: list[tuple[
         verdicts = [("pass" if v.passed else "**FAIL**") + f": {v.detail}" for v in r.verdicts]
         lines.append(f"| {r.problem} {case} | {r.solver} | {s.iterations} | "
                      f"{'yes' if s.converged else '**no**'} | {s.timings['build_s']:.1f} | "
-                     f"{s.timings['solve_s']:.2f} | {s.terms['joint_limits']:.4f} | {fmt_grasp(s)} | "
+                     f"{s.timings['solve_s']:.2f} | {s.terms['joint_limits']:.4f} | "
+                     f"{fmt_seed(r.graph)} | {fmt_grasp(s)} | "
                      + " | ".join(verdicts) + " |")
     lines += ["", "## What must be shown", ""]
     lines += [f"- [{'x' if ok else ' '}] {text}" for text, ok in checks]
