@@ -161,8 +161,8 @@ class ReachGraph:
         cost: ``attractors -> C`` (weighted sum).
         cost_grad: ``attractors -> (C, dC/dx*, c, hand_T)``, by reverse-mode AD
             (one forward rollout, then the explicit adjoint sweep of
-            :meth:`Rollout.adjoint`); hand_T is the final hand position and grasp
-            axis (world).
+            :meth:`Rollout.adjoint`); hand_T is the final hand position, grasp
+            axis and approach direction (world, 9 values).
         placed_map: the task map at the object's pose, for a MapTarget term.
         motion: ``attractors -> (Q, X, H)``: joint and task trajectories and the
             actual hand task values φ(q_t).
@@ -232,7 +232,11 @@ class ReachGraph:
         self.term_names = [t.name for t in terms]
         self.weights = np.array([t.weight for t in terms])
         c_traj = ca.vertcat(*values)
-        hand_T = ca.vertcat(tree.position_task(robot.hand_frame)(Q_s[:, -1]), hand_axis(Q_s[:, -1]))
+        # The final hand pose: position, grasp axis and approach direction (world).
+        R_hand = tree.frame_pose_expr(robot.hand_frame)[1]
+        hand_pose = ca.Function("hand_pose", [q], [ca.vertcat(
+            tree.position_task(robot.hand_frame)(q), hand_axis(q), R_hand @ ca.DM(robot.approach_axis))])
+        hand_T = hand_pose(Q_s[:, -1])
         params = [ctx.map_target] if ctx.map_target is not None else []
         trajectory_cost = ca.Function(
             "trajectory_cost", [Q_s, X_s, S_s, *params],
@@ -246,9 +250,8 @@ class ReachGraph:
         self._forward = ca.Function("forward", [A], [Q, X, S], ["attractors"], ["Q", "X", "S"])
         self._trajectory_cost = trajectory_cost
         self._adjoint = self.rollout.adjoint(problem.q0, trajectory_cost, "adjoint")
-        self.final_hand = ca.Function(
-            "final_hand", [A], [ca.vertcat(tree.position_task(robot.hand_frame)(Q[:, -1]),
-                                           hand_axis(Q[:, -1]))], ["attractors"], ["hand_T"])
+        self.final_hand = ca.Function("final_hand", [A], [hand_pose(Q[:, -1])],
+                                      ["attractors"], ["hand_T"])
         self._wrap()
         hand = controller.hand_task.map(Q.size2())(Q)
         self.motion = ca.Function("motion", [A], [Q, X, hand], ["attractors"], ["Q", "X", "hand"])

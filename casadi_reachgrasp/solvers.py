@@ -40,8 +40,9 @@ class Solution:
         timings: build, compile and solve times [s].
         min_distance_m: the smallest SSV distance over the motion (None
             without collision pairs); closest_pair: its pair and step.
-        hand_history: per iteration, the final hand position and grasp axis
-            (world), so a plot can show the pregrasp travelling along a map.
+        hand_history: per iteration, the final hand position, grasp axis and
+            approach direction (world, 9 values), so a plot can show the
+            pregrasp travelling along a map.
         grasp: with a task map: the object pose, the final hand pose in the
             object frame, the nearest map grasp's index and the distance to it.
     """
