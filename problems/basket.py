@@ -31,6 +31,7 @@ DEFAULTS = dict(
     w_path=1e-3,
     w_velocity=1e-3,
     w_map=1e3,
+    map_seeds=256,  # map grasps whose straight reaches are scored for the start (1: the central one)
     margin_m=0.03,
 )
 
@@ -46,5 +47,6 @@ def make_problem(**overrides) -> ReachProblem:
     add_motion_costs(problem, o)
     hand = f"{problem.robot.name}_{problem.robot.active_hand}"
     problem.add_cost(MapTarget(map_path=o["map"] or str(MAPS / f"basket_{hand}.npz"),
-                               map_object="basket", scene_object=basket.name, weight=o["w_map"]))
+                               map_object="basket", scene_object=basket.name, weight=o["w_map"],
+                               seeds=o["map_seeds"]))
     return problem

@@ -32,7 +32,8 @@ DEFAULTS = dict(
     w_path=1e-3,
     w_velocity=1e-3,
     w_target=1e5,  # exact target
-    w_map=1e3,  # task map: light enough that the grasp can travel along the map
+    w_map=1e3,  # task map: the pull toward the nearest map grasp
+    map_seeds=256,  # map grasps whose straight reaches are scored for the start (1: the central one)
     margin_m=0.03,
 )
 
@@ -52,7 +53,7 @@ def make_problem(**overrides) -> ReachProblem:
         hand = f"{problem.robot.name}_{problem.robot.active_hand}"
         problem.add_cost(MapTarget(map_path=o["map"] or str(MAPS / f"cylinder_{hand}.npz"),
                                    map_object="cylinder", scene_object=stick.name,
-                                   weight=o["w_map"]))
+                                   weight=o["w_map"], seeds=o["map_seeds"]))
     else:
         raise ValueError(f'goal must be "exact" or "map"; got "{o["goal"]}"')
     return problem

@@ -7,7 +7,7 @@ import pytest
 from conftest import central_difference
 
 from casadi_reachgrasp import solve
-from casadi_reachgrasp.map_cost import MapTarget, NearestGrasp, PlacedMap
+from casadi_reachgrasp.map_cost import NearestGrasp, PlacedMap
 from casadi_reachgrasp.problem import farthest_points
 from casadi_reachgrasp.scene import rotation_z
 from casadi_reachgrasp.task_map import MapError, TaskMap
@@ -59,8 +59,7 @@ def test_farthest_points_spread_greedily_from_the_centroid():
 
 
 def test_initial_guess_is_the_cheapest_straight_reach_to_a_map_grasp(cylinder_problem_module):
-    problem = cylinder_problem_module.make_problem(goal="map", steps=40, attractors=6)
-    next(t for t in problem.costs.terms if isinstance(t, MapTarget)).seeds = 8
+    problem = cylinder_problem_module.make_problem(goal="map", steps=40, attractors=6, map_seeds=8)
     graph = problem.build()
     assert len(graph.seed_costs) == 8
     best = min(graph.seed_costs, key=graph.seed_costs.get)
@@ -96,9 +95,7 @@ def test_map_cost_gradient_matches_finite_differences(cylinder_problem_module):
 def _map_graph(module, **overrides):
     """A map problem started from the map grasp nearest its centroid (no seed choice),
     so that the same grasp is the natural one wherever the object is."""
-    problem = module.make_problem(goal="map", **overrides)
-    next(t for t in problem.costs.terms if isinstance(t, MapTarget)).seeds = 1
-    return problem.build()
+    return module.make_problem(goal="map", map_seeds=1, **overrides).build()
 
 
 def test_a_map_at_a_moved_object_moves_the_chosen_grasp(cylinder_problem_module):
