@@ -143,6 +143,10 @@ def cmd_solve(args: argparse.Namespace) -> int:
     graph = problem.build(compile=args.compile, verbose=not args.quiet)
     log(f"built the CasADi graph in {time.perf_counter() - t:.2f} s"
         + (f" (compiled in {graph.compile_s:.1f} s)" if args.compile else ""))
+    if graph.seed_costs:
+        best = min(graph.seed_costs, key=graph.seed_costs.get)
+        log(f"scored straight reaches to {len(graph.seed_costs)} map grasps; starting from "
+            f"grasp #{best} (cost {graph.seed_costs[best]:.5g})")
     options = {"callback": _progress_printer(graph.term_names, args.quiet)}
     if args.max_iter:
         options["max_iter"] = args.max_iter
@@ -161,6 +165,11 @@ def cmd_solve(args: argparse.Namespace) -> int:
     hand = solution.hand[:, -1]
     print(f"final hand [{' '.join(graph.controller.task_names())}] = "
           f"[{' '.join(f'{v:.4f}' for v in hand)}]")
+    if solution.grasp:
+        g = solution.grasp
+        where = ", ".join(f"{v:+.3f}" for v in g["map_grasp_position_in_object"])
+        print(f"grasp: map grasp #{g['map_index']} at ({where}) m in the {g['object']}'s frame, "
+              f"{1000 * g['map_distance_m']:.1f} mm from the final hand pose")
     if solution.min_distance_m is not None:
         print(f"smallest SSV distance {1000 * solution.min_distance_m:.1f} mm ({solution.closest_pair})")
     print(f"solve time {solution.timings['solve_s']:.3f} s (build {solution.timings['build_s']:.2f} s)")
