@@ -178,7 +178,7 @@ class KinematicTree:
         direction about the (polar) ``axis``.
 
         With a, n the two directions in R_ref's axes, e₂ = ẑ × a and e₁ = e₂ × a
-        (the φ and −θ directions of the polar angles), ρ = atan2(n·e₂, n·e₁):
+        (the directions of growing φ and θ), ρ = atan2(n·e₂, n·e₁):
         (φ, θ, ρ) are z-y-z Euler angles, singular at the same pole as φ.
         """
         axis = np.asarray(axis, float) / np.linalg.norm(axis)
