@@ -27,7 +27,7 @@ from types import ModuleType
 
 import numpy as np
 
-from .exceptions import ProblemError, ReachGraspError, UnknownNameError
+from .exceptions import OutputPathError, ProblemError, ReachGraspError, UnknownNameError
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 DEFAULT_PROBLEM = "cylinder_table"
@@ -269,10 +269,13 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         if name not in SOLVERS:
             raise UnknownNameError("solver", name, SOLVERS)
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    check_writable(out / "RESULTS.md")  # fail now, not after minutes of solving
-    if args.csv_dir:
-        Path(args.csv_dir).mkdir(parents=True, exist_ok=True)
+    for folder in filter(None, (out, args.csv_dir)):  # fail now, not after minutes of solving
+        try:
+            Path(folder).mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise OutputPathError(f"cannot create the output folder {folder}: {err.strerror}; "
+                                  "choose another with --out / --csv-dir") from err
+        check_writable(Path(folder) / "RESULTS.md")
     command = "reachgrasp reproduce" + "".join(f" --solver {s}" for s in args.solver or [])
     command += " --compile" * args.compile
     checks, _ = reproduce(out, solvers=solvers, csv_dir=args.csv_dir, compile=args.compile,

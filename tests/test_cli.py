@@ -126,3 +126,11 @@ def test_hard_map_needs_ipopt_and_a_map(capsys):
     code, _, err = run(capsys, "solve", "--solver", "ipopt", "--hard-map", "--set", "steps=20",
                        "--set", "attractors=4")
     assert code == EXIT_BAD_INPUT and "needs a problem with a task map" in err
+
+
+def test_reproduce_into_an_unwritable_folder_fails_before_solving(capsys, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    code, out, err = run(capsys, "reproduce", "--out", str(blocker / "plots"), "--solver", "rprop")
+    assert code == EXIT_BAD_INPUT and "cannot create the output folder" in err
+    assert "graph built" not in out  # nothing ran
