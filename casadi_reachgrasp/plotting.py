@@ -121,11 +121,12 @@ def plot_posture(graph, solutions: Sequence[tuple[str, object]], path: str | os.
 
 
 def plot_postures(runs: Sequence[tuple[str, object, object]], path: str | os.PathLike,
-                  *, title: str = "") -> None:
+                  *, title: str = "", view: tuple[float, float] = (18, -130)) -> None:
     """Final posture of each (label, graph, solution), side by side (paper Fig. 9)."""
     fig = plt.figure(figsize=(5.5 * len(runs), 5.5))
     for k, (label, graph, solution) in enumerate(runs):
-        draw_posture(fig.add_subplot(1, len(runs), k + 1, projection="3d"), graph, solution, label)
+        draw_posture(fig.add_subplot(1, len(runs), k + 1, projection="3d"), graph, solution, label,
+                     view=view)
     if title:
         fig.suptitle(title)
     _save(fig, path)

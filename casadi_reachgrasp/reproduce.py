@@ -202,7 +202,8 @@ def reproduce(out_dir: str | os.PathLike = "plots", *, solvers: Sequence[str] = 
                          title=f"Basket handle: the final hand over the {first} iterations (paper Fig. 8)")
     plot_postures([(f"placement {r.overrides['placement']}: grasp #{r.solution.grasp['map_index']}",
                     r.graph, r.solution) for r in b], out / "fig9_basket_placements.png",
-                  title="Three basket placements and the chosen grasps (paper Fig. 9)")
+                  title="Three basket placements and the chosen grasps (paper Fig. 9)",
+                  view=(55, -100))  # from above: the placements side by side
     checks = claims(cylinder, basket)
     atomic_write(out / "RESULTS.md", results_markdown(cylinder, basket, checks, compiled=compile,
                                                       command=command))
