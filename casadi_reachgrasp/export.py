@@ -1,10 +1,11 @@
 """Solution export: a CSV trajectory and a JSON sidecar, written completely or not at all.
 
 CSV: one row per time step, header
-``t, base_x … base_yaw, <URDF joints of the active model>, hand_x, hand_y, hand_z, hand_phi, hand_theta, hand_roll`` (no ``hand_roll`` with a 5-D hand task)
+``t, base_x … base_yaw, <URDF joints of the active model>, hand_x, hand_y,
+hand_z, hand_phi, hand_theta, hand_roll`` (no ``hand_roll`` with a 5-D hand task)
 where t is in seconds, joints in rad (or m), and the hand columns are the
 actual hand task values φ(q_t): the grasp-centre position [m] and the grasp
-axis' polar angles [rad]. The sidecar ``<csv stem>.json`` holds the robot,
+axis' polar angles and the palm roll [rad]. The sidecar ``<csv stem>.json`` holds the robot,
 problem, solver, convergence, final cost terms, attractors and timings.
 """
 

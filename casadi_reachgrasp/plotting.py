@@ -132,7 +132,8 @@ def plot_postures(runs: Sequence[tuple[str, object, object]], path: str | os.Pat
     _save(fig, path)
 
 
-def plot_exact_vs_map(runs: Sequence[tuple[str, object, object]], postures: Sequence[tuple[str, object, object]],
+def plot_exact_vs_map(runs: Sequence[tuple[str, object, object]],
+                      postures: Sequence[tuple[str, object, object]],
                       path: str | os.PathLike, *, title: str = "") -> None:
     """Paper Fig. 7: the joint-limit integral against iteration for every (label,
     graph, solution) in ``runs``, in one axis, and the final posture of each of

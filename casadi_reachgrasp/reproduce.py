@@ -97,13 +97,15 @@ def claims(cylinder: list[Run], basket: list[Run]) -> list[tuple[str, bool]]:
         mapped = next(r for r in cylinder if r.solver == solver and r.overrides["goal"] == "map")
         g = mapped.solution.grasp
         off_centre = abs(g["hand_position_in_object"][1])  # the stick's axis is its y-axis
+        on_map = g["map_distance_m"] <= mapped.graph.map_term.tolerance_m
+        replayed = next(v for v in mapped.verdicts if v.name == "grasp").passed
         out += [
             (f"cylinder, {solver}: both runs converge",
              exact.solution.converged and mapped.solution.converged),
             (f"cylinder, {solver}: the map grasp is on the map "
              f"({1000 * g['map_distance_m']:.1f} mm ≤ {1000 * mapped.graph.map_term.tolerance_m:.0f} mm) "
              "and passes the Bullet check",
-             g["map_distance_m"] <= mapped.graph.map_term.tolerance_m and next(v for v in mapped.verdicts if v.name == "grasp").passed),
+             on_map and replayed),
             (f"cylinder, {solver}: joint-limit integral map {mapped.solution.terms['joint_limits']:.4f} "
              f"< exact {exact.solution.terms['joint_limits']:.4f}",
              mapped.solution.terms["joint_limits"] < exact.solution.terms["joint_limits"]),
