@@ -24,7 +24,7 @@ import time
 import numpy as np
 
 from casadi_reachgrasp import solve
-from casadi_reachgrasp.cli import load_problem_module
+from casadi_reachgrasp.problem_files import load_problem_module
 from casadi_reachgrasp.controller import ControllerConfig
 
 CASES = [("cylinder_table", {}), ("cylinder_table", {"goal": "map"}), ("basket", {"placement": 1})]

@@ -13,15 +13,14 @@ They use neither the optimiser's model nor its costs:
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
-from .exceptions import ProblemError
-from .export import read_trajectory, sidecar_path
+from .exceptions import ProblemError, TrajectoryFileError
+from .export import read_sidecar, read_trajectory
 from .robot import load_robot
 
 
@@ -39,8 +38,18 @@ def _scene_from_meta(meta: dict):
     scene = meta.get("scene")
     if not scene:
         raise ProblemError("the sidecar has no scene; export the solution with this version")
-    arr = arrangement(scene["arrangement"])
-    obj, fixtures = arr.placed(tuple(scene["position"]), scene["yaw"], scene.get("prefix", ""))
+    try:
+        position = tuple(float(v) for v in scene["position"])
+        yaw = float(scene["yaw"])
+        name, prefix = str(scene["arrangement"]), str(scene.get("prefix", ""))
+    except (KeyError, TypeError, ValueError) as err:
+        raise TrajectoryFileError(f"the sidecar's scene is malformed ({type(err).__name__}: {err}); "
+                                  "it needs arrangement, position (3 numbers) and yaw") from err
+    if len(position) != 3 or not np.isfinite([*position, yaw]).all():
+        raise TrajectoryFileError(f"the sidecar's scene position must be 3 finite numbers and its "
+                                  f"yaw finite; got {scene['position']}, {scene['yaw']}")
+    arr = arrangement(name)
+    obj, fixtures = arr.placed(position, yaw, prefix)
     return arr, obj, fixtures, grasp
 
 
@@ -157,15 +166,30 @@ def check_robot(robot, Q: np.ndarray, dt: float, *, feet_tol_m: float = 1e-3,
 
 
 def check_solution(csv_path: str | Path) -> list[Verdict]:
-    """All three checks of an exported trajectory and its JSON sidecar."""
-    side = sidecar_path(csv_path)
-    if not Path(csv_path).is_file() or not side.is_file():
-        raise ProblemError(f"need {csv_path} and its sidecar {side}; export with `reachgrasp solve --csv`")
-    meta = json.loads(side.read_text())
-    robot = load_robot(meta["robot"])
+    """All three checks of an exported trajectory and its JSON sidecar.
+
+    Both files are validated first (TrajectoryFileError names the defect):
+    the sidecar must be JSON naming the robot and the time step, the CSV's
+    columns must be the robot's joints and every value a finite number.
+    """
+    if not Path(csv_path).is_file():
+        raise TrajectoryFileError(f"{csv_path} does not exist; export a solution with "
+                                  "`reachgrasp solve --csv PATH`")
+    meta = read_sidecar(csv_path)
     header, data = read_trajectory(csv_path)
-    if header[1:1 + robot.nq] != robot.names:
-        raise ProblemError(f"{csv_path}: the columns do not match the joints of {meta['robot']}")
+    steps = meta.get("steps")
+    if isinstance(steps, int) and len(data) != steps + 1:
+        raise TrajectoryFileError(f"{csv_path} has {len(data)} rows, but its sidecar says "
+                                  f"{steps} steps ({steps + 1} rows): the file was cut short or "
+                                  "edited; re-export it with `reachgrasp solve --csv`")
+    robot = load_robot(meta["robot"])
+    joints = header[1:1 + robot.nq]
+    if joints != robot.names:
+        missing = [n for n in robot.names if n not in header]
+        extra = [n for n in joints if n not in robot.names]
+        raise TrajectoryFileError(
+            f"{csv_path}: the columns after t must be the {robot.nq} joints of {meta['robot']} in "
+            f"order; missing {missing[:5]}, unexpected {extra[:5]}")
     Q = data[:, 1:1 + robot.nq].T
     dt = float(meta["dt_s"])
     return [check_grasp(robot, Q[:, -1], meta), check_collisions(robot, Q, meta, dt),

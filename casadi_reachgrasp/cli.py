@@ -11,92 +11,49 @@
     reachgrasp plot-map PATH --out PNG
 
 Exit codes: 0 success, 1 the solver did not converge (the best iterate is
-still reported and exported), 2 bad input.
+still reported and exported), 2 bad input (one line saying what was wrong
+and what to do; ``--debug`` adds the traceback), 130 interrupted (Ctrl-C:
+nothing is written).
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib.util
-import inspect
 import json
+import os
 import sys
 import time
+import traceback
 from pathlib import Path
-from types import ModuleType
 
 import numpy as np
 
 from .exceptions import OutputPathError, ProblemError, ReachGraspError, UnknownNameError
+from .problem_files import load_problem_module, make_problem, parse_overrides
 
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 DEFAULT_PROBLEM = "cylinder_table"
 
 
-def problems_dir() -> Path:
-    """The folder of the built-in problems: ``problems/`` of the repository.
+def _bounded(kind, low: float, high: float | None = None, *, low_open: bool = False):
+    """An argparse type: ``kind`` within [low, high] (or (low, high] with ``low_open``)."""
+    name = {int: "an integer", float: "a number"}[kind]
+    bound = (f"> {low:g}" if low_open else f"≥ {low:g}") + (f" and ≤ {high:g}" if high else "")
 
-    An installed package carries it as ``casadi_reachgrasp.problems``; in a
-    source checkout (tests run from the repository) it is the package's sibling.
-    """
-    try:
-        from . import problems
-    except ImportError:
-        return Path(__file__).resolve().parent.parent / "problems"
-    return Path(problems.__file__).parent
-
-
-def builtin_problems() -> list[str]:
-    return sorted(p.stem for p in problems_dir().glob("*.py") if not p.stem.startswith("_"))
-
-
-def load_problem_module(spec: str) -> ModuleType:
-    """Import a problem file by path, or a built-in problem by name."""
-    path = Path(spec)
-    if path.suffix != ".py":
-        if spec not in builtin_problems():
-            raise UnknownNameError("problem", spec, builtin_problems())
-        path = problems_dir() / f"{spec}.py"
-    if not path.is_file():
-        raise ProblemError(f"problem file {path} does not exist; built-in problems are: "
-                           f"{builtin_problems()}")
-    module_spec = importlib.util.spec_from_file_location(f"reachgrasp_problem_{path.stem}", path)
-    module = importlib.util.module_from_spec(module_spec)
-    try:
-        module_spec.loader.exec_module(module)
-    except Exception as err:  # a user's file: report any failure as a malformed problem
-        raise ProblemError(f"problem file {path} could not be loaded: {type(err).__name__}: {err}. "
-                           "It must be Python defining make_problem(**overrides) -> ReachProblem") from err
-    if not callable(getattr(module, "make_problem", None)):
-        raise ProblemError(f"problem file {path} defines no make_problem(**overrides) function")
-    return module
-
-
-def parse_value(text: str):
-    """--set values: int, float, true/false, else the string itself."""
-    low = text.lower()
-    if low in ("true", "false"):
-        return low == "true"
-    for kind in (int, float):
+    def parse(text: str):
         try:
-            return kind(text)
+            value = kind(text)
         except ValueError:
-            pass
-    return text
+            raise argparse.ArgumentTypeError(f"expected {name} {bound}; got {text!r}") from None
+        ok = (value > low if low_open else value >= low) and (high is None or value <= high)
+        if not ok or value != value:  # value != value: NaN
+            raise argparse.ArgumentTypeError(f"expected {name} {bound}; got {text!r}")
+        return value
+
+    return parse
 
 
-def parse_overrides(items: list[str], module: ModuleType) -> dict:
-    overrides = {}
-    valid = sorted(getattr(module, "DEFAULTS", {}) or
-                   inspect.signature(module.make_problem).parameters)
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise ProblemError(f'--set expects KEY=VALUE; got "{item}"')
-        if valid and key not in valid:
-            raise UnknownNameError("problem parameter", key, valid)
-        overrides[key] = parse_value(value)
-    return overrides
+positive_int = _bounded(int, 1)
 
 
 def _progress_printer(names: list[str], quiet: bool):
@@ -114,8 +71,29 @@ def _progress_printer(names: list[str], quiet: bool):
     return callback
 
 
+def solve_outputs(args: argparse.Namespace) -> dict[str, Path]:
+    """Every file ``solve`` will write, checked up front: writable, and no two the same."""
+    from .export import check_distinct, check_writable, sidecar_path
+
+    outputs: dict[str, Path] = {}
+    if args.csv:
+        outputs["trajectory CSV (--csv)"] = Path(args.csv)
+        outputs["JSON sidecar of --csv"] = sidecar_path(args.csv)
+    if args.plot:
+        outputs["cost plot (--plot)"] = Path(args.plot)
+        outputs["posture plot beside --plot"] = posture_path(args.plot)
+    check_distinct(outputs)
+    for path in outputs.values():
+        check_writable(path)
+    return outputs
+
+
+def posture_path(plot: str | os.PathLike) -> Path:
+    return Path(plot).with_name(Path(plot).stem + "_posture.png")
+
+
 def cmd_solve(args: argparse.Namespace) -> int:
-    from .export import check_writable, write_solution
+    from .export import write_solution
     from .solvers import SOLVERS, solve
 
     if args.solver not in SOLVERS:
@@ -125,17 +103,9 @@ def cmd_solve(args: argparse.Namespace) -> int:
             raise ProblemError(f"{flag} needs --solver ipopt")
     if args.check and not args.csv:
         raise ProblemError("--check needs --csv PATH: the check reads the exported trajectory")
-    for out in (args.csv, args.plot):  # fail before the work, not after
-        if out:
-            check_writable(out)
+    outputs = solve_outputs(args)  # fail before the work, not after
     module = load_problem_module(args.problem)
-    overrides = parse_overrides(args.set or [], module)
-    try:
-        problem = module.make_problem(**overrides)
-    except ReachGraspError:
-        raise
-    except (TypeError, ValueError) as err:
-        raise ProblemError(f"make_problem({overrides}) failed: {err}") from err
+    problem = make_problem(module, parse_overrides(args.set or [], module))
     log = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
     log(f"problem {problem.name}: robot {problem.robot.name}, T={problem.attractor_config.steps}, "
         f"K={problem.attractor_config.attractors}, solver {args.solver}")
@@ -148,7 +118,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
         log(f"scored straight reaches to {len(graph.seed_costs)} map grasps; starting from "
             f"grasp #{best} (cost {graph.seed_costs[best]:.5g})")
     options = {"callback": _progress_printer(graph.term_names, args.quiet)}
-    if args.max_iter:
+    if args.max_iter is not None:
         options["max_iter"] = args.max_iter
     if args.hard_collisions:
         options["hard_collisions"] = True
@@ -173,16 +143,22 @@ def cmd_solve(args: argparse.Namespace) -> int:
     if solution.min_distance_m is not None:
         print(f"smallest SSV distance {1000 * solution.min_distance_m:.1f} mm ({solution.closest_pair})")
     print(f"solve time {solution.timings['solve_s']:.3f} s (build {solution.timings['build_s']:.2f} s)")
-    if args.csv:
-        csv_path, side = write_solution(args.csv, solution, graph, args.problem)
-        print(f"wrote {csv_path} and {side}")
-    if args.plot:
-        from .plotting import plot_cost_history, plot_posture
+    try:
+        if args.csv:
+            csv_path, side = write_solution(args.csv, solution, graph, args.problem)
+            print(f"wrote {csv_path} and {side}")
+        if args.plot:
+            from .plotting import plot_cost_history, plot_posture
 
-        plot_cost_history([(args.solver, solution.history)], args.plot, title=problem.name)
-        posture = Path(args.plot).with_name(Path(args.plot).stem + "_posture.png")
-        plot_posture(graph, [(f"{args.solver}: final posture", solution)], posture, title=problem.name)
-        print(f"wrote {args.plot} and {posture}")
+            plot_cost_history([(args.solver, solution.history)], args.plot, title=problem.name)
+            posture = posture_path(args.plot)
+            plot_posture(graph, [(f"{args.solver}: final posture", solution)], posture,
+                         title=problem.name)
+            print(f"wrote {args.plot} and {posture}")
+    except KeyboardInterrupt:  # interrupted while writing: leave none of this run's outputs
+        for path in outputs.values():
+            path.unlink(missing_ok=True)
+        raise
     code = EXIT_OK if solution.converged else EXIT_FAILED
     if args.check:
         args.trajectory = args.csv
@@ -193,24 +169,32 @@ def cmd_solve(args: argparse.Namespace) -> int:
 def cmd_learn_map(args: argparse.Namespace) -> int:
     from .export import check_writable
     from .grasp_eval import load_hand
-    from .map_learning import learn_grid, learn_rrt
+    from .map_learning import (available_cpus, grasp_family, grid_points, learn_grid, learn_rrt,
+                               worker_count)
     from .scene import arrangement
 
-    arrangement(args.object)  # an unknown object fails here, listing the valid ones
+    arr = arrangement(args.object)  # an unknown object fails here, listing the valid ones
+    if args.method not in ("rrt", "grid"):
+        raise UnknownNameError("method", args.method, ["rrt", "grid"])
     out = Path(args.out or f"maps/{args.object}_{load_hand().name}.npz")
     check_writable(out)
-    if args.workers < 1 or (args.budget is not None and args.budget < 1):
-        raise ProblemError("--workers and --budget must be at least 1")
-    print(f"learning a task map of {args.object} by {args.method} with {args.workers} worker(s)",
+    if args.method == "rrt":
+        tasks = args.budget or 400
+    else:
+        counts = tuple(args.grid) if args.grid else (11, 8, 5, 8)
+        tasks = min(len(grid_points(grasp_family(arr), counts)), args.budget or np.inf)
+    workers = worker_count(args.workers, tasks)
+    if workers < args.workers:
+        print(f"asked for {args.workers} workers; using {workers}: at most one per CPU "
+              f"({available_cpus()}) and one per evaluation ({tasks})", file=sys.stderr, flush=True)
+    print(f"learning a task map of {args.object} by {args.method} with {workers} worker(s)",
           flush=True)
     if args.method == "rrt":
-        result = learn_rrt(args.object, budget=args.budget or 400, step=args.step, seed=args.seed,
-                           workers=args.workers, quiet=args.quiet)
-    elif args.method == "grid":
-        result = learn_grid(args.object, workers=args.workers, quiet=args.quiet, budget=args.budget,
-                            **({"counts": tuple(args.grid)} if args.grid else {}))
+        result = learn_rrt(args.object, budget=tasks, step=args.step, seed=args.seed,
+                           workers=workers, quiet=args.quiet)
     else:
-        raise UnknownNameError("method", args.method, ["rrt", "grid"])
+        result = learn_grid(args.object, workers=workers, quiet=args.quiet, budget=args.budget,
+                            counts=counts)
     if not result.valid:
         print(f"no valid grasp in {result.evaluations} evaluations; nothing written. Raise --budget "
               "or widen the grid")
@@ -290,8 +274,11 @@ def build_parser() -> argparse.ArgumentParser:
                     "reaching motions from task-space attractors, optimised with exact CasADi "
                     "gradients (Gienger, Toussaint & Goerick, IROS 2008).")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--debug", action="store_true",
+                        help="on an error, print the full traceback too")
     p = sub.add_parser(
-        "solve", help="optimise a reaching motion",
+        "solve", help="optimise a reaching motion", parents=[common],
         description="Optimise the attractors of a reaching motion and report the result. "
                     "Exits 1 if the solver did not converge (the best iterate is still "
                     "reported and exported), 2 on bad input.")
@@ -302,7 +289,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--csv", metavar="PATH", help="write the trajectory as CSV (+ a .json sidecar)")
     p.add_argument("--plot", metavar="PATH", help="write the cost history as PNG "
                                                   "(and the final posture next to it)")
-    p.add_argument("--max-iter", type=int, metavar="N", help="iteration cap of the solver")
+    p.add_argument("--max-iter", type=positive_int, metavar="N",
+                   help="iteration cap of the solver, ≥ 1 (default: rprop 100, ipopt 200)")
     p.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override a problem parameter, e.g. --set stick_x=0.4 (repeatable)")
     p.add_argument("--compile", action="store_true",
@@ -319,6 +307,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser(
         "check", help="check an exported solution in Bullet and against the URDF meshes",
+        parents=[common],
         description="Independent checks of a trajectory: (a) the final grasp replayed in the "
                     "Bullet evaluator, (b) the URDF collision meshes against the scene at every "
                     "step, (c) joint limits and feet / centre-of-mass drift. Exits 1 if one fails.")
@@ -326,25 +315,29 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_check)
 
     p = sub.add_parser(
-        "learn-map", help="learn a task map of valid grasps in Bullet",
+        "learn-map", help="learn a task map of valid grasps in Bullet", parents=[common],
         description="Explore the valid grasps of an object with the robot's hand in a Bullet "
                     "simulation (approach, close, lift, check) and write a task map.")
     p.add_argument("object", help="cylinder or basket")
     p.add_argument("--method", default="rrt", help="rrt (default) or grid (the exhaustive baseline)")
-    p.add_argument("--budget", type=int,
-                   help="evaluations (rrt: default 400; grid: default the whole grid)")
-    p.add_argument("--step", type=float, default=0.08,
-                   help="RRT step ε in the grasp-parameter box normalised to unit edges (default 0.08)")
-    p.add_argument("--grid", type=int, nargs=4, metavar=("NU", "NPSI", "ND", "NBETA"),
-                   help="grid points per grasp parameter (grid method; default 11 8 5 8)")
-    p.add_argument("--workers", type=int, default=1, help="worker processes, each with its own Bullet")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--budget", type=positive_int,
+                   help="evaluations, ≥ 1 (rrt: default 400; grid: default the whole grid)")
+    p.add_argument("--step", type=_bounded(float, 0.0, 1.0, low_open=True), default=0.08,
+                   help="RRT step ε in the grasp-parameter box normalised to unit edges, "
+                        "in (0, 1] (default 0.08)")
+    p.add_argument("--grid", type=positive_int, nargs=4, metavar=("NU", "NPSI", "ND", "NBETA"),
+                   help="grid points per grasp parameter, each ≥ 1 (grid method; default 11 8 5 8)")
+    p.add_argument("--workers", type=positive_int, default=1,
+                   help="worker processes, each with its own Bullet (at most the CPU count and "
+                        "the number of evaluations; default 1)")
+    p.add_argument("--seed", type=_bounded(int, 0), default=0, help="random seed, ≥ 0 (default 0)")
     p.add_argument("--out", metavar="PATH", help="map file (default maps/<object>_<hand>.npz)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=cmd_learn_map)
 
     p = sub.add_parser(
         "reproduce", help="solve, check and plot the paper's scenarios (Figs. 7-9, RESULTS.md)",
+        parents=[common],
         description="Solve the cylinder (exact target and task map) and the three basket "
                     "placements, check every solution as `reachgrasp check` does, and write "
                     "fig7_cylinder_exact_vs_map.png, fig8_basket_pregrasp_travel.png, "
@@ -358,11 +351,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="compile the cost graphs to C first (slow the first time; cached)")
     p.set_defaults(func=cmd_reproduce)
 
-    p = sub.add_parser("map-info", help="summarise a task map file")
+    p = sub.add_parser("map-info", help="summarise a task map file", parents=[common])
     p.add_argument("path")
     p.set_defaults(func=cmd_map_info)
 
-    p = sub.add_parser("plot-map", help="plot a task map (the RRT tree, or grid qualities)")
+    p = sub.add_parser("plot-map", help="plot a task map (the RRT tree, or grid qualities)",
+                       parents=[common])
     p.add_argument("path")
     p.add_argument("--out", required=True, metavar="PNG")
     p.set_defaults(func=cmd_plot_map)
@@ -377,8 +371,19 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     try:
         return args.func(args)
+    except KeyboardInterrupt:
+        print("interrupted: stopped, and nothing of this run was written", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except ReachGraspError as err:
+        if args.debug:
+            traceback.print_exc()
         print(f"error: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except Exception as err:  # not foreseen: still one line, and the traceback on request
+        if args.debug:
+            traceback.print_exc()
+        print(f"error: {type(err).__name__}: {err} (an input this version does not check, or a "
+              "bug; rerun with --debug for the traceback)", file=sys.stderr)
         return EXIT_BAD_INPUT
 
 

@@ -16,7 +16,7 @@ import casadi as ca
 import numpy as np
 
 from .collision import CollisionModel, CollisionPair
-from .exceptions import ProblemError
+from .exceptions import ProblemError, is_number, require
 from .ssv import proximity_penalty
 
 
@@ -49,6 +49,14 @@ class CostTerm:
         return None
 
 
+def require_positive(term: CostTerm, *fields: str) -> None:
+    """Raise ProblemError naming the field unless each is a finite number > 0."""
+    for name in fields:
+        value = getattr(term, name)
+        require(is_number(value) and value > 0,
+                f"{term.name}: {name} must be a positive number; got {value!r}")
+
+
 @dataclass
 class JointLimits(CostTerm):
     """∫ H(q) dt with H = ½ Σ ((q_i − q_mid,i)/(q_max,i − q_min,i))² (paper Fig. 7)."""
@@ -71,6 +79,9 @@ class JointRange(CostTerm):
     name: str = "joint_range"
     margin_rad: float = 0.05
 
+    def __post_init__(self) -> None:
+        require_positive(self, "margin_rad")
+
     def stage(self, ctx, q):
         robot = ctx.tree.robot
         lo, hi = ca.DM(robot.lower[6:]), ca.DM(robot.upper[6:])
@@ -90,6 +101,9 @@ class Collision(CostTerm):
     name: str = "collision"
     margin_m: float = 0.03
     hand_margin_m: float = 0.01  # d_B of the hand's capsules, which must come close to grasp
+
+    def __post_init__(self) -> None:
+        require_positive(self, "margin_m", "hand_margin_m")
 
     def stage(self, ctx, q):
         if ctx.collision is None or not ctx.collision.pairs:
@@ -137,6 +151,9 @@ class ExactTarget(CostTerm):
     weight: float = 1000.0
 
     def __post_init__(self) -> None:
+        require_positive(self, "tolerance_m")
+        require(is_number(self.axis_weight) and self.axis_weight >= 0,
+                f"{self.name}: axis_weight must be a number ≥ 0; got {self.axis_weight!r}")
         a = np.asarray(self.axis, dtype=float)
         if a.shape != (3,) or not np.isfinite(a).all() or np.linalg.norm(a) < 1e-9:
             raise ProblemError(f"target axis must be a non-zero 3-vector; got {self.axis}")
@@ -166,7 +183,7 @@ class CostStack:
                                f"FinalHandVelocity, ExactTarget, ...); got {type(term).__name__}")
         if any(t.name == term.name for t in self.terms):
             raise ProblemError(f'the problem already has a cost term named "{term.name}"')
-        if not np.isfinite(term.weight) or term.weight < 0:
+        if not is_number(term.weight) or term.weight < 0:
             raise ProblemError(f'cost term "{term.name}": weight must be finite and ≥ 0; got {term.weight}')
         self.terms.append(term)
         return term

@@ -35,4 +35,25 @@ class ProblemError(ReachGraspError, ValueError):
 
 
 class OutputPathError(ReachGraspError, OSError):
-    """An output path that cannot be written."""
+    """An output path that cannot be written, or that another output would overwrite."""
+
+
+class TrajectoryFileError(ReachGraspError, ValueError):
+    """An exported trajectory (CSV) or its JSON sidecar that is missing or malformed."""
+
+
+def require(condition: bool, message: str) -> None:
+    """Raise ProblemError(message) unless ``condition``: argument checks at build time."""
+    if not condition:
+        raise ProblemError(message)
+
+
+def is_integer(value) -> bool:
+    """True for an int that is not a bool (``steps=2.5`` or ``steps=True`` is not a count)."""
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def is_number(value) -> bool:
+    """True for a finite int or float that is not a bool."""
+    return (isinstance(value, (int, float)) and not isinstance(value, bool)
+            and bool(abs(value) < float("inf")))

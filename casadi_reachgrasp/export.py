@@ -20,31 +20,63 @@ from pathlib import Path
 
 import numpy as np
 
-from .exceptions import OutputPathError
+from .exceptions import OutputPathError, TrajectoryFileError
+
 
 def hand_columns(task_dim: int) -> list[str]:
     return ["hand_x", "hand_y", "hand_z", "hand_phi", "hand_theta", "hand_roll"][:task_dim]
 
 
 def check_writable(path: str | os.PathLike) -> Path:
-    """Raise OutputPathError now, before any work, if ``path`` cannot be written."""
+    """Raise OutputPathError now, before any work, if ``path`` cannot be written.
+
+    The test creates and removes a file in the target folder: ``os.access``
+    says yes to root even under /sys or /proc, where writing fails.
+    """
     path = Path(path)
     if path.is_dir():
         raise OutputPathError(f"{path} is a directory; give a file name such as {path / 'out.csv'}")
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir():
         raise OutputPathError(f"cannot write {path}: folder {parent} does not exist; create it first")
-    if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
-        raise OutputPathError(f"cannot write {path}: permission denied; choose another path")
+    try:
+        fd, probe = tempfile.mkstemp(dir=parent, prefix=f".{path.name}.", suffix=".probe")
+    except OSError as err:
+        raise OutputPathError(f"cannot write {path}: {err.strerror or err} in {parent}; "
+                              "choose another path") from err
+    os.close(fd)
+    os.unlink(probe)
     return path
 
 
+def check_distinct(outputs: dict[str, str | os.PathLike]) -> None:
+    """Raise OutputPathError if two outputs (label -> path) would be the same file."""
+    seen: dict[Path, str] = {}
+    for label, path in outputs.items():
+        key = Path(path).resolve()
+        if key in seen:
+            raise OutputPathError(f"the {seen[key]} and the {label} would both be written to "
+                                  f"{path}; give them different names")
+        seen[key] = label
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def atomic_write(path: str | os.PathLike, data: str | bytes) -> None:
-    """Write to a temporary file in the same folder, then rename over ``path``."""
+    """Write to a temporary file in the same folder, then rename over ``path``.
+
+    The file gets the mode a plain ``open`` would give (0666 less the umask),
+    not the temporary file's 0600.
+    """
     path = check_writable(path)
     mode = "wb" if isinstance(data, bytes) else "w"
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        os.fchmod(fd, 0o666 & ~_umask())
         with os.fdopen(fd, mode) as f:
             f.write(data)
         os.replace(tmp, path)
@@ -87,6 +119,7 @@ def write_solution(path: str | os.PathLike, solution, graph, problem_name: str) 
         "attractor_rows": hand_columns(np.asarray(solution.attractors).shape[0]),
         "timings": solution.timings,
         "dt_s": problem.dt,
+        "steps": problem.attractor_config.steps,
         "hand_frame": robot.hand_frame,
         "min_ssv_distance_m": solution.min_distance_m,
         "solver_stats": solution.solver_stats,
@@ -102,9 +135,91 @@ def write_solution(path: str | os.PathLike, solution, graph, problem_name: str) 
 
 
 def read_trajectory(path: str | os.PathLike) -> tuple[list[str], np.ndarray]:
-    """Header and data (rows = time steps) of an exported CSV."""
-    with open(path, newline="") as f:
-        rows = list(csv.reader(f))
-    if not rows:
-        raise ValueError(f"{path} is empty")
-    return rows[0], np.array(rows[1:], dtype=float)
+    """Header and data (rows = time steps) of an exported CSV, validated.
+
+    Raises TrajectoryFileError for an empty, header-only, binary or truncated
+    file, a row whose width differs from the header's, and any value that is
+    not a finite number, naming the line and the column.
+    """
+    path = Path(path)
+    redo = "re-export it with `reachgrasp solve --csv`"
+    try:
+        raw = path.read_bytes()
+    except OSError as err:
+        raise TrajectoryFileError(f"cannot read {path}: {err.strerror or err}") from err
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise TrajectoryFileError(f"{path} is not a text CSV (byte {err.start} is not UTF-8); "
+                                  f"{redo}") from err
+    if "\0" in text:
+        raise TrajectoryFileError(f"{path} is not a text CSV (it holds NUL bytes); {redo}")
+    if not text.strip():
+        raise TrajectoryFileError(f"{path} is empty; {redo}")
+    if not text.endswith("\n"):  # the writer ends every row with one
+        raise TrajectoryFileError(f"{path} ends in the middle of a row: the file was cut short; "
+                                  f"{redo}")
+    reader = csv.reader(io.StringIO(text))
+    try:
+        rows = [(reader.line_num, row) for row in reader if row]
+    except csv.Error as err:
+        raise TrajectoryFileError(f"{path}, line {reader.line_num}: not valid CSV ({err}); "
+                                  f"{redo}") from err
+    header = [name.strip() for name in rows[0][1]]
+    if header[0] != "t" or len(header) < 2:
+        raise TrajectoryFileError(f"{path}: the header must start with a t column followed by "
+                                  f"the joints; got {', '.join(header[:4])}...; {redo}")
+    repeated = sorted({n for n in header if header.count(n) > 1})
+    if repeated:
+        raise TrajectoryFileError(f"{path}: the header repeats the columns {repeated}; {redo}")
+    if len(rows) < 2:
+        raise TrajectoryFileError(f"{path} has a header but no rows; {redo}")
+    data = np.empty((len(rows) - 1, len(header)))
+    bad: list[str] = []
+    for k, (line, row) in enumerate(rows[1:]):
+        if len(row) != len(header):
+            raise TrajectoryFileError(
+                f"{path}, line {line} (time step {k}): {len(row)} values for {len(header)} "
+                f"columns; the file may be cut short or edited; {redo}")
+        for j, cell in enumerate(row):
+            try:
+                data[k, j] = float(cell)
+            except ValueError:
+                data[k, j] = np.nan
+            if not np.isfinite(data[k, j]) and len(bad) < 5:
+                bad.append(f"line {line} (time step {k}), column {header[j]}: {cell.strip()!r}")
+    if not np.isfinite(data).all():
+        count = int(np.sum(~np.isfinite(data)))
+        raise TrajectoryFileError(f"{path}: {count} value(s) are not finite numbers: "
+                                  + "; ".join(bad) + f"{' ...' if count > len(bad) else ''}; {redo}")
+    if data.shape[0] > 1 and not (np.diff(data[:, 0]) > 0).all():
+        k = int(np.argmin(np.diff(data[:, 0]) > 0))
+        raise TrajectoryFileError(f"{path}: the time column t does not increase at time step "
+                                  f"{k + 1}; {redo}")
+    return header, data
+
+
+SIDECAR_KEYS = {"robot": str, "dt_s": (int, float)}
+
+
+def read_sidecar(csv_path: str | os.PathLike) -> dict:
+    """The JSON sidecar of an exported CSV, validated: a JSON object naming the
+    robot, with a positive time step ``dt_s``."""
+    side = sidecar_path(csv_path)
+    redo = "re-export the solution with `reachgrasp solve --csv`"
+    if not side.is_file():
+        raise TrajectoryFileError(f"{csv_path} has no sidecar {side}; {redo}")
+    try:
+        meta = json.loads(side.read_bytes().decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise TrajectoryFileError(f"the sidecar {side} is not valid JSON ({err}); {redo}") from err
+    if not isinstance(meta, dict):
+        raise TrajectoryFileError(f"the sidecar {side} must hold a JSON object; got "
+                                  f"{type(meta).__name__}; {redo}")
+    for key, kind in SIDECAR_KEYS.items():
+        if not isinstance(meta.get(key), kind) or isinstance(meta.get(key), bool):
+            raise TrajectoryFileError(f"the sidecar {side} lacks a valid {key!r} "
+                                      f"(got {meta.get(key)!r}); {redo}")
+    if not (0 < meta["dt_s"] < float("inf")):
+        raise TrajectoryFileError(f"the sidecar {side}: dt_s must be positive; got {meta['dt_s']}")
+    return meta

@@ -24,6 +24,7 @@ This module shares only robot.py and scene.py with the optimiser.
 from __future__ import annotations
 
 import os
+import sys
 import tempfile
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
@@ -160,6 +161,31 @@ def _matrix_from_quat(q: np.ndarray) -> np.ndarray:
     return Rotation.from_quat(q).as_matrix()
 
 
+def import_pybullet():
+    """pybullet, imported without the "pybullet build time" line its C code prints
+    (once per process: every check and every learn-map worker)."""
+    if "pybullet" in sys.modules:
+        return sys.modules["pybullet"]
+    import ctypes
+
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        os.dup2(devnull, 2)
+        import pybullet
+
+        ctypes.CDLL(None).fflush(None)  # C's buffered stdout, before fd 1 is back
+    finally:
+        for fd, copy in zip((1, 2), saved):
+            os.dup2(copy, fd)
+            os.close(copy)
+        os.close(devnull)
+    return pybullet
+
+
 @dataclass
 class GraspEvaluator:
     """C(g) for one object arrangement (object + static fixtures), in its own pybullet client.
@@ -173,8 +199,7 @@ class GraspEvaluator:
     config: EvaluatorConfig = field(default_factory=EvaluatorConfig)
 
     def __post_init__(self) -> None:
-        import pybullet
-
+        pybullet = import_pybullet()
         self.pb = pybullet
         self.client = pybullet.connect(pybullet.DIRECT)
         self.obj = self.arrangement.obj

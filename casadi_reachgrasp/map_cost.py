@@ -21,8 +21,8 @@ import casadi as ca
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .costs import CostTerm
-from .exceptions import ProblemError
+from .costs import CostTerm, require_positive
+from .exceptions import ProblemError, is_integer, is_number, require
 from .task_map import MapError, TaskMap, load_map
 
 
@@ -108,6 +108,15 @@ class MapTarget(CostTerm):
     seeds: int = 256  # map grasps scored for the initial guess (ReachGraph.initial_guess)
     name: str = "task_map"
     weight: float = 1e5
+
+    def __post_init__(self) -> None:
+        require_positive(self, "tolerance_m")
+        require(is_number(self.axis_weight) and self.axis_weight >= 0,
+                f"{self.name}: axis_weight must be a number ≥ 0; got {self.axis_weight!r}")
+        require(is_integer(self.seeds) and self.seeds >= 1,
+                f"{self.name}: seeds must be an integer ≥ 1; got {self.seeds!r}")
+        require(bool(self.map_path) and bool(self.map_object) and bool(self.scene_object),
+                f"{self.name}: map_path, map_object and scene_object are all needed")
 
     def load(self, hand_name: str) -> TaskMap:
         task_map = load_map(self.map_path)

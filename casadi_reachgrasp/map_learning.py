@@ -20,6 +20,8 @@ any number of workers.
 from __future__ import annotations
 
 import json
+import os
+import signal
 import sys
 import time
 from collections.abc import Callable
@@ -29,7 +31,7 @@ from datetime import datetime, timezone
 
 import numpy as np
 
-from .exceptions import UnknownNameError
+from .exceptions import UnknownNameError, is_integer, is_number, require
 from .grasp_eval import EvaluatorConfig, GraspEvaluator, load_hand
 from .scene import Arrangement, Basket, arrangement
 from .task_map import MapError, TaskMap
@@ -109,9 +111,18 @@ _worker: dict = {}
 
 
 def _init_worker(object_name: str, config: EvaluatorConfig) -> None:
+    if _worker.get("subprocess"):
+        # Ctrl-C reaches the whole process group: the parent stops the workers, so that
+        # none prints a traceback of its own.
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
     arr = arrangement(object_name)
     _worker["evaluator"] = GraspEvaluator(arr, load_hand(), config)
     _worker["family"] = grasp_family(arr)
+
+
+def _init_subprocess(object_name: str, config: EvaluatorConfig) -> None:
+    _worker["subprocess"] = True
+    _init_worker(object_name, config)
 
 
 def _evaluate(theta: np.ndarray) -> float:
@@ -120,17 +131,38 @@ def _evaluate(theta: np.ndarray) -> float:
     return _worker["evaluator"].evaluate(p, fam.quaternion(theta))
 
 
-class Evaluations:
-    """Evaluates batches of θ in ``workers`` processes (or in this one for 1)."""
+def available_cpus() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
 
-    def __init__(self, object_name: str, workers: int, config: EvaluatorConfig) -> None:
-        self.workers = max(1, int(workers))
+
+def worker_count(requested: int, tasks: int) -> int:
+    """Workers actually started: at most one per CPU and one per evaluation.
+
+    Each worker holds a Bullet client and a hand (about 80 MB), so asking for
+    more than the machine has only costs memory.
+    """
+    return max(1, min(int(requested), available_cpus(), int(tasks)))
+
+
+class Evaluations:
+    """Evaluates batches of θ in ``workers`` processes (or in this one for 1).
+
+    A context manager: leaving it normally shuts the workers down; leaving it
+    by an exception (Ctrl-C included) terminates them, so none is orphaned.
+    """
+
+    def __init__(self, object_name: str, workers: int, config: EvaluatorConfig,
+                 tasks: int | None = None) -> None:
+        self.workers = worker_count(workers, tasks if tasks is not None else workers)
         self.count = 0
         if self.workers == 1:
             _init_worker(object_name, config)
             self.pool = None
         else:
-            self.pool = ProcessPoolExecutor(self.workers, initializer=_init_worker,
+            self.pool = ProcessPoolExecutor(self.workers, initializer=_init_subprocess,
                                             initargs=(object_name, config))
 
     def __call__(self, thetas: list[np.ndarray]) -> list[float]:
@@ -139,8 +171,18 @@ class Evaluations:
             return [_evaluate(t) for t in thetas]
         return list(self.pool.map(_evaluate, thetas, chunksize=max(1, len(thetas) // (4 * self.workers))))
 
-    def close(self) -> None:
-        if self.pool is not None:
+    def __enter__(self) -> "Evaluations":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if self.pool is None:
+            return
+        if exc_type is not None:
+            # ProcessPoolExecutor has no public terminate before Python 3.14.
+            for process in list(getattr(self.pool, "_processes", {}).values()):
+                process.terminate()
+            self.pool.shutdown(wait=True, cancel_futures=True)
+        else:
             self.pool.shutdown()
 
 
@@ -196,13 +238,16 @@ def learn_rrt(object_name: str, *, budget: int = 400, step: float = 0.08, accept
     ``step`` is ε in the box normalised to unit edges; ``accept`` is θ, the
     quality a grasp must exceed; ``budget`` counts evaluations.
     """
+    require(is_integer(budget) and budget >= 1, f"budget must be an integer ≥ 1; got {budget!r}")
+    require(is_number(step) and 0 < step <= 1, f"step ε must lie in (0, 1]; got {step!r}")
+    require(is_integer(seed) and seed >= 0, f"seed must be an integer ≥ 0; got {seed!r}")
+    require(is_integer(workers) and workers >= 1, f"workers must be an integer ≥ 1; got {workers!r}")
     config = config or EvaluatorConfig()
     fam = grasp_family(arrangement(object_name))
     rng = np.random.default_rng(seed)
-    evaluate = Evaluations(object_name, workers, config)
     progress = Progress(budget, quiet)
     t0 = time.perf_counter()
-    try:
+    with Evaluations(object_name, workers, config, tasks=budget) as evaluate:
         root_q = evaluate([fam.root])[0]
         if root_q <= accept:
             raise MapError(f"the RRT's root grasp {fam.root.tolist()} of {object_name} fails "
@@ -225,8 +270,6 @@ def learn_rrt(object_name: str, *, budget: int = 400, step: float = 0.08, accept
                     parent.append(i)
             progress(evaluate.count, len(nodes))
         progress(evaluate.count, len(nodes), final=True)
-    finally:
-        evaluate.close()
     meta = _meta(fam, "rrt", seed, evaluate.count, config,
                  {"step": step, "accept": accept, "batch": batch})
     task_map = _build_map(fam, nodes, quality, parent, meta)
@@ -248,22 +291,24 @@ def learn_grid(object_name: str, *, counts: tuple[int, int, int, int] = (11, 8, 
                accept: float = 0.0, workers: int = 1, quiet: bool = False,
                config: EvaluatorConfig | None = None, budget: int | None = None) -> LearnResult:
     """Exhaustive grid over the same box: the baseline. ``budget`` truncates it."""
+    require(len(counts) == 4 and all(is_integer(n) and n >= 1 for n in counts),
+            f"counts must be 4 integers ≥ 1 (u, ψ, d, β); got {counts!r}")
+    require(budget is None or (is_integer(budget) and budget >= 1),
+            f"budget must be an integer ≥ 1 or None; got {budget!r}")
+    require(is_integer(workers) and workers >= 1, f"workers must be an integer ≥ 1; got {workers!r}")
     config = config or EvaluatorConfig()
     fam = grasp_family(arrangement(object_name))
     points = grid_points(fam, counts)
     if budget is not None:
         points = points[:budget]
-    evaluate = Evaluations(object_name, workers, config)
     progress = Progress(len(points), quiet)
     t0 = time.perf_counter()
     results: list[float] = []
-    try:
+    with Evaluations(object_name, workers, config, tasks=len(points)) as evaluate:
         for start in range(0, len(points), 32):
             results += evaluate(list(points[start:start + 32]))
             progress(len(results), int(np.sum(np.array(results) > accept)))
         progress(len(results), int(np.sum(np.array(results) > accept)), final=True)
-    finally:
-        evaluate.close()
     results_arr = np.array(results)
     keep = results_arr > accept
     meta = _meta(fam, "grid", 0, len(points), config, {"counts": list(counts), "accept": accept})

@@ -35,7 +35,7 @@ from .costs import (
     ExactTarget,
     default_collision_pairs,
 )
-from .exceptions import ProblemError, ReachGraspError
+from .exceptions import ProblemError, ReachGraspError, is_integer, is_number, require
 from .kinematics import KinematicTree
 from .map_cost import MapTarget, NearestGrasp, PlacedMap
 from .robot import Robot, load_robot
@@ -80,12 +80,16 @@ class ReachProblem:
                  attractors: int = 12, duration_s: float = 2.0,
                  controller: ControllerConfig | None = None, stiffness: float = 0.1,
                  q0: np.ndarray | None = None, name: str = "reach") -> None:
+        require(is_integer(steps) and steps >= 2,
+                f"steps (T) must be an integer ≥ 2; got {steps!r}")
+        require(is_integer(attractors) and 1 <= attractors <= steps,
+                f"attractors (K) must be an integer from 1 to steps ({steps}); got {attractors!r}")
+        require(is_number(duration_s) and duration_s > 0,
+                f"duration_s must be a positive number of seconds; got {duration_s!r}")
+        require(is_number(stiffness) and 0 < stiffness <= 1,
+                f"stiffness (the attractor gain a per step) must lie in (0, 1]; got {stiffness!r}")
+        require(isinstance(name, str) and bool(name), f"name must be a non-empty string; got {name!r}")
         self.robot = robot if isinstance(robot, Robot) else load_robot(robot)
-        if steps < 2 or attractors < 1:
-            raise ProblemError(f"need steps ≥ 2 and attractors ≥ 1; got steps={steps}, "
-                               f"attractors={attractors}")
-        if duration_s <= 0:
-            raise ProblemError(f"duration_s must be positive; got {duration_s}")
         self.attractor_config = AttractorConfig(steps=steps, attractors=attractors, stiffness=stiffness)
         self.controller_config = controller or ControllerConfig()
         self.duration_s = duration_s
@@ -95,8 +99,8 @@ class ReachProblem:
         self.target_object: str | None = None
         self.arrangement: dict | None = None  # which reference arrangement, placed where
         self.q0 = self.robot.q_default.copy() if q0 is None else np.asarray(q0, dtype=float)
-        if self.q0.shape != (self.robot.nq,):
-            raise ProblemError(f"q0 must have {self.robot.nq} entries: {self.robot.names}")
+        if self.q0.shape != (self.robot.nq,) or not np.isfinite(self.q0).all():
+            raise ProblemError(f"q0 must hold {self.robot.nq} finite entries: {self.robot.names}")
 
     @property
     def dt(self) -> float:

@@ -72,7 +72,7 @@ def _solve_and_check(label: str, problem: str, overrides: dict, graph: ReachGrap
 def run_cases(solvers: Sequence[str], csv_dir: Path, *, compile: bool = False,
               log: Callable[[str], None] = print) -> tuple[list[Run], list[Run]]:
     """Solve and check the cylinder (exact, map) and basket (placements 0–2) cases."""
-    from .cli import load_problem_module
+    from .problem_files import load_problem_module
 
     cylinder, basket = [], []
     for problem, cases, runs in (
@@ -190,7 +190,11 @@ def reproduce(out_dir: str | os.PathLike = "plots", *, solvers: Sequence[str] = 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
-        cylinder, basket = run_cases(solvers, Path(csv_dir or tmp), compile=compile, log=log)
+        # Into a temporary folder first: an interrupted run leaves no trajectories behind.
+        cylinder, basket = run_cases(solvers, Path(tmp), compile=compile, log=log)
+        if csv_dir:
+            for path in sorted(Path(tmp).iterdir()):
+                atomic_write(Path(csv_dir) / path.name, path.read_bytes())
     first = solvers[0]
     runs7 = [(f"{r.overrides['goal']} ({r.solver})", r.graph, r.solution) for r in cylinder]
     postures = [(f"{r.overrides['goal']} target ({first})" if r.overrides["goal"] == "exact"

@@ -8,15 +8,18 @@ A failed run still returns its best iterate.
 
 from __future__ import annotations
 
+import contextlib
+import signal
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
 
 from .costs import ExactTarget
-from .exceptions import UnknownNameError
+from .exceptions import UnknownNameError, is_integer, is_number, require
 from .problem import ReachGraph
 
 IterationCallback = Callable[[int, float, dict[str, float]], None]
@@ -64,6 +67,59 @@ class Solution:
     closest_pair: str | None = None
     hand_history: list[list[float]] = field(default_factory=list)
     grasp: dict = field(default_factory=dict)
+
+
+@contextlib.contextmanager
+def _interrupts_noted() -> Iterator[list[bool]]:
+    """Note every Ctrl-C while the block runs, and raise KeyboardInterrupt as usual.
+
+    CasADi catches a KeyboardInterrupt raised inside IPOPT (in a callback, or
+    from its own signal check) and returns User_Requested_Stop as if IPOPT had
+    finished; the note lets the caller re-raise it instead of reporting the
+    interrupted iterate as a result.
+    """
+    noted = [False]
+    if threading.current_thread() is not threading.main_thread():
+        yield noted  # signal handlers can only be set in the main thread
+        return
+
+    def handler(signum, frame):
+        noted[0] = True
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGINT, handler)
+    try:
+        yield noted
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+@contextlib.contextmanager
+def _casadi_interrupt_warning_dropped() -> Iterator[None]:
+    """Hold back what C code writes to stderr while the block runs, then pass it on
+    without CasADi's own "KeyboardInterruptException" warning: a Ctrl-C is
+    reported once, by the command line."""
+    import os
+    import sys
+    import tempfile
+
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as held:
+        os.dup2(held.fileno(), 2)
+        try:
+            yield
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+            held.seek(0)
+            text = held.read().decode("utf-8", "replace")
+            kept = [line for line in text.splitlines(keepends=True)
+                    if "KeyboardInterruptException" not in line]
+            if kept:
+                sys.stderr.write("".join(kept))
+                sys.stderr.flush()
 
 
 def grasp_report(graph: ReachGraph, q_T: np.ndarray) -> dict:
@@ -118,6 +174,17 @@ def _finish(graph: ReachGraph, solver: str, x_best: np.ndarray, history: list[di
                     hand_history or [], grasp)
 
 
+def _start(graph: ReachGraph, x0: np.ndarray | None) -> np.ndarray:
+    """The initial attractors: ``x0`` (checked: the graph's shape, finite) or the graph's own."""
+    if x0 is None:
+        return np.array(graph.x0, dtype=float)
+    x = np.asarray(x0, dtype=float)
+    require(x.shape == graph.x0.shape and np.isfinite(x).all(),
+            f"x0 must be a finite {graph.x0.shape[0]} × {graph.x0.shape[1]} array of attractors; "
+            f"got shape {x.shape}")
+    return x.copy()
+
+
 def solve_rprop(graph: ReachGraph, *, max_iter: int = 100, initial_step: float = 0.02,
                 step_tol: float = 1e-4, cost_rtol: float = 1e-2, window: int = 10,
                 eta_plus: float = 1.2, eta_minus: float = 0.5, max_step: float = 0.1,
@@ -131,8 +198,15 @@ def solve_rprop(graph: ReachGraph, *, max_iter: int = 100, initial_step: float =
     the best cost improved by less than ``cost_rtol`` (relative) over
     ``window`` iterations, or at ``max_iter``.
     """
+    require(is_integer(max_iter) and max_iter >= 1, f"max_iter must be an integer ≥ 1; got {max_iter!r}")
+    for name, value in (("initial_step", initial_step), ("step_tol", step_tol),
+                        ("max_step", max_step), ("cost_rtol", cost_rtol)):
+        require(is_number(value) and value > 0, f"{name} must be a positive number; got {value!r}")
+    require(is_number(eta_plus) and eta_plus > 1, f"eta_plus must be > 1; got {eta_plus!r}")
+    require(is_number(eta_minus) and 0 < eta_minus < 1, f"eta_minus must lie in (0, 1); got {eta_minus!r}")
+    require(is_integer(window) and window >= 1, f"window must be an integer ≥ 1; got {window!r}")
     t0 = time.perf_counter()
-    x = np.array(graph.x0 if x0 is None else x0, dtype=float)
+    x = _start(graph, x0)
     delta = np.full_like(x, initial_step)
     g_prev = np.zeros_like(x)
     step_prev = np.zeros_like(x)
@@ -155,7 +229,7 @@ def solve_rprop(graph: ReachGraph, *, max_iter: int = 100, initial_step: float =
             break
         if C < best_C:
             best_x, best_C = x.copy(), C
-        sign = g * g_prev
+        sign = np.sign(g) * np.sign(g_prev)  # not g * g_prev: that overflows on a diverging rollout
         grow, shrink = sign > 0, sign < 0
         delta[grow] = np.minimum(delta[grow] * eta_plus, max_step)
         delta[shrink] = delta[shrink] * eta_minus
@@ -273,6 +347,7 @@ def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
     initial ones: far outside, the controller leaves its workspace and the
     cost is not informative. ``options`` are passed to nlpsol as they are.
     """
+    require(is_integer(max_iter) and max_iter >= 1, f"max_iter must be an integer ≥ 1; got {max_iter!r}")
     t0 = time.perf_counter()
     shape = graph.x0.shape
     x_sym = ca.MX.sym("x", int(np.prod(shape)))
@@ -310,14 +385,17 @@ def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
             "ipopt.print_level": print_level, "print_time": False, "ipopt.sb": "yes",
             "iteration_callback": recorder, **(options or {})}
     solver = ca.nlpsol("reach_ipopt", "ipopt", nlp, opts)
-    start = np.asarray(graph.x0 if x0 is None else x0)
+    start = _start(graph, x0)
     box = np.repeat(np.array([trust_box[0]] * 3 + [trust_box[1]] * (shape[0] - 3))[:, None],
                     shape[1], axis=1)
     args = {"x0": start.ravel(order="F"), "lbx": (graph.x0 - box).ravel(order="F"),
             "ubx": (graph.x0 + box).ravel(order="F")}
     if ng:
         args.update(lbg=0.0, ubg=np.inf)
-    sol = solver(**args)
+    with _interrupts_noted() as interrupted, _casadi_interrupt_warning_dropped():
+        sol = solver(**args)
+    if interrupted[0]:
+        raise KeyboardInterrupt
     stats = solver.stats()
     status = stats.get("return_status", "unknown")
     converged = bool(stats.get("success", False))

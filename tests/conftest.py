@@ -54,7 +54,7 @@ def random_configurations(robot, n, seed):
 
 @pytest.fixture(scope="session")
 def cylinder_problem_module():
-    from casadi_reachgrasp.cli import load_problem_module
+    from casadi_reachgrasp.problem_files import load_problem_module
 
     return load_problem_module("cylinder_table")
 
