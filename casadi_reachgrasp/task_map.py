@@ -25,7 +25,8 @@ import numpy as np
 
 from .exceptions import ReachGraspError
 
-REQUIRED_META = ("object", "hand", "method", "seed", "evaluations", "date")
+REQUIRED_META = {"object": str, "hand": str, "method": str, "seed": int, "evaluations": int,
+                 "date": str}
 
 
 def maps_dir() -> Path:
@@ -86,22 +87,29 @@ def validate(positions, quaternions, quality, parent, meta, where: str) -> None:
         if np.shape(array) != shape:
             raise MapError(f"{where}: {name} must have shape {shape} for {n} grasps; "
                            f"got {np.shape(array)}")
+        if np.asarray(array).dtype.kind not in "biuf":
+            raise MapError(f"{where}: {name} must hold numbers; got dtype {np.asarray(array).dtype}")
         if not np.isfinite(np.asarray(array, dtype=float)).all():
             bad = int(np.argwhere(~np.isfinite(np.asarray(array, float)))[0][0])
             raise MapError(f"{where}: {name} holds NaN or inf (first at grasp {bad}); "
                            "re-learn the map or drop those rows")
-    norms = np.linalg.norm(quaternions, axis=1)
+    with np.errstate(over="ignore"):  # a huge entry is reported below, not warned about
+        norms = np.linalg.norm(np.asarray(quaternions, dtype=float), axis=1)
     if n and np.abs(norms - 1.0).max() > 1e-6:
         bad = int(np.argmax(np.abs(norms - 1.0)))
         raise MapError(f"{where}: quaternion {bad} has norm {norms[bad]:.6g}, not 1; "
                        "quaternions must be unit (x y z w)")
-    if n and ((np.asarray(parent) >= n).any() or (np.asarray(parent) < -1).any()):
-        raise MapError(f"{where}: parent indices must lie in [-1, {n - 1}]")
+    parent = np.asarray(parent, dtype=float)
+    if n and ((parent != np.round(parent)).any() or (parent >= n).any() or (parent < -1).any()):
+        raise MapError(f"{where}: parent indices must be integers in [-1, {n - 1}]")
     if not isinstance(meta, dict):
         raise MapError(f"{where}: meta must be a JSON object")
     missing = [k for k in REQUIRED_META if k not in meta]
     if missing:
         raise MapError(f"{where}: meta lacks {missing}; a map needs {list(REQUIRED_META)}")
+    for key, kind in REQUIRED_META.items():
+        if not isinstance(meta[key], kind) or isinstance(meta[key], bool):
+            raise MapError(f"{where}: meta[{key!r}] must be {kind.__name__}; got {meta[key]!r}")
 
 
 def load_map(path: str | os.PathLike) -> TaskMap:
@@ -120,12 +128,17 @@ def load_map(path: str | os.PathLike) -> TaskMap:
                        "parent and meta")
     try:
         meta = json.loads(str(arrays["meta"]))
-    except json.JSONDecodeError as err:
-        raise MapError(f"{path}: meta is not valid JSON ({err})") from err
+    except (ValueError, RecursionError) as err:  # JSONDecodeError is a ValueError
+        raise MapError(f"{path}: meta is not valid JSON ({type(err).__name__}: {err})") from err
     validate(arrays["positions"], arrays["quaternions"], arrays["quality"], arrays["parent"],
              meta, str(path))
     if len(arrays["quality"]) == 0:
         raise MapError(f"{path} holds no grasps; learn the map with a larger budget")
+    params = arrays.get("params", np.zeros((0, 0)))
+    if params.size and (params.dtype.kind not in "biuf" or params.ndim != 2
+                        or len(params) != len(arrays["quality"]) or not np.isfinite(params).all()):
+        raise MapError(f"{path}: params must be a finite number array with one row per grasp; "
+                       f"got shape {params.shape}, dtype {params.dtype}")
     return TaskMap(arrays["positions"].astype(float), arrays["quaternions"].astype(float),
                    arrays["quality"].astype(float), arrays["parent"].astype(int), meta,
-                   arrays.get("params", np.zeros((0, 0))).astype(float))
+                   params.astype(float))

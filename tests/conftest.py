@@ -1,7 +1,16 @@
 """Shared fixtures: robots and their graphs are built once per test session."""
 
+import os
+
 import numpy as np
 import pytest
+from hypothesis import settings
+
+# CI draws the same examples on every run, so that a landing never hinges on luck;
+# locally each run draws new ones.
+settings.register_profile("ci", derandomize=True, print_blob=True)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 from casadi_reachgrasp.controller import WholeBodyController
 from casadi_reachgrasp.kinematics import KinematicTree

@@ -1,0 +1,315 @@
+"""Every bad input gets exit 2 and one line that says what was wrong; Ctrl-C exits 130
+and leaves nothing behind. One regression test per case found by trying bad inputs."""
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from casadi_reachgrasp.cli import EXIT_BAD_INPUT, EXIT_INTERRUPTED, main
+from casadi_reachgrasp.exceptions import ProblemError, TrajectoryFileError
+from casadi_reachgrasp.export import read_trajectory
+from casadi_reachgrasp.map_learning import available_cpus
+
+SMALL = ["--set", "steps=20", "--set", "attractors=4"]  # builds in about a second
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def one_error_line(err: str) -> str:
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: "), err
+    assert "Traceback" not in err
+    return lines[0]
+
+
+# -- outputs ------------------------------------------------------------------
+
+def test_a_csv_named_like_its_sidecar_is_refused_before_solving(capsys, tmp_path):
+    code, out, err = run(capsys, "solve", "--csv", str(tmp_path / "out.json"))
+    assert code == EXIT_BAD_INPUT and out == ""
+    assert "would both be written to" in one_error_line(err)
+    assert not list(tmp_path.iterdir())
+
+
+def test_a_plot_that_would_overwrite_the_csv_is_refused(capsys, tmp_path):
+    path = str(tmp_path / "same.csv")
+    code, _, err = run(capsys, "solve", "--csv", path, "--plot", path)
+    assert code == EXIT_BAD_INPUT and "would both be written" in one_error_line(err)
+
+
+@pytest.mark.skipif(not Path("/sys/kernel").is_dir() or not Path("/proc/self").is_dir(),
+                    reason="needs Linux's /sys and /proc")
+@pytest.mark.parametrize("argv", [
+    ["solve", "--csv", "/sys/traj.csv"],
+    ["solve", "--csv", "/proc/traj.csv"],
+    ["solve", "--plot", "/sys/cost.png"],
+    ["plot-map", "MAP", "--out", "/sys/map.png"],
+])
+def test_unwritable_system_folders_fail_before_any_work(capsys, argv):
+    from casadi_reachgrasp.task_map import maps_dir
+
+    argv = [str(maps_dir() / "cylinder_g1_with_hands_right.npz") if a == "MAP" else a for a in argv]
+    code, out, err = run(capsys, *argv)
+    assert code == EXIT_BAD_INPUT and out == ""  # nothing was built: not even the problem line
+    assert "cannot write" in one_error_line(err)
+
+
+# -- numeric options and --set values -------------------------------------------
+
+@pytest.mark.parametrize("argv, message", [
+    (["solve", "--max-iter", "0"], "--max-iter: expected an integer ≥ 1"),
+    (["solve", "--max-iter", "-1"], "--max-iter: expected an integer ≥ 1"),
+    (["learn-map", "cylinder", "--step", "-1"], "--step: expected a number > 0"),
+    (["learn-map", "cylinder", "--step", "nan"], "--step: expected a number > 0"),
+    (["learn-map", "cylinder", "--budget", "0"], "--budget: expected an integer ≥ 1"),
+    (["learn-map", "cylinder", "--workers", "0"], "--workers: expected an integer ≥ 1"),
+    (["learn-map", "cylinder", "--seed", "-1"], "--seed: expected an integer ≥ 0"),
+    (["learn-map", "cylinder", "--method", "grid", "--grid", "3", "0", "2", "2"],
+     "--grid: expected an integer ≥ 1"),
+])
+def test_numeric_options_have_domains(capsys, argv, message):
+    with pytest.raises(SystemExit) as done:
+        main(argv)
+    assert done.value.code == EXIT_BAD_INPUT
+    assert message in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("setting, message", [
+    ("margin_m=-1", "margin_m must be a positive number"),
+    ("margin_m=0", "margin_m must be a positive number"),
+    ("steps=2.5", "--set steps expects an integer (default 100); got '2.5'"),
+    ("steps=abc", "--set steps expects an integer (default 100); got 'abc'"),
+    ("steps=1", "steps (T) must be an integer ≥ 2"),
+    ("attractors=500", "attractors (K) must be an integer from 1 to steps"),
+    ("stick_x=nan", "--set stick_x expects a finite number"),
+    ("stick_x=inf", "--set stick_x expects a finite number"),
+    ("stick_x=far", "--set stick_x expects a number"),
+    ("w_path=-1", "weight must be finite and ≥ 0"),
+    ("goal=map --set map_seeds=0", "seeds must be an integer ≥ 1"),
+    ("goal=nowhere", 'goal must be "exact" or "map"'),
+])
+def test_set_values_are_typed_and_checked(capsys, setting, message):
+    code, out, err = run(capsys, "solve", "--set", *setting.split(" "))
+    assert code == EXIT_BAD_INPUT and out == ""
+    assert message in one_error_line(err)
+
+
+# -- problem files ----------------------------------------------------------------
+
+@pytest.mark.parametrize("body, message", [
+    ("def make_problem(**o):\n    raise RuntimeError('boom')\n", "failed: RuntimeError: boom"),
+    ("def make_problem(**o):\n    return 3\n", "must return a ReachProblem; it returned int"),
+    ("DEFAULTS = [1]\ndef make_problem(**o):\n    pass\n", "DEFAULTS must be a dict"),
+])
+def test_a_broken_make_problem_is_bad_input(capsys, tmp_path, body, message):
+    path = tmp_path / "mine.py"
+    path.write_text(body)
+    code, _, err = run(capsys, "solve", str(path))
+    assert code == EXIT_BAD_INPUT and message in one_error_line(err)
+
+
+UNFORESEEN = """
+from dataclasses import dataclass
+from casadi_reachgrasp import JointLimits, ReachProblem
+from casadi_reachgrasp.costs import CostTerm
+
+@dataclass
+class Broken(CostTerm):
+    name: str = "broken"
+
+    def stage(self, ctx, q):
+        return 1 / 0
+
+def make_problem(**o):
+    problem = ReachProblem("g1_with_hands", steps=10, attractors=2)
+    problem.add_cost(JointLimits())
+    problem.add_cost(Broken())
+    return problem
+"""
+
+
+def test_an_unforeseen_error_is_one_line_and_debug_shows_the_traceback(capsys, tmp_path):
+    path = tmp_path / "unforeseen.py"
+    path.write_text(UNFORESEEN)
+    code, _, err = run(capsys, "solve", str(path), "--quiet")
+    line = one_error_line(err)
+    assert code == EXIT_BAD_INPUT and "ZeroDivisionError" in line and "--debug" in line
+    code, _, err = run(capsys, "solve", str(path), "--quiet", "--debug")
+    assert code == EXIT_BAD_INPUT and "Traceback" in err and "1 / 0" in err
+
+
+# -- learn-map workers ------------------------------------------------------------
+
+def test_workers_are_limited_by_the_cpus_and_the_budget(capsys, tmp_path):
+    out = tmp_path / "two.npz"
+    code, stdout, err = run(capsys, "learn-map", "cylinder", "--workers", "1000", "--budget", "2",
+                            "--quiet", "--out", str(out))
+    used = min(2, available_cpus())
+    assert code == 0 and out.is_file()
+    assert f"asked for 1000 workers; using {used}" in err
+    assert f"with {used} worker(s)" in stdout
+
+
+# -- check's input -----------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory):
+    """A small exported solution (not converged: two iterations), as check reads it."""
+    folder = tmp_path_factory.mktemp("exported")
+    csv_path = folder / "small.csv"
+    code = main(["solve", *SMALL, "--max-iter", "2", "--quiet", "--csv", str(csv_path)])
+    assert code in (0, 1) and csv_path.is_file()
+    return csv_path
+
+
+def variant(exported: Path, tmp_path: Path, name: str, text: str | bytes,
+            sidecar: str | None = None) -> Path:
+    path = tmp_path / f"{name}.csv"
+    if isinstance(text, bytes):
+        path.write_bytes(text)
+    else:
+        path.write_text(text)
+    side = exported.with_suffix(".json").read_text() if sidecar is None else sidecar
+    path.with_suffix(".json").write_text(side)
+    return path
+
+
+def edited_rows(exported: Path, edit) -> str:
+    rows = list(csv.reader(exported.read_text().splitlines()))
+    edit(rows)
+    return "\n".join(",".join(r) for r in rows) + "\n"
+
+
+def set_cells(rows, cells):
+    for (row, col), value in cells.items():
+        rows[row][rows[0].index(col)] = value
+
+
+CASES = {
+    "empty": (lambda t: "", "is empty"),
+    "header_only": (lambda t: t.splitlines()[0] + "\n", "has a header but no rows"),
+    "cut_mid_row": (lambda t: t[:len(t) // 2], "ends in the middle of a row"),
+    "cut_at_a_row": (lambda t: "\n".join(t.splitlines()[:8]) + "\n", "has 7 rows, but its sidecar says 20 steps"),
+    "garbage": (lambda t: bytes(range(256)) * 8, "is not a text CSV"),
+    "nul_bytes": (lambda t: "t,a\n0,\0\n", "is not a text CSV"),
+    "short_rows": (lambda t: "\n".join(",".join(line.split(",")[:-3]) if k else line
+                                       for k, line in enumerate(t.splitlines())) + "\n",
+                   "line 2 (time step 0): 39 values for 42 columns"),
+    "not_a_trajectory": (lambda t: "x,y\n1,2\n", "the header must start with a t column"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_check_refuses_a_broken_csv_by_name(capsys, exported, tmp_path, case):
+    make, message = CASES[case]
+    path = variant(exported, tmp_path, case, make(exported.read_text()))
+    code, out, err = run(capsys, "check", str(path))
+    assert code == EXIT_BAD_INPUT and "PASS" not in out
+    assert message in one_error_line(err)
+
+
+def test_check_names_every_nan_by_line_and_column(capsys, exported, tmp_path):
+    text = edited_rows(exported, lambda rows: set_cells(rows, {(5, "left_knee_joint"): "nan",
+                                                              (7, "base_z"): "inf",
+                                                              (9, "t"): "x"}))
+    code, out, err = run(capsys, "check", str(variant(exported, tmp_path, "nan", text)))
+    line = one_error_line(err)
+    assert code == EXIT_BAD_INPUT and "PASS" not in out
+    assert "3 value(s) are not finite numbers" in line
+    assert "line 6 (time step 4), column left_knee_joint: 'nan'" in line
+    assert "line 8 (time step 6), column base_z: 'inf'" in line
+
+
+def test_check_refuses_columns_that_are_not_the_robots_joints(capsys, exported, tmp_path):
+    text = edited_rows(exported, lambda rows: rows[0].__setitem__(10, "elbow_of_someone_else"))
+    code, _, err = run(capsys, "check", str(variant(exported, tmp_path, "renamed", text)))
+    line = one_error_line(err)
+    assert code == EXIT_BAD_INPUT and "elbow_of_someone_else" in line
+
+
+@pytest.mark.parametrize("sidecar, message", [
+    ("{not json", "is not valid JSON"),
+    ("[1, 2]", "must hold a JSON object; got list"),
+    ('{"dt_s": 0.02}', "lacks a valid 'robot'"),
+    ('{"robot": "g1_with_hands", "dt_s": -1}', "dt_s must be positive"),
+    ('{"robot": "no_such_robot", "dt_s": 0.02}', "no_such_robot"),
+    ('{"robot": "g1_with_hands", "dt_s": 0.02, "scene": {"arrangement": "cylinder"}}',
+     "the sidecar's scene is malformed"),
+])
+def test_check_refuses_a_broken_sidecar(capsys, exported, tmp_path, sidecar, message):
+    path = variant(exported, tmp_path, "side", exported.read_text(), sidecar)
+    code, out, err = run(capsys, "check", str(path))
+    assert code == EXIT_BAD_INPUT and "PASS" not in out
+    assert message in one_error_line(err)
+
+
+def test_read_trajectory_returns_the_exported_rows(exported):
+    header, data = read_trajectory(exported)
+    assert header[0] == "t" and data.shape == (21, len(header))
+
+
+# -- Ctrl-C --------------------------------------------------------------------------
+
+def interrupt(argv: list[str], wait_for: str, cwd: Path, delay_s: float = 1.0):
+    """Run the CLI, send Ctrl-C to its process group (as a terminal does) once ``wait_for``
+    was printed, and return (exit code, stderr)."""
+    proc = subprocess.Popen([sys.executable, "-m", "casadi_reachgrasp.cli", *argv], cwd=cwd,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    for line in proc.stdout:
+        if wait_for in line:
+            break
+    time.sleep(delay_s)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    return proc.returncode, err
+
+
+@pytest.mark.parametrize("argv, wait_for", [
+    (["solve", *SMALL, "--csv", "out.csv", "--plot", "out.png"], "iter"),
+    (["solve", *SMALL, "--solver", "ipopt", "--csv", "out.csv"], "iter"),
+    (["learn-map", "cylinder", "--workers", "2", "--budget", "300", "--out", "out.npz"], "learning"),
+    (["reproduce", "--solver", "rprop", "--out", "figs", "--csv-dir", "runs"], "graph built"),
+], ids=["rprop", "ipopt", "learn-map", "reproduce"])
+def test_ctrl_c_exits_130_with_one_line_and_writes_nothing(tmp_path, argv, wait_for):
+    code, err = interrupt(argv, wait_for, tmp_path)
+    assert code == EXIT_INTERRUPTED
+    assert err.strip().splitlines() == ["interrupted: stopped, and nothing of this run was written"]
+    written = [p for p in tmp_path.rglob("*") if p.is_file()]
+    assert written == []
+    time.sleep(0.5)
+    assert cli_processes() == []  # no orphaned worker
+
+
+def cli_processes() -> list[int]:
+    """Processes of ``python -m casadi_reachgrasp.cli`` still alive (workers are forks of it)."""
+    alive = []
+    for cmdline in Path("/proc").glob("[0-9]*/cmdline"):
+        try:
+            if b"casadi_reachgrasp.cli" in cmdline.read_bytes():
+                alive.append(int(cmdline.parent.name))
+        except OSError:  # gone meanwhile
+            pass
+    return alive
+
+
+def test_library_errors_name_the_argument():
+    from casadi_reachgrasp import ReachProblem
+    from casadi_reachgrasp.map_learning import learn_rrt
+
+    with pytest.raises(ProblemError, match="steps"):
+        ReachProblem("g1_with_hands", steps=2.5)
+    with pytest.raises(ProblemError, match="step ε"):
+        learn_rrt("cylinder", step=-1)
+    with pytest.raises(TrajectoryFileError, match="cannot read"):
+        read_trajectory("/nonexistent/traj.csv")
