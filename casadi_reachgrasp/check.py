@@ -77,47 +77,62 @@ def check_grasp(robot, q_T: np.ndarray, meta: dict) -> Verdict:
                    f"quality {quality:.3f}" + ("" if quality > 0 else " (the grasp fails)"))
 
 
-def check_collisions(robot, Q: np.ndarray, meta: dict, dt: float) -> Verdict:
-    import coal
+class MeshScene:
+    """The robot's URDF collision meshes (Pinocchio/coal, locked fingers at their
+    preshape) against scene objects' primitives: exact distances, no capsules.
 
+    The hand's links skip the object ``target`` (touching it is the goal).
+    """
+
+    def __init__(self, robot, objects, target: str | None = None) -> None:
+        import coal
+
+        self.robot = robot
+        full = robot.full_model
+        self.geom = geom = pin.buildGeomFromUrdf(full, str(robot.urdf_path), pin.COLLISION,
+                                                 package_dirs=robot.package_dirs)
+        n_robot = len(geom.geometryObjects)
+        hand_links = {f.name for f in full.frames if "hand" in f.name or "wrist_yaw" in f.name}
+        scene_ids = []
+        for body in objects:
+            for k, prim in enumerate(body.primitives()):
+                if prim.kind == "box":
+                    shape = coal.Box(*prim.size)
+                elif prim.kind == "cylinder":
+                    shape = coal.Cylinder(prim.size[0], prim.size[1])
+                else:
+                    shape = coal.Capsule(prim.size[0], prim.size[1])
+                M = pin.SE3(body.R @ prim.rotation, body.p + body.R @ prim.position)
+                gid = geom.addGeometryObject(pin.GeometryObject(f"{body.name}_{k}", 0, 0, M, shape))
+                scene_ids.append((gid, body.name == target))
+        for i in range(n_robot):
+            link = full.frames[geom.geometryObjects[i].parentFrame].name
+            for gid, is_target in scene_ids:
+                if is_target and link in hand_links:
+                    continue
+                geom.addCollisionPair(pin.CollisionPair(i, gid))
+        self.data, self.gdata = full.createData(), geom.createData()
+
+    def distances(self, q: np.ndarray) -> list[tuple[float, str, str]]:
+        """(distance [m], robot geometry, scene primitive) of every pair at ``q``."""
+        pin.computeDistances(self.robot.full_model, self.data, self.geom, self.gdata,
+                             _full_configuration(self.robot, q))
+        names = [g.name for g in self.geom.geometryObjects]
+        return [(res.min_distance, names[pair.first], names[pair.second])
+                for res, pair in zip(self.gdata.distanceResults, self.geom.collisionPairs)]
+
+
+def check_collisions(robot, Q: np.ndarray, meta: dict, dt: float) -> Verdict:
     _, obj, fixtures, _ = _scene_from_meta(meta)
-    full = robot.full_model
-    geom = pin.buildGeomFromUrdf(full, str(robot.urdf_path), pin.COLLISION,
-                                 package_dirs=robot.package_dirs)
-    n_robot = len(geom.geometryObjects)
-    hand_links = {f.name for f in full.frames if "hand" in f.name or "wrist_yaw" in f.name}
-    scene_ids = []
-    for body in [obj, *fixtures]:
-        for k, prim in enumerate(body.primitives()):
-            if prim.kind == "box":
-                shape = coal.Box(*prim.size)
-            elif prim.kind == "cylinder":
-                shape = coal.Cylinder(prim.size[0], prim.size[1])
-            else:
-                shape = coal.Capsule(prim.size[0], prim.size[1])
-            M = pin.SE3(body.R @ prim.rotation, body.p + body.R @ prim.position)
-            gid = geom.addGeometryObject(pin.GeometryObject(f"{body.name}_{k}", 0, 0, M, shape))
-            scene_ids.append((gid, body.name == obj.name))
-    for i in range(n_robot):
-        link = full.frames[geom.geometryObjects[i].parentFrame].name
-        for gid, is_target in scene_ids:
-            if is_target and link in hand_links:
-                continue  # the hand touches what it grasps
-            geom.addCollisionPair(pin.CollisionPair(i, gid))
-    data, gdata = full.createData(), geom.createData()
+    meshes = MeshScene(robot, [obj, *fixtures], target=obj.name)
     worst = (np.inf, "", 0)
     contacts = []
     for t, q in enumerate(Q.T):
-        q_full = _full_configuration(robot, q)
-        pin.computeDistances(full, data, geom, gdata, q_full)
-        for k, res in enumerate(gdata.distanceResults):
-            d = res.min_distance
-            pair = geom.collisionPairs[k]
+        for d, first, second in meshes.distances(q):
             if d < worst[0]:
-                worst = (d, f"{geom.geometryObjects[pair.first].name}–{geom.geometryObjects[pair.second].name}", t)
+                worst = (d, f"{first}–{second}", t)
             if d <= 0 and len(contacts) < 5:
-                contacts.append(f"{geom.geometryObjects[pair.first].name}–"
-                                f"{geom.geometryObjects[pair.second].name} at t = {t * dt:.2f} s")
+                contacts.append(f"{first}–{second} at t = {t * dt:.2f} s")
     d, pair, t = worst
     detail = f"URDF meshes against the scene: minimum distance {1000 * d:.1f} mm ({pair}, t = {t * dt:.2f} s)"
     if contacts:

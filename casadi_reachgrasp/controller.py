@@ -14,6 +14,14 @@ and H = ½ Σ ((q_i − q_mid,i)/(q_max,i − q_min,i))² is the joint-limit cos
 As the paper suggests, a collision potential β P(q) may be added to H: the
 null space then also turns the rest of the body (and, with ``hand_roll``
 off, the hand about its free grasp axis) away from obstacles.
+
+So that no attractor can make the rollout diverge (a target beyond reach
+once sent joints hundreds of radians past their limits), three safeguards
+stay inactive in an ordinary reach: the hand rows' damping grows with the
+hand's error, λ = λ₀ + c ½‖e_hand‖² (the feet and centre-of-mass rows keep
+λ₀); a joint's W⁻¹ entry shrinks within ``limit_margin`` of its limit; and a
+step is scaled to at most ``max_joint_step`` per joint, then clamped to the
+joint range.
 """
 
 from __future__ import annotations
@@ -34,7 +42,18 @@ DEFAULT_POLAR_FRAME = np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.
 class ControllerConfig:
     """Gains of the resolved-rate controller."""
 
-    damping: float = 1e-8  # λ, regulariser of J W⁻¹ Jᵀ [task units²]
+    damping: float = 1e-8  # λ₀, regulariser of J W⁻¹ Jᵀ [task units²]
+    # The hand rows' damping grows with the hand's task error e: λ = λ₀ + c ½‖e‖²
+    # (Sugihara's Levenberg–Marquardt rule), so that a target beyond reach or a
+    # stretched arm gives a bounded step instead of a blow-up. c [-]:
+    error_damping: float = 1.0
+    max_joint_step: float = 0.2  # the largest |Δq_i| of one step [rad or m]; larger steps are scaled
+    # Within limit_margin of a limit a joint's W⁻¹ entry shrinks linearly (to limit_floor
+    # of its range at the limit), so the other joints take over its share of the
+    # tasks, the feet's included, instead of the clamp below cutting it off.
+    limit_margin: float = 0.05  # [rad or m]
+    limit_floor: float = 0.01  # [-]
+    clamp_to_limits: bool = True  # joints never leave [q_min, q_max]
     null_space_gain: float = 0.05  # α [-]
     com_axes: str = "xy"  # held centre-of-mass axes: "x", "y" or "xy"
     base_range_m: float = 0.3  # W⁻¹ entry of the base translations [m]
@@ -136,9 +155,20 @@ class WholeBodyController:
 
         e = ca.vertcat(*errors)
         J = ca.vertcat(*jacobians)
+        lo, hi = ca.DM(robot.lower[6:]), ca.DM(robot.upper[6:])
         w_inv = ca.DM(self.w_inv)
+        if cfg.limit_margin > 0:
+            to_limit = ca.fmin(q[6:] - lo, hi - q[6:])
+            stiffen = ca.fmax(ca.fmin(to_limit / cfg.limit_margin, 1.0), cfg.limit_floor)
+            w_inv = w_inv * ca.vertcat(ca.DM.ones(6), stiffen)
         JW = J * ca.repmat(w_inv.T, J.size1(), 1)  # J W⁻¹
+        # Only the hand rows get the error-dependent damping: the feet and the centre of
+        # mass stay held (λ₀) however far the hand's target is.
         A = JW @ J.T + cfg.damping * ca.DM.eye(J.size1())
+        if cfg.error_damping > 0:
+            lam_hand = cfg.error_damping * 0.5 * ca.sumsqr(err)
+            A = A + ca.diag(ca.vertcat(ca.repmat(lam_hand, self.TASK_DIM, 1),
+                                       ca.DM.zeros(J.size1() - self.TASK_DIM, 1)))
         potential = self._H(q)
         if self.avoidance is not None and cfg.avoidance_gain > 0:
             potential += cfg.avoidance_gain * self.avoidance(q)
@@ -161,5 +191,12 @@ class WholeBodyController:
             # the feet and centre of mass stay put even in fast motions.
             task_error = ca.Function("task_error", [q, x_next, held], [e])
             q_next = q_next + JW.T @ solve_A(task_error(q_next, x_next, held))
+        # Safety nets, inactive in an ordinary reach: a step larger than max_joint_step
+        # is scaled down as a whole (its direction kept), and no joint leaves its range.
+        if np.isfinite(cfg.max_joint_step):
+            dq = q_next - q
+            q_next = q + dq * ca.fmin(1.0, cfg.max_joint_step / (ca.mmax(ca.fabs(dq)) + 1e-12))
+        if cfg.clamp_to_limits:
+            q_next = ca.vertcat(q_next[:6], ca.fmin(ca.fmax(q_next[6:], lo), hi))
         return ca.Function(
             "controller_step", [q, x_next, held], [q_next], ["q", "x_next", "held"], ["q_next"])

@@ -110,19 +110,45 @@ def grasp_family(arr: Arrangement) -> GraspFamily:
 _worker: dict = {}
 
 
+def _exit_quietly(signum, frame) -> None:
+    os._exit(128 + signum)
+
+
 def _init_worker(object_name: str, config: EvaluatorConfig) -> None:
     if _worker.get("subprocess"):
-        # Ctrl-C reaches the whole process group: the parent stops the workers, so that
-        # none prints a traceback of its own.
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        # Ctrl-C reaches the whole process group: a worker just ends, without a
+        # traceback of its own, and the parent reports the interrupt. SIGINT arrives
+        # blocked (see Evaluations) until this handler is in place.
+        signal.signal(signal.SIGINT, _exit_quietly)
+        if hasattr(signal, "pthread_sigmask"):
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+        _end_with_parent()
     arr = arrangement(object_name)
     _worker["evaluator"] = GraspEvaluator(arr, load_hand(), config)
     _worker["family"] = grasp_family(arr)
 
 
+def _end_with_parent() -> None:
+    """On Linux, have the kernel end this worker when its parent process ends, so that
+    no worker outlives an interrupted run (even one forked as the parent stopped)."""
+    try:
+        import ctypes
+
+        PR_SET_PDEATHSIG = 1
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    except (OSError, AttributeError):  # not Linux: the parent terminates its workers
+        return
+    if os.getppid() != _worker.get("parent"):  # it ended before the request took effect
+        os._exit(1)
+
+
 def _init_subprocess(object_name: str, config: EvaluatorConfig) -> None:
     _worker["subprocess"] = True
     _init_worker(object_name, config)
+
+
+def _ready(_: int) -> bool:
+    return True
 
 
 def _evaluate(theta: np.ndarray) -> float:
@@ -162,8 +188,24 @@ class Evaluations:
             _init_worker(object_name, config)
             self.pool = None
         else:
-            self.pool = ProcessPoolExecutor(self.workers, initializer=_init_subprocess,
-                                            initargs=(object_name, config))
+            # Workers are forked, and made to ignore Ctrl-C, with SIGINT blocked: one that
+            # arrives meanwhile waits until every worker is up, then stops the parent.
+            masked = hasattr(signal, "pthread_sigmask")
+            self.pool = None
+            _worker["parent"] = os.getpid()  # inherited by the forked workers
+            try:
+                if masked:
+                    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+                try:
+                    self.pool = ProcessPoolExecutor(self.workers, initializer=_init_subprocess,
+                                                    initargs=(object_name, config))
+                    list(self.pool.map(_ready, range(self.workers)))
+                finally:
+                    if masked:  # a Ctrl-C held back is raised here
+                        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+            except BaseException:
+                self._terminate()
+                raise
 
     def __call__(self, thetas: list[np.ndarray]) -> list[float]:
         self.count += len(thetas)
@@ -175,15 +217,18 @@ class Evaluations:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is not None:
+            self._terminate()
+        elif self.pool is not None:
+            self.pool.shutdown()
+
+    def _terminate(self) -> None:
         if self.pool is None:
             return
-        if exc_type is not None:
-            # ProcessPoolExecutor has no public terminate before Python 3.14.
-            for process in list(getattr(self.pool, "_processes", {}).values()):
-                process.terminate()
-            self.pool.shutdown(wait=True, cancel_futures=True)
-        else:
-            self.pool.shutdown()
+        # ProcessPoolExecutor has no public terminate before Python 3.14.
+        for process in list(getattr(self.pool, "_processes", {}).values()):
+            process.terminate()
+        self.pool.shutdown(wait=True, cancel_futures=True)
 
 
 class Progress:

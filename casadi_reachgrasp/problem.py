@@ -190,6 +190,7 @@ class ReachGraph:
         if collision_terms or problem.scene.objects:
             term = collision_terms[0] if collision_terms else Collision()
             self.collision = self._collision_model(term.margin_m, term.hand_margin_m)
+        self.start_allowance_m = self._check_start_posture()
         avoidance = self.collision.penalty if self.collision and self.collision.pairs else None
         self.controller = controller = WholeBodyController(tree, problem.controller_config, avoidance)
         ctx = BuildContext(tree, controller, self.collision, problem.dt, hand_axis)
@@ -289,6 +290,33 @@ class ReachGraph:
                                         body_capsules=body, target_ssvs=target_ssvs,
                                         margin_m=margin_m, hand_margin_m=hand_margin_m)
         return CollisionModel(self.tree, capsules, scene, pairs)
+
+    def _check_start_posture(self) -> np.ndarray:
+        """Refuse a scene that cuts the robot's start posture; return, per SSV pair, how
+        far the capsule model overlaps at the start where the real meshes do not.
+
+        The capsules enclose the meshes, so at q0 a pair can overlap by a few
+        millimetres while the meshes are clear. Only then are the URDF meshes
+        consulted (coal, exact): a real contact is a ProblemError naming the links,
+        the objects and the depth; otherwise that start overlap is each pair's
+        allowance in the verdict (it counts as a penetration only deeper than that).
+        """
+        from .check import MeshScene
+
+        if self.collision is None or not self.collision.pairs:
+            return np.zeros(0)
+        problem = self.problem
+        d0 = np.array(self.collision.distances(problem.q0)).ravel()
+        if d0.min() >= 0 or not problem.scene.objects:
+            return np.minimum(d0, 0.0)
+        meshes = MeshScene(problem.robot, list(problem.scene.objects.values()),
+                           target=problem.target_object)
+        contacts = sorted((d, a, b) for d, a, b in meshes.distances(problem.q0) if d <= 0)
+        if contacts:
+            where = "; ".join(f"{a} is {1000 * -d:.1f} mm inside {b}" for d, a, b in contacts[:5])
+            raise ProblemError(f"the scene cuts the robot's start posture ({len(contacts)} mesh "
+                               f"contact(s)): {where}; move those objects away from the robot")
+        return np.minimum(d0, 0.0)
 
     def _wrap(self) -> None:
         """cost, terms, cost_grad of the attractors alone: one forward rollout, then the

@@ -139,36 +139,74 @@ def grasp_report(graph: ReachGraph, q_T: np.ndarray) -> dict:
             "map_grasp_position_in_object": pm.task_map.positions[index].tolist()}
 
 
-def _finish(graph: ReachGraph, solver: str, x_best: np.ndarray, history: list[dict[str, float]],
-            converged: bool, reason: str, iterations: int, solve_s: float,
-            stats: dict | None = None, hand_history: list | None = None) -> Solution:
-    Q, X, hand = (np.array(v) for v in graph.motion(x_best))
-    values = graph.term_values(x_best)
-    grasp = grasp_report(graph, Q[:, -1]) if graph.placed_map is not None else {}
+FEET_TOL_M = 1e-3  # the largest drift of either foot over the motion that still counts as held
+COM_TOL_M = 1e-3  # the same for the held centre-of-mass axes
+JOINT_TOL_RAD = 1e-6  # how far past a limit counts as breaking it [rad or m]
+
+
+def acceptance(graph: ReachGraph, Q: np.ndarray, grasp: dict,
+               D: np.ndarray) -> list[str]:
+    """Every condition of "converged" beyond the solver's own criterion that the motion
+    Q breaks, each in words with its figure: the target or map tolerance, the joint
+    limits, the feet and centre-of-mass drift, and SSV penetration."""
+    failures = []
     if grasp and grasp["map_distance_m"] > graph.map_term.tolerance_m:
-        converged = False
-        reason = (f"{reason}; but the final hand is {100 * grasp['map_distance_m']:.1f} cm from "
-                  f"the nearest map grasp (tolerance {100 * graph.map_term.tolerance_m:.1f} cm)")
-    for term in graph.problem.costs.terms:  # acceptance: did the hand get to its target?
+        failures.append(f"the final hand is {100 * grasp['map_distance_m']:.1f} cm from the nearest "
+                        f"map grasp (tolerance {100 * graph.map_term.tolerance_m:.1f} cm)")
+    for term in graph.problem.costs.terms:
         if isinstance(term, ExactTarget):
             dp, _ = term.offsets(graph.context, Q[:, -1])
             err = float(np.linalg.norm(np.array(ca.evalf(dp)).ravel()))
             if err > term.tolerance_m:
-                converged = False
-                reason = (f"{reason}; but the hand ends {100 * err:.1f} cm from the target "
-                          f"(tolerance {100 * term.tolerance_m:.1f} cm): the target may be out "
-                          "of reach or blocked; move it closer or raise the target weight")
+                failures.append(f"the target is out of reach by {100 * err:.1f} cm: the hand ends "
+                                f"that far from it (tolerance {100 * term.tolerance_m:.1f} cm); move "
+                                "it closer, clear the way or raise the target weight")
+    robot = graph.problem.robot
+    dt = graph.problem.dt
+    over = np.maximum(Q[6:] - robot.upper[6:, None], robot.lower[6:, None] - Q[6:])
+    if over.max() > JOINT_TOL_RAD:
+        j, t = np.unravel_index(int(np.argmax(over)), over.shape)
+        count = int(np.sum(over.max(axis=1) > JOINT_TOL_RAD))
+        failures.append(f"{count} joint(s) leave their limits, most {robot.joint_names[j]} by "
+                        f"{over[j, t]:.4f} rad at t = {t * dt:.2f} s")
+    held = np.array(graph.controller.held_targets.map(Q.shape[1])(Q))
+    feet = max(float(np.linalg.norm(held[k:k + 3] - held[k:k + 3, :1], axis=0).max()) for k in (0, 12))
+    com = float(np.linalg.norm(held[24:] - held[24:, :1], axis=0).max())
+    if feet > FEET_TOL_M:
+        failures.append(f"the feet drift {1000 * feet:.1f} mm (tolerance {1000 * FEET_TOL_M:g} mm)")
+    if com > COM_TOL_M:
+        failures.append(f"the centre of mass drifts {1000 * com:.1f} mm "
+                        f"(tolerance {1000 * COM_TOL_M:g} mm)")
+    # A pair whose capsules already overlap at the start while its meshes do not
+    # (ReachGraph.start_allowance_m) penetrates only when it goes deeper than that.
+    depth = -(D - graph.start_allowance_m[:, None]) if D.size else D
+    if D.size and depth.max() > 1e-6:
+        pair, step = np.unravel_index(int(np.argmax(depth)), D.shape)
+        failures.append(f"swept-sphere volumes penetrate by {1000 * depth[pair, step]:.1f} mm "
+                        f"({graph.collision.pair_names()[pair]} at step {step}): raise the "
+                        "collision weight or move the obstacle")
+    return failures
+
+
+def _finish(graph: ReachGraph, solver: str, x_best: np.ndarray, history: list[dict[str, float]],
+            converged: bool, reason: str, iterations: int, solve_s: float,
+            stats: dict | None = None, hand_history: list | None = None) -> Solution:
+    """The Solution of the best iterate: converged only if the solver met its criterion
+    and :func:`acceptance` finds nothing wrong with the motion."""
+    Q, X, hand = (np.array(v) for v in graph.motion(x_best))
+    values = graph.term_values(x_best)
+    grasp = grasp_report(graph, Q[:, -1]) if graph.placed_map is not None else {}
+    D = np.array(graph.distances(x_best))
+    failures = acceptance(graph, Q, grasp, D)
+    if failures:
+        converged = False
+        reason = f"{reason}; but " + "; ".join(failures)
     timings = {"build_s": graph.build_s, "compile_s": graph.compile_s, "solve_s": solve_s}
     d_min = closest = None
-    D = np.array(graph.distances(x_best))
     if D.size:
         pair, step = np.unravel_index(int(np.argmin(D)), D.shape)
         d_min = float(D[pair, step])
         closest = f"{graph.collision.pair_names()[pair]} at step {step}"
-        if d_min < 0:
-            converged = False
-            reason = (f"{reason}; but swept-sphere volumes penetrate by {-1000 * d_min:.1f} mm "
-                      f"({closest}): raise the collision weight or move the obstacle")
     return Solution(solver, converged, reason, iterations, history, x_best, Q, X, hand,
                     values.values, values.total, timings, stats or {}, d_min, closest,
                     hand_history or [], grasp)
@@ -257,7 +295,8 @@ def solve_rprop(graph: ReachGraph, *, max_iter: int = 100, initial_step: float =
 class _IterationRecorder(ca.Callback):
     """IPOPT iteration callback: keeps every iterate's x and reports progress."""
 
-    def __init__(self, nx: int, ng: int, on_iterate: Callable[[np.ndarray], None]) -> None:
+    def __init__(self, nx: int, ng: int,
+                 on_iterate: Callable[[np.ndarray, np.ndarray], None]) -> None:
         ca.Callback.__init__(self)
         self.nx, self.ng, self.on_iterate = nx, ng, on_iterate
         self.construct("ipopt_iterations", {})
@@ -285,7 +324,8 @@ class _IterationRecorder(ca.Callback):
         return ca.Sparsity(0, 0)
 
     def eval(self, arg):
-        self.on_iterate(np.array(arg[0]).ravel())
+        g = np.array(arg[ca.nlpsol_out().index("g")]).ravel() if self.ng else np.zeros(0)
+        self.on_iterate(np.array(arg[0]).ravel(), g)
         return [0]
 
 
@@ -368,8 +408,11 @@ def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
     hand_history: list[list[float]] = []
     iterates: list[np.ndarray] = []
 
-    def on_iterate(x_vec: np.ndarray) -> None:
+    violations: list[float] = []
+
+    def on_iterate(x_vec: np.ndarray, g: np.ndarray) -> None:
         x_mat = x_vec.reshape(shape, order="F")
+        violations.append(float(np.max(-g, initial=0.0)))  # every g must be ≥ 0
         values = graph.term_values(x_mat)
         iterates.append(x_mat)
         history.append({**values.values, "total": values.total})
@@ -400,9 +443,13 @@ def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
     status = stats.get("return_status", "unknown")
     converged = bool(stats.get("success", False))
     x_best = np.array(sol["x"]).reshape(shape, order="F")
-    if not converged and iterates:  # report the best iterate seen, not the last one
-        totals = [h["total"] for h in history]
-        x_best = iterates[int(np.argmin(totals))]
+    if not converged and iterates:
+        # Report the best iterate seen, not the last one: the cheapest of those that meet
+        # the hard constraints, or else the least infeasible.
+        totals = np.array([h["total"] for h in history])
+        feasible = np.array(violations) <= 1e-4  # IPOPT's default constr_viol_tol
+        pick = np.where(feasible, totals, np.inf).argmin() if feasible.any() else np.argmin(violations)
+        x_best = iterates[int(pick)]
     reason = f"IPOPT: {status}"
     return _finish(graph, "ipopt", x_best, history, converged, reason,
                    int(stats.get("iter_count", len(history))), time.perf_counter() - t0,

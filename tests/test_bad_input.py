@@ -260,9 +260,9 @@ def test_read_trajectory_returns_the_exported_rows(exported):
 
 # -- Ctrl-C --------------------------------------------------------------------------
 
-def interrupt(argv: list[str], wait_for: str, cwd: Path, delay_s: float = 1.0):
+def interrupt(argv: list[str], wait_for: str, cwd: Path, delay_s: float = 0.3):
     """Run the CLI, send Ctrl-C to its process group (as a terminal does) once ``wait_for``
-    was printed, and return (exit code, stderr)."""
+    was printed; return the exit code, stderr and the processes left in the group."""
     proc = subprocess.Popen([sys.executable, "-m", "casadi_reachgrasp.cli", *argv], cwd=cwd,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
@@ -272,44 +272,37 @@ def interrupt(argv: list[str], wait_for: str, cwd: Path, delay_s: float = 1.0):
     time.sleep(delay_s)
     os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=120)
-    return proc.returncode, err
+    time.sleep(0.5)
+    return proc.returncode, err, process_group(proc.pid)
 
 
-@pytest.mark.parametrize("argv, wait_for", [
-    (["solve", *SMALL, "--csv", "out.csv", "--plot", "out.png"], "iter"),
-    (["solve", *SMALL, "--solver", "ipopt", "--csv", "out.csv"], "iter"),
-    (["learn-map", "cylinder", "--workers", "2", "--budget", "300", "--out", "out.npz"], "learning"),
-    (["reproduce", "--solver", "rprop", "--out", "figs", "--csv-dir", "runs"], "graph built"),
-], ids=["rprop", "ipopt", "learn-map", "reproduce"])
-def test_ctrl_c_exits_130_with_one_line_and_writes_nothing(tmp_path, argv, wait_for):
-    code, err = interrupt(argv, wait_for, tmp_path)
+@pytest.mark.parametrize("argv, wait_for, delay_s", [
+    # The full-size problem: its solve lasts seconds after the second iteration line.
+    (["solve", "--csv", "out.csv", "--plot", "out.png"], "    2 ", 0.3),
+    (["solve", "--solver", "ipopt", "--csv", "out.csv"], "    2 ", 0.3),
+    (["learn-map", "cylinder", "--workers", "2", "--budget", "300", "--out", "out.npz"],
+     "learning", 1.5),
+    (["learn-map", "cylinder", "--workers", "2", "--budget", "300", "--out", "out.npz"],
+     "learning", 0.0),  # while the workers start
+    (["reproduce", "--solver", "rprop", "--out", "figs", "--csv-dir", "runs"], "graph built", 0.3),
+], ids=["rprop", "ipopt", "learn-map", "learn-map-starting", "reproduce"])
+def test_ctrl_c_exits_130_with_one_line_and_writes_nothing(tmp_path, argv, wait_for, delay_s):
+    code, err, leftover = interrupt(argv, wait_for, tmp_path, delay_s)
     assert code == EXIT_INTERRUPTED
     assert err.strip().splitlines() == ["interrupted: stopped, and nothing of this run was written"]
     written = [p for p in tmp_path.rglob("*") if p.is_file()]
     assert written == []
-    time.sleep(0.5)
-    assert cli_processes() == []  # no orphaned worker
+    assert leftover == []  # no orphaned worker
 
 
-def cli_processes() -> list[int]:
-    """Processes of ``python -m casadi_reachgrasp.cli`` still alive (workers are forks of it)."""
+def process_group(pgid: int) -> list[int]:
+    """Processes still alive in process group ``pgid`` (the CLI and its forked workers)."""
     alive = []
-    for cmdline in Path("/proc").glob("[0-9]*/cmdline"):
+    for stat in Path("/proc").glob("[0-9]*/stat"):
         try:
-            if b"casadi_reachgrasp.cli" in cmdline.read_bytes():
-                alive.append(int(cmdline.parent.name))
+            fields = stat.read_text().rsplit(")", 1)[1].split()
         except OSError:  # gone meanwhile
-            pass
+            continue
+        if int(fields[2]) == pgid and fields[0] != "Z":
+            alive.append(int(stat.parent.name))
     return alive
-
-
-def test_library_errors_name_the_argument():
-    from casadi_reachgrasp import ReachProblem
-    from casadi_reachgrasp.map_learning import learn_rrt
-
-    with pytest.raises(ProblemError, match="steps"):
-        ReachProblem("g1_with_hands", steps=2.5)
-    with pytest.raises(ProblemError, match="step ε"):
-        learn_rrt("cylinder", step=-1)
-    with pytest.raises(TrajectoryFileError, match="cannot read"):
-        read_trajectory("/nonexistent/traj.csv")

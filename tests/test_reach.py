@@ -101,7 +101,7 @@ def test_cost_gradient_matches_central_differences(cylinder_problem_module):
 def test_zero_weight_equals_removed_term(g1):
     def problem(with_collision_weight):
         p = ReachProblem(g1, steps=30, attractors=4)
-        p.add_object(Table("table", position=(0.45, 0.0, 0.5)))
+        p.add_object(Table("table", position=(0.47, 0.0, 0.5)))
         p.add_cost(JointLimits(weight=1.0))
         if with_collision_weight is not None:
             p.add_cost(Collision(weight=with_collision_weight))
@@ -122,7 +122,7 @@ def test_unreachable_target_ends_unconverged_with_best_iterate(cylinder_problem_
     graph = cylinder_problem_module.make_problem(stick_x=1.2).build()
     solution = solve(graph, "rprop", max_iter=30)
     assert not solution.converged
-    assert "from the target" in solution.reason and "out of reach" in solution.reason
+    assert "the target is out of reach by" in solution.reason
     best = min(h["total"] for h in solution.history)
     assert solution.cost == pytest.approx(best, rel=1e-9)
     assert solution.Q.shape == (graph.problem.robot.nq, graph.problem.attractor_config.steps + 1)
@@ -131,3 +131,51 @@ def test_unreachable_target_ends_unconverged_with_best_iterate(cylinder_problem_
 def test_unknown_solver_lists_the_valid_ones(cylinder_graph):
     with pytest.raises(UnknownNameError, match=r"\['ipopt', 'rprop'\]"):
         solve(cylinder_graph, "lbfgs")
+
+
+@pytest.mark.parametrize("stick_x", [2.4, 50.0])
+def test_a_target_far_out_of_reach_gives_a_bounded_motion_within_the_limits(
+        cylinder_problem_module, stick_x):
+    """The controller never diverges: damping that grows with the hand's error, scaled
+    steps and joints clamped to their range (once 115 rad past a limit, 8 m up)."""
+    graph = cylinder_problem_module.make_problem(stick_x=stick_x).build()
+    solution = solve(graph, "rprop", max_iter=20)
+    robot = graph.problem.robot
+    Q = solution.Q
+    assert not solution.converged and "the target is out of reach by" in solution.reason
+    assert np.isfinite(Q).all()
+    assert (Q[6:] >= robot.lower[6:, None] - 1e-9).all() and (Q[6:] <= robot.upper[6:, None] + 1e-9).all()
+    assert np.abs(np.diff(Q, axis=1)).max() <= graph.controller.config.max_joint_step + 1e-9
+    assert np.abs(Q[:3] - Q[:3, :1]).max() < 0.3  # the base stays near where it stood
+    held = np.array(graph.controller.held_targets.map(Q.shape[1])(Q))
+    feet = max(np.linalg.norm(held[k:k + 3] - held[k:k + 3, :1], axis=0).max() for k in (0, 12))
+    assert (feet > 1e-3) == ("the feet drift" in solution.reason)  # named whenever it happens
+
+
+def test_converged_needs_limits_kept_and_feet_held(cylinder_graph, cylinder_solutions):
+    """The verdict re-reads the motion: a joint past its limit or feet that move are named."""
+    from casadi_reachgrasp.solvers import acceptance
+
+    solution = cylinder_solutions["rprop"]
+    D = np.array(cylinder_graph.distances(solution.attractors))
+    assert acceptance(cylinder_graph, solution.Q, {}, D) == []
+    robot = cylinder_graph.problem.robot
+    broken = solution.Q.copy()
+    j = robot.joint_index("right_elbow_joint")
+    broken[j, 60] = robot.upper[j] + 0.1
+    failures = acceptance(cylinder_graph, broken, {}, D)
+    assert any("right_elbow_joint by 0.1000 rad at t = 1.20 s" in f for f in failures)
+    slid = solution.Q.copy()
+    slid[0, 50:] += 0.004  # the whole robot slides 4 mm forward: feet and centre of mass move
+    failures = acceptance(cylinder_graph, slid, {}, D)
+    assert any("the feet drift 4.0 mm" in f for f in failures)
+    assert any("the centre of mass drifts 4.0 mm" in f for f in failures)
+
+
+def test_a_scene_that_cuts_the_start_posture_is_refused_at_build(cylinder_problem_module):
+    """Yawing the stick's arrangement by 90° turns its table into the thighs."""
+    from casadi_reachgrasp.exceptions import ProblemError
+
+    with pytest.raises(ProblemError, match=r"cuts the robot's start posture.*hip_yaw_link.*"
+                                           r"mm inside table"):
+        cylinder_problem_module.make_problem(stick_yaw=float(np.pi / 2)).build()
