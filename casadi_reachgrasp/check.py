@@ -29,15 +29,45 @@ class Verdict:
     name: str
     passed: bool
     detail: str
+    skipped: bool = False  # the check does not apply (it passes, and says why)
+
+    @property
+    def label(self) -> str:
+        return "SKIP" if self.skipped else ("PASS" if self.passed else "FAIL")
 
 
-def _scene_from_meta(meta: dict):
-    from .scene import arrangement
+@dataclass
+class ExportedScene:
+    """The scene of an exported solution: every object, and the one to grasp (if any)."""
 
-    grasp = meta.get("grasp") or {}
+    objects: list
+    target: object | None
+
+    @property
+    def others(self) -> list:
+        return [o for o in self.objects if self.target is None or o.name != self.target.name]
+
+
+def _scene_from_meta(meta: dict) -> ExportedScene:
+    """The objects of the sidecar (``objects``), or of its reference arrangement
+    (``scene``, written by earlier versions), or none."""
+    from .scene import arrangement, from_description
+
+    if meta.get("objects") is not None:
+        if not isinstance(meta["objects"], list):
+            raise TrajectoryFileError("the sidecar's objects must be a list of descriptions")
+        try:
+            objects = [from_description(d) for d in meta["objects"]]
+        except ProblemError as err:
+            raise TrajectoryFileError(f"the sidecar's objects: {err}") from err
+        name = meta.get("target_object")
+        target = next((o for o in objects if o.name == name), None)
+        if name is not None and target is None:
+            raise TrajectoryFileError(f"the sidecar's target_object {name!r} is not among its objects")
+        return ExportedScene(objects, target)
     scene = meta.get("scene")
     if not scene:
-        raise ProblemError("the sidecar has no scene; export the solution with this version")
+        return ExportedScene([], None)
     try:
         position = tuple(float(v) for v in scene["position"])
         yaw = float(scene["yaw"])
@@ -48,25 +78,34 @@ def _scene_from_meta(meta: dict):
     if len(position) != 3 or not np.isfinite([*position, yaw]).all():
         raise TrajectoryFileError(f"the sidecar's scene position must be 3 finite numbers and its "
                                   f"yaw finite; got {scene['position']}, {scene['yaw']}")
-    arr = arrangement(name)
-    obj, fixtures = arr.placed(position, yaw, prefix)
-    return arr, obj, fixtures, grasp
+    obj, fixtures = arrangement(name).placed(position, yaw, prefix)
+    return ExportedScene([obj, *fixtures], obj)
 
 
 def check_grasp(robot, q_T: np.ndarray, meta: dict) -> Verdict:
     """Replay the final hand pose (Pinocchio's, from the trajectory's last row) relative
-    to the object in the Bullet evaluator, whatever the problem's goal was."""
+    to the object to grasp in the Bullet evaluator, the other objects around it as they
+    stood. Skipped when the goal is no object's grasp, or the hand has no evaluator."""
     from scipy.spatial.transform import Rotation
 
     from .grasp_eval import GraspEvaluator, load_hand
+    from .scene import arrangement_around
 
-    arr, obj, _, _ = _scene_from_meta(meta)
+    scene = _scene_from_meta(meta)
+    obj = scene.target
+    if obj is None:
+        return Verdict("grasp", True, "the goal is a point, not a grasp of an object", skipped=True)
+    try:
+        hand_model = load_hand(meta["robot"], robot.active_hand)
+    except ProblemError:
+        return Verdict("grasp", True, f"no evaluator for this hand ({meta['robot']}, "
+                                      f"{robot.active_hand})", skipped=True)
     data = robot.model.createData()
     pin.framesForwardKinematics(robot.model, data, robot.to_pinocchio(q_T))
     hand = data.oMf[robot.model.getFrameId(robot.hand_frame)]
     p = obj.R.T @ (hand.translation - obj.p)
     quat = Rotation.from_matrix(obj.R.T @ hand.rotation).as_quat()
-    evaluator = GraspEvaluator(arr, load_hand(meta["robot"], meta.get("hand_side", "right")))
+    evaluator = GraspEvaluator(arrangement_around(obj, scene.others), hand_model)
     try:
         quality = evaluator.evaluate(p, quat)
     finally:
@@ -92,7 +131,7 @@ class MeshScene:
         self.geom = geom = pin.buildGeomFromUrdf(full, str(robot.urdf_path), pin.COLLISION,
                                                  package_dirs=robot.package_dirs)
         n_robot = len(geom.geometryObjects)
-        hand_links = {f.name for f in full.frames if "hand" in f.name or "wrist_yaw" in f.name}
+        hand_links = robot.hand_links()
         scene_ids = []
         for body in objects:
             for k, prim in enumerate(body.primitives()):
@@ -123,8 +162,11 @@ class MeshScene:
 
 
 def check_collisions(robot, Q: np.ndarray, meta: dict, dt: float) -> Verdict:
-    _, obj, fixtures, _ = _scene_from_meta(meta)
-    meshes = MeshScene(robot, [obj, *fixtures], target=obj.name)
+    scene = _scene_from_meta(meta)
+    if not scene.objects:
+        return Verdict("collisions", True, "no scene objects: nothing to collide with (the "
+                                           "robot's self-collision is not checked)")
+    meshes = MeshScene(robot, scene.objects, target=scene.target.name if scene.target else None)
     worst = (np.inf, "", 0)
     contacts = []
     for t, q in enumerate(Q.T):
@@ -197,7 +239,7 @@ def check_solution(csv_path: str | Path) -> list[Verdict]:
         raise TrajectoryFileError(f"{csv_path} has {len(data)} rows, but its sidecar says "
                                   f"{steps} steps ({steps + 1} rows): the file was cut short or "
                                   "edited; re-export it with `reachgrasp solve --csv`")
-    robot = load_robot(meta["robot"])
+    robot = load_robot(meta["robot"], active_hand=str(meta.get("hand_side", "right")))
     joints = header[1:1 + robot.nq]
     if joints != robot.names:
         missing = [n for n in robot.names if n not in header]

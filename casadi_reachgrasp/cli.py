@@ -176,7 +176,7 @@ def cmd_learn_map(args: argparse.Namespace) -> int:
     arr = arrangement(args.object)  # an unknown object fails here, listing the valid ones
     if args.method not in ("rrt", "grid"):
         raise UnknownNameError("method", args.method, ["rrt", "grid"])
-    out = Path(args.out or f"maps/{args.object}_{load_hand().name}.npz")
+    out = Path(args.out or f"maps/{args.object}_{load_hand(side=args.hand).name}.npz")
     check_writable(out)
     if args.method == "rrt":
         tasks = args.budget or 400
@@ -187,14 +187,15 @@ def cmd_learn_map(args: argparse.Namespace) -> int:
     if workers < args.workers:
         print(f"asked for {args.workers} workers; using {workers}: at most one per CPU "
               f"({available_cpus()}) and one per evaluation ({tasks})", file=sys.stderr, flush=True)
-    print(f"learning a task map of {args.object} by {args.method} with {workers} worker(s)",
+    print(f"learning a task map of {args.object} for the {args.hand} hand by {args.method} with "
+          f"{workers} worker(s)",
           flush=True)
     if args.method == "rrt":
         result = learn_rrt(args.object, budget=tasks, step=args.step, seed=args.seed,
-                           workers=workers, quiet=args.quiet)
+                           workers=workers, quiet=args.quiet, hand=args.hand)
     else:
         result = learn_grid(args.object, workers=workers, quiet=args.quiet, budget=args.budget,
-                            counts=counts)
+                            counts=counts, hand=args.hand)
     if not result.valid:
         print(f"no valid grasp in {result.evaluations} evaluations; nothing written. Raise --budget "
               "or widen the grid")
@@ -239,7 +240,7 @@ def cmd_check(args: argparse.Namespace) -> int:
 
     verdicts = check_solution(args.trajectory)
     for v in verdicts:
-        print(f"{'PASS' if v.passed else 'FAIL'} {v.name}: {v.detail}", flush=True)
+        print(f"{v.label} {v.name}: {v.detail}", flush=True)
     return EXIT_OK if all(v.passed for v in verdicts) else EXIT_FAILED
 
 
@@ -320,6 +321,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "simulation (approach, close, lift, check) and write a task map.")
     p.add_argument("object", help="cylinder or basket")
     p.add_argument("--method", default="rrt", help="rrt (default) or grid (the exhaustive baseline)")
+    p.add_argument("--hand", default="right", choices=["right", "left"],
+                   help="the G1 hand that grasps (default right)")
     p.add_argument("--budget", type=positive_int,
                    help="evaluations, ≥ 1 (rrt: default 400; grid: default the whole grid)")
     p.add_argument("--step", type=_bounded(float, 0.0, 1.0, low_open=True), default=0.08,

@@ -58,24 +58,35 @@ def _mesh_vertices(geometry: pin.GeometryObject) -> np.ndarray:
 
 
 def fit_capsule(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    """Enclosing capsule of ``points``: the principal axis that gives the least volume."""
+    """Capsule that encloses every one of ``points``: along the principal axis that
+    gives the least volume, radius the largest distance from that axis.
+
+    Each end is placed where its hemispherical cap still covers every point: a
+    point at distance ρ from the axis and t along it is inside when
+    a_t − √(r² − ρ²) ≤ t ≤ b_t + √(r² − ρ²).
+    """
     mean = points.mean(axis=0)
     _, _, vt = np.linalg.svd(points - mean, full_matrices=False)
     best = None
     for axis in vt:
         t = (points - mean) @ axis
-        radius = float(np.linalg.norm((points - mean) - np.outer(t, axis), axis=1).max())
-        lo, hi = t.min() + radius, t.max() - radius
-        if hi < lo:
+        rho = np.linalg.norm((points - mean) - np.outer(t, axis), axis=1)
+        radius = float(rho.max())
+        reach = np.sqrt(np.maximum(radius ** 2 - rho ** 2, 0.0))
+        lo, hi = float((t + reach).min()), float((t - reach).max())
+        if hi < lo:  # short and thick: a sphere about the middle of the points' span
             lo = hi = 0.5 * (t.min() + t.max())
+            radius = float(np.sqrt(rho ** 2 + (t - lo) ** 2).max())
         volume = np.pi * radius ** 2 * (hi - lo) + 4.0 / 3.0 * np.pi * radius ** 3
         if best is None or volume < best[0]:
             best = (volume, mean + lo * axis, mean + hi * axis, radius)
     return best[1], best[2], best[3]
 
 
-def fit_robot_capsules(robot: Robot) -> list[LinkCapsule]:
-    """Fit one capsule per segment of ``robot.spec.capsules`` to the URDF meshes."""
+def segment_points(robot: Robot) -> dict[str, tuple[str, np.ndarray]]:
+    """Per capsule segment (:meth:`Robot.capsule_segments`: the spec's and their
+    mirror images), its frame and the vertices of its links' URDF collision meshes in
+    that frame, at the standing posture with the locked fingers at their preshape."""
     full = robot.full_model
     geom = pin.buildGeomFromUrdf(full, str(robot.urdf_path), pin.COLLISION,
                                  package_dirs=robot.package_dirs)
@@ -96,8 +107,8 @@ def fit_robot_capsules(robot: Robot) -> list[LinkCapsule]:
         link = full.frames[g.parentFrame].name if g.parentFrame < len(full.frames) else None
         by_link.setdefault(link, []).append(g)
 
-    capsules = []
-    for name, links in robot.spec.capsules.items():
+    segments = {}
+    for name, links in robot.capsule_segments().items():
         frame = robot.check_frame(links[0])
         oMf = data.oMf[full.getFrameId(frame)]
         points = []
@@ -110,7 +121,15 @@ def fit_robot_capsules(robot: Robot) -> list[LinkCapsule]:
                 points.append((v_world - oMf.translation) @ oMf.rotation)
         if not points:
             raise ProblemError(f'capsule "{name}": links {links} have no collision geometry')
-        a, b, r = fit_capsule(np.vstack(points))
+        segments[name] = (frame, np.vstack(points))
+    return segments
+
+
+def fit_robot_capsules(robot: Robot) -> list[LinkCapsule]:
+    """One capsule per segment, enclosing every vertex of its links' meshes."""
+    capsules = []
+    for name, (frame, points) in segment_points(robot).items():
+        a, b, r = fit_capsule(points)
         capsules.append(LinkCapsule(name, frame, a, b, r))
     return capsules
 

@@ -102,6 +102,8 @@ def trajectory_table(joint_names: list[str], dt: float, Q: np.ndarray, hand: np.
 
 def write_solution(path: str | os.PathLike, solution, graph, problem_name: str) -> tuple[Path, Path]:
     """Write the CSV trajectory and its JSON sidecar; return both paths."""
+    from .scene import describe
+
     problem = graph.problem
     robot = problem.robot
     csv_text = trajectory_table(robot.names, problem.dt, solution.Q, solution.hand)
@@ -125,6 +127,8 @@ def write_solution(path: str | os.PathLike, solution, graph, problem_name: str) 
         "solver_stats": solution.solver_stats,
         "grasp": solution.grasp,
         "scene": problem.arrangement,
+        "objects": [describe(obj) for obj in problem.scene.objects.values()],
+        "target_object": problem.target_object,
         "hand_side": robot.active_hand,
         "hand_history": solution.hand_history,
     }

@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .exceptions import ProblemError
+from .exceptions import ProblemError, UnknownNameError
 from .robot import ROBOT_SPECS, example_robot_files
 from .scene import Arrangement, Primitive, SceneObject
 
@@ -104,11 +104,18 @@ def extract_hand_urdf(robot_urdf: Path, palm_link: str, out_path: Path) -> Path:
 
 def load_hand(robot: str = "g1_with_hands", side: str = "right") -> HandModel:
     """The hand of an example-robot-data robot, extracted into a cached URDF."""
+    from .robot import load_robot
+
     if robot != "g1_with_hands":
         raise ProblemError(f'grasp evaluation knows the hand of "g1_with_hands" only; got "{robot}"')
     spec = ROBOT_SPECS[robot]
+    if side not in spec.hand_frames:
+        raise UnknownNameError("hand", side, spec.hand_frames)
     urdf, _ = example_robot_files(robot)
     palm = spec.hand_frames[side]
+    # The grasp centre and approach axis of this side's palm frame (the left hand's are
+    # the mirror image of the right's), exactly as the optimiser's hand task uses them.
+    arm = load_robot(robot, active_hand=side)
     cache = Path(os.environ.get("REACHGRASP_CACHE", Path.home() / ".cache" / "casadi_reachgrasp"))
     out = cache / f"hand_{robot}_{side}.urdf"
     if not out.is_file():
@@ -120,8 +127,7 @@ def load_hand(robot: str = "g1_with_hands", side: str = "right") -> HandModel:
               f"{s}_hand_thumb_1_joint": -0.9, f"{s}_hand_thumb_2_joint": -1.5}
     if side == "left":
         closed = {k: -v for k, v in closed.items()}
-    return HandModel(robot, side, out, palm, np.asarray(spec.grasp_center, float),
-                     np.array([0.0, 1.0 if side == "right" else -1.0, 0.0]),
+    return HandModel(robot, side, out, palm, arm.grasp_center, arm.approach_axis,
                      {k: v for k, v in spec.preshape.items() if k.startswith(s)}, closed,
                      (f"{s}_hand_thumb_1_link", f"{s}_hand_thumb_2_link"))
 

@@ -32,7 +32,7 @@ from datetime import datetime, timezone
 import numpy as np
 
 from .exceptions import UnknownNameError, is_integer, is_number, require
-from .grasp_eval import EvaluatorConfig, GraspEvaluator, load_hand
+from .grasp_eval import EvaluatorConfig, GraspEvaluator, HandModel, load_hand
 from .scene import Arrangement, Basket, arrangement
 from .task_map import MapError, TaskMap
 
@@ -54,21 +54,27 @@ class GraspFamily:
     def span(self) -> np.ndarray:
         return self.upper - self.lower
 
-    def pose(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(position, rotation matrix) of the hand frame in the object frame."""
+    def pose(self, theta: np.ndarray, approach_axis=(0.0, 1.0, 0.0),
+             grasp_axis=(0.0, 0.0, 1.0)) -> tuple[np.ndarray, np.ndarray]:
+        """(position, rotation matrix) of the hand frame in the object frame: the hand's
+        ``approach_axis`` along −n(ψ), its ``grasp_axis`` along t turned by β (the
+        axes in the hand frame: the right Dex3's +y and +z, the left's −y and +z)."""
         u, psi, d, beta = theta
         c, t, n0 = self.curve(u)
         b = np.cross(t, n0)
         n = np.cos(psi) * n0 + np.sin(psi) * b
         approach = -n
         z = np.cos(beta) * t + np.sin(beta) * np.cross(approach, t)
-        x = np.cross(approach, z)
-        return c + d * n, np.column_stack([x, approach, z])
+        a, g = np.asarray(approach_axis, float), np.asarray(grasp_axis, float)
+        R = (np.column_stack([approach, z, np.cross(approach, z)])
+             @ np.column_stack([a, g, np.cross(a, g)]).T)
+        return c + d * n, R
 
-    def quaternion(self, theta: np.ndarray) -> np.ndarray:
+    def quaternion(self, theta: np.ndarray, approach_axis=(0.0, 1.0, 0.0),
+                   grasp_axis=(0.0, 0.0, 1.0)) -> np.ndarray:
         from scipy.spatial.transform import Rotation
 
-        return Rotation.from_matrix(self.pose(theta)[1]).as_quat()
+        return Rotation.from_matrix(self.pose(theta, approach_axis, grasp_axis)[1]).as_quat()
 
     def distance(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Distance in the box normalised to unit edges, with ψ and β periodic."""
@@ -114,7 +120,7 @@ def _exit_quietly(signum, frame) -> None:
     os._exit(128 + signum)
 
 
-def _init_worker(object_name: str, config: EvaluatorConfig) -> None:
+def _init_worker(object_name: str, config: EvaluatorConfig, side: str = "right") -> None:
     if _worker.get("subprocess"):
         # Ctrl-C reaches the whole process group: a worker just ends, without a
         # traceback of its own, and the parent reports the interrupt. SIGINT arrives
@@ -124,7 +130,7 @@ def _init_worker(object_name: str, config: EvaluatorConfig) -> None:
             signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
         _end_with_parent()
     arr = arrangement(object_name)
-    _worker["evaluator"] = GraspEvaluator(arr, load_hand(), config)
+    _worker["evaluator"] = GraspEvaluator(arr, load_hand(side=side), config)
     _worker["family"] = grasp_family(arr)
 
 
@@ -142,9 +148,9 @@ def _end_with_parent() -> None:
         os._exit(1)
 
 
-def _init_subprocess(object_name: str, config: EvaluatorConfig) -> None:
+def _init_subprocess(object_name: str, config: EvaluatorConfig, side: str) -> None:
     _worker["subprocess"] = True
-    _init_worker(object_name, config)
+    _init_worker(object_name, config, side)
 
 
 def _ready(_: int) -> bool:
@@ -152,9 +158,9 @@ def _ready(_: int) -> bool:
 
 
 def _evaluate(theta: np.ndarray) -> float:
-    fam = _worker["family"]
+    fam, evaluator = _worker["family"], _worker["evaluator"]
     p, _ = fam.pose(theta)
-    return _worker["evaluator"].evaluate(p, fam.quaternion(theta))
+    return evaluator.evaluate(p, fam.quaternion(theta, evaluator.hand.approach_axis))
 
 
 def available_cpus() -> int:
@@ -181,11 +187,11 @@ class Evaluations:
     """
 
     def __init__(self, object_name: str, workers: int, config: EvaluatorConfig,
-                 tasks: int | None = None) -> None:
+                 tasks: int | None = None, side: str = "right") -> None:
         self.workers = worker_count(workers, tasks if tasks is not None else workers)
         self.count = 0
         if self.workers == 1:
-            _init_worker(object_name, config)
+            _init_worker(object_name, config, side)
             self.pool = None
         else:
             # Workers are forked, and made to ignore Ctrl-C, with SIGINT blocked: one that
@@ -198,7 +204,7 @@ class Evaluations:
                     signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
                 try:
                     self.pool = ProcessPoolExecutor(self.workers, initializer=_init_subprocess,
-                                                    initargs=(object_name, config))
+                                                    initargs=(object_name, config, side))
                     list(self.pool.map(_ready, range(self.workers)))
                 finally:
                     if masked:  # a Ctrl-C held back is raised here
@@ -258,16 +264,14 @@ class LearnResult:
     qualities: np.ndarray  # and its quality
 
 
-def _build_map(fam: GraspFamily, thetas, quality, parent, meta) -> TaskMap:
+def _build_map(fam: GraspFamily, hand: HandModel, thetas, quality, parent, meta) -> TaskMap:
     thetas = np.asarray(thetas, float).reshape(-1, 4)
-    poses = [fam.pose(t) for t in thetas]
-    positions = np.array([p for p, _ in poses]).reshape(-1, 3)
-    quats = np.array([fam.quaternion(t) for t in thetas]).reshape(-1, 4)
+    positions = np.array([fam.pose(t)[0] for t in thetas]).reshape(-1, 3)
+    quats = np.array([fam.quaternion(t, hand.approach_axis) for t in thetas]).reshape(-1, 4)
     return TaskMap(positions, quats, np.asarray(quality, float), np.asarray(parent, int), meta, thetas)
 
 
-def _meta(fam, method, seed, evaluations, config, extra) -> dict:
-    hand = load_hand()
+def _meta(fam, hand: HandModel, method, seed, evaluations, config, extra) -> dict:
     return {"object": fam.object_name, "hand": hand.name, "hand_frame": f"{hand.side}_grasp_center",
             "evaluator": config.as_dict(), "method": method, "seed": seed,
             "evaluations": evaluations, "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
@@ -277,11 +281,12 @@ def _meta(fam, method, seed, evaluations, config, extra) -> dict:
 
 def learn_rrt(object_name: str, *, budget: int = 400, step: float = 0.08, accept: float = 0.0,
               seed: int = 0, workers: int = 1, batch: int = 8, quiet: bool = False,
-              config: EvaluatorConfig | None = None) -> LearnResult:
+              config: EvaluatorConfig | None = None, hand: str = "right") -> LearnResult:
     """RRT exploration of the valid-grasp region, from the family's root grasp.
 
     ``step`` is ε in the box normalised to unit edges; ``accept`` is θ, the
-    quality a grasp must exceed; ``budget`` counts evaluations.
+    quality a grasp must exceed; ``budget`` counts evaluations; ``hand`` is the
+    G1's hand that grasps (``right`` or ``left``).
     """
     require(is_integer(budget) and budget >= 1, f"budget must be an integer ≥ 1; got {budget!r}")
     require(is_number(step) and 0 < step <= 1, f"step ε must lie in (0, 1]; got {step!r}")
@@ -292,7 +297,8 @@ def learn_rrt(object_name: str, *, budget: int = 400, step: float = 0.08, accept
     rng = np.random.default_rng(seed)
     progress = Progress(budget, quiet)
     t0 = time.perf_counter()
-    with Evaluations(object_name, workers, config, tasks=budget) as evaluate:
+    hand_model = load_hand(side=hand)
+    with Evaluations(object_name, workers, config, tasks=budget, side=hand) as evaluate:
         root_q = evaluate([fam.root])[0]
         if root_q <= accept:
             raise MapError(f"the RRT's root grasp {fam.root.tolist()} of {object_name} fails "
@@ -315,9 +321,9 @@ def learn_rrt(object_name: str, *, budget: int = 400, step: float = 0.08, accept
                     parent.append(i)
             progress(evaluate.count, len(nodes))
         progress(evaluate.count, len(nodes), final=True)
-    meta = _meta(fam, "rrt", seed, evaluate.count, config,
+    meta = _meta(fam, hand_model, "rrt", seed, evaluate.count, config,
                  {"step": step, "accept": accept, "batch": batch})
-    task_map = _build_map(fam, nodes, quality, parent, meta)
+    task_map = _build_map(fam, hand_model, nodes, quality, parent, meta)
     return LearnResult(task_map, evaluate.count, len(nodes), time.perf_counter() - t0,
                        np.array(tried), np.array(tried_q))
 
@@ -334,7 +340,8 @@ def grid_points(fam: GraspFamily, counts: tuple[int, int, int, int]) -> np.ndarr
 
 def learn_grid(object_name: str, *, counts: tuple[int, int, int, int] = (11, 8, 5, 8),
                accept: float = 0.0, workers: int = 1, quiet: bool = False,
-               config: EvaluatorConfig | None = None, budget: int | None = None) -> LearnResult:
+               config: EvaluatorConfig | None = None, budget: int | None = None,
+               hand: str = "right") -> LearnResult:
     """Exhaustive grid over the same box: the baseline. ``budget`` truncates it."""
     require(len(counts) == 4 and all(is_integer(n) and n >= 1 for n in counts),
             f"counts must be 4 integers ≥ 1 (u, ψ, d, β); got {counts!r}")
@@ -349,15 +356,18 @@ def learn_grid(object_name: str, *, counts: tuple[int, int, int, int] = (11, 8, 
     progress = Progress(len(points), quiet)
     t0 = time.perf_counter()
     results: list[float] = []
-    with Evaluations(object_name, workers, config, tasks=len(points)) as evaluate:
+    hand_model = load_hand(side=hand)
+    with Evaluations(object_name, workers, config, tasks=len(points), side=hand) as evaluate:
         for start in range(0, len(points), 32):
             results += evaluate(list(points[start:start + 32]))
             progress(len(results), int(np.sum(np.array(results) > accept)))
         progress(len(results), int(np.sum(np.array(results) > accept)), final=True)
     results_arr = np.array(results)
     keep = results_arr > accept
-    meta = _meta(fam, "grid", 0, len(points), config, {"counts": list(counts), "accept": accept})
-    task_map = _build_map(fam, points[keep], results_arr[keep], -np.ones(int(keep.sum()), int), meta)
+    meta = _meta(fam, hand_model, "grid", 0, len(points), config,
+                 {"counts": list(counts), "accept": accept})
+    task_map = _build_map(fam, hand_model, points[keep], results_arr[keep],
+                          -np.ones(int(keep.sum()), int), meta)
     return LearnResult(task_map, len(points), int(keep.sum()), time.perf_counter() - t0,
                        points, results_arr)
 

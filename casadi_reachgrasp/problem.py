@@ -41,6 +41,7 @@ from .map_cost import MapTarget, NearestGrasp, PlacedMap
 from .robot import Robot, load_robot
 from .rollout import AttractorConfig, Rollout
 from .scene import Scene, SceneObject
+from .ssv import segment_segment_distance
 
 
 def with_overrides(defaults: dict, overrides: dict) -> dict:
@@ -67,6 +68,8 @@ class ReachProblem:
 
     Args:
         robot: example-robot-data name, URDF path or a loaded :class:`Robot`.
+        hand: the hand that reaches, ``"right"`` or ``"left"`` (for a loaded
+            Robot, its ``active_hand`` must match).
         steps: T, controller steps.
         attractors: K, attractor points (hand task coordinates each).
         duration_s: duration of the motion [s]; Δt = duration_s / T.
@@ -76,7 +79,7 @@ class ReachProblem:
         name: problem name, reported in results.
     """
 
-    def __init__(self, robot: str | Robot = "g1_with_hands", *, steps: int = 100,
+    def __init__(self, robot: str | Robot = "g1_with_hands", *, hand: str = "right", steps: int = 100,
                  attractors: int = 12, duration_s: float = 2.0,
                  controller: ControllerConfig | None = None, stiffness: float = 0.1,
                  q0: np.ndarray | None = None, name: str = "reach") -> None:
@@ -89,7 +92,12 @@ class ReachProblem:
         require(is_number(stiffness) and 0 < stiffness <= 1,
                 f"stiffness (the attractor gain a per step) must lie in (0, 1]; got {stiffness!r}")
         require(isinstance(name, str) and bool(name), f"name must be a non-empty string; got {name!r}")
-        self.robot = robot if isinstance(robot, Robot) else load_robot(robot)
+        if isinstance(robot, Robot):
+            require(robot.active_hand == hand, f"the robot was loaded with active_hand="
+                    f"{robot.active_hand!r} but the problem asks for hand={hand!r}")
+            self.robot = robot
+        else:
+            self.robot = load_robot(robot, active_hand=hand)
         self.attractor_config = AttractorConfig(steps=steps, attractors=attractors, stiffness=stiffness)
         self.controller_config = controller or ControllerConfig()
         self.duration_s = duration_s
@@ -142,6 +150,19 @@ class TermValues:
 
     values: dict[str, float]
     total: float
+
+
+def _capsules_at(robot: Robot, capsules, q: np.ndarray) -> dict[str, tuple]:
+    """Each capsule's world endpoints and radius at configuration q (Pinocchio)."""
+    import pinocchio as pin
+
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, robot.to_pinocchio(q))
+    out = {}
+    for c in capsules:
+        M = data.oMf[robot.model.getFrameId(c.frame)]
+        out[c.name] = (ca.DM(M.act(c.a)), ca.DM(M.act(c.b)), c.radius)
+    return out
 
 
 def farthest_points(points: np.ndarray, n: int) -> np.ndarray:
@@ -279,16 +300,32 @@ class ReachGraph:
         problem, robot = self.problem, self.problem.robot
         capsules = fit_robot_capsules(robot)
         names = [c.name for c in capsules]
+        if not capsules:
+            raise ProblemError(f"robot {robot.name} has no collision capsules, so nothing keeps "
+                               "it off the scene: give RobotSpec.capsules, or drop the scene "
+                               "objects and the Collision term")
         scene = problem.scene.ssvs()
-        side = robot.active_hand
-        hand = tuple(n for n in names if n.startswith(f"{side}_palm") or n.startswith(f"{side}_fingers"))
-        arm = tuple(n for n in names if n in (f"{side}_forearm",))
-        body = tuple(n for n in names if n in ("torso", "pelvis", "left_thigh", "right_thigh"))
+        # Roles from the kinematic tree: the reaching arm and hand against the body.
+        roles = robot.segment_roles({c.name: c.frame for c in capsules})
+        hand = tuple(n for n in names if roles[n] == "hand")
+        arm = tuple(n for n in names if roles[n] == "arm")
+        body = tuple(n for n in names if roles[n] == "body")
+        if not hand:
+            raise ProblemError(f"no collision capsule covers the {robot.active_hand} hand of "
+                               f"{robot.name}: a reach with it would not see obstacles; give "
+                               "RobotSpec.capsules a segment of the hand's links")
         target = problem.target_object
         target_ssvs = set(problem.scene[target].ssvs()) if target else set()
         pairs = default_collision_pairs(names, list(scene), hand_capsules=hand, arm_capsules=arm,
                                         body_capsules=body, target_ssvs=target_ssvs,
                                         margin_m=margin_m, hand_margin_m=hand_margin_m)
+        # Self pairs already within their margin in the start posture are neighbours (the
+        # upper arm at the torso's shoulder): always that close, never a collision, and
+        # their penalty would only push the arm away from its own shoulder.
+        start = _capsules_at(robot, capsules, problem.q0)
+        pairs = [p for p in pairs if p.other not in start or
+                 segment_segment_distance(*start[p.robot_capsule][:2], *start[p.other][:2])
+                 - start[p.robot_capsule][2] - start[p.other][2] > p.margin_m]
         return CollisionModel(self.tree, capsules, scene, pairs)
 
     def _check_start_posture(self) -> np.ndarray:

@@ -65,7 +65,7 @@ def _solve_and_check(label: str, problem: str, overrides: dict, graph: ReachGrap
     csv_path, _ = write_solution(csv_dir / f"{label}.csv", solution, graph, problem)
     verdicts = check_solution(csv_path)
     for v in verdicts:
-        log(f"    {'PASS' if v.passed else 'FAIL'} {v.name}: {v.detail}")
+        log(f"    {v.label} {v.name}: {v.detail}")
     return Run(label, problem, overrides, solver, graph, solution, verdicts)
 
 

@@ -46,7 +46,18 @@ class RobotSpec:
     grasp_center: tuple[float, float, float] = (0.0, 0.0, 0.0)
     # Capsule segments: name -> links whose collision meshes it encloses. The
     # first link is the capsule's frame; locked finger links are merged in.
+    # Segments of one side are mirrored to the other (see ``mirror``) unless given.
     capsules: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    # The side the hand data above (grasp centre, axes) describe; the other hand's
+    # are its mirror image through the robot's sagittal plane, with names mapped by
+    # swapping the two words of ``mirror``.
+    reference_side: str = "right"
+    mirror: tuple[str, str] = ("right", "left")
+
+    def mirrored(self, name: str) -> str:
+        """``name`` with the words of ``mirror`` swapped (right_elbow -> left_elbow)."""
+        a, b = self.mirror
+        return name.replace(a, "\0").replace(b, a).replace("\0", b)
 
 
 _G1_FINGERS = ("*_hand_index_*", "*_hand_middle_*", "*_hand_thumb_*")
@@ -75,6 +86,7 @@ ROBOT_SPECS: dict[str, RobotSpec] = {
             "right_fingers": ("right_hand_palm_link", "right_hand_index_0_link",
                               "right_hand_index_1_link", "right_hand_middle_0_link",
                               "right_hand_middle_1_link"),
+            "right_thumb": ("right_hand_thumb_1_link", "right_hand_thumb_2_link"),
             "right_forearm": ("right_elbow_link", "right_wrist_roll_link"),
             "right_upper_arm": ("right_shoulder_yaw_link", "right_shoulder_roll_link"),
             "torso": ("torso_link",),
@@ -183,18 +195,112 @@ class Robot:
         self.upper = np.concatenate([np.full(6, np.inf), hi])
 
         self.palm_frame = self.check_frame(spec.hand_frames[active_hand])
+        self.active_hand = active_hand
+        self.grasp_center, self.grasp_axis, self.approach_axis = self._hand_data(active_hand)
         self.hand_frame = self._add_grasp_center_frame(active_hand)
         self.feet_frames = tuple(self.check_frame(f) for f in spec.feet_frames)
-        self.grasp_axis = np.asarray(spec.grasp_axis, dtype=float)
-        self.approach_axis = np.asarray(spec.approach_axis, dtype=float)
-        self.active_hand = active_hand
         self.srdf_path = Path(srdf_path) if srdf_path else None
         self.q_default = self._default_posture()
+
+    def palm_mirror(self) -> np.ndarray:
+        """P = R_otherᵀ M R_ref, the reflection that maps the reference palm's axes to
+        the other palm's (M: y -> −y in the base frame, at the neutral posture).
+
+        Raises ProblemError if the two palms are not mirror images of each other.
+        """
+        full, spec = self.full_model, self.spec
+        sides = list(spec.hand_frames)
+        other = next(s for s in sides if s != spec.reference_side)
+        data = full.createData()
+        pin.framesForwardKinematics(full, data, pin.neutral(full))
+        ref = data.oMf[full.getFrameId(spec.hand_frames[spec.reference_side])]
+        oth = data.oMf[full.getFrameId(spec.hand_frames[other])]
+        M = np.diag([1.0, -1.0, 1.0])
+        P = oth.rotation.T @ M @ ref.rotation
+        symmetric = (np.linalg.norm(M @ ref.translation - oth.translation) < 1e-3
+                     and np.abs(np.abs(P) - np.round(np.abs(P))).max() < 1e-3)
+        if not symmetric:
+            raise ProblemError(f"the {other} palm is not the mirror image of the "
+                               f"{spec.reference_side} one; give a RobotSpec for that hand")
+        return np.round(P)
+
+    def _hand_data(self, side: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Grasp centre [m], grasp axis and approach axis of ``side``'s palm frame."""
+        spec = self.spec
+        data = [np.asarray(v, dtype=float)
+                for v in (spec.grasp_center, spec.grasp_axis, spec.approach_axis)]
+        if side == spec.reference_side or len(spec.hand_frames) < 2:
+            return tuple(data)
+        P = self.palm_mirror()
+        return tuple(P @ v for v in data)
+
+    def capsule_segments(self) -> dict[str, tuple[str, ...]]:
+        """The spec's capsule segments and, for every segment of one side, its mirror
+        on the other side (when the spec does not give it and the links exist)."""
+        segments = dict(self.spec.capsules)
+        for name, links in self.spec.capsules.items():
+            twin, twin_links = self.spec.mirrored(name), tuple(map(self.spec.mirrored, links))
+            if twin != name and twin not in segments and all(map(self.full_model.existFrame, twin_links)):
+                segments[twin] = twin_links
+        return segments
+
+    def subtree(self, model: pin.Model, joint: int) -> set[int]:
+        """The joints at and below ``joint`` in ``model``."""
+        below = {joint}
+        for j in range(joint + 1, model.njoints):  # parents precede their children
+            if model.parents[j] in below:
+                below.add(j)
+        return below
+
+    def arm_roots(self) -> dict[str, int]:
+        """Per side, the first joint of the arm in the active model: the first on the
+        way from the root to that palm that no other palm's way shares."""
+        model = self.model
+        chains = {}
+        for side, frame in self.spec.hand_frames.items():
+            j, chain = model.frames[model.getFrameId(frame)].parentJoint, []
+            while j > 0:
+                chain.append(j)
+                j = model.parents[j]
+            chains[side] = chain[::-1]
+        roots = {}
+        for side, chain in chains.items():
+            shared = set().union(*(set(c) for s, c in chains.items() if s != side))
+            roots[side] = next((j for j in chain if j not in shared), chain[-1])
+        return roots
+
+    def segment_roles(self, frames: dict[str, str]) -> dict[str, str]:
+        """Role of each capsule (name -> frame) from the kinematic tree: "hand" below the
+        active palm's joint, "arm" elsewhere in the active arm, "other_arm" in another
+        arm, "body" for the rest (trunk, legs, head)."""
+        model = self.model
+        palm_joint = model.frames[model.getFrameId(self.palm_frame)].parentJoint
+        hand = self.subtree(model, palm_joint)
+        arms = {side: self.subtree(model, j) for side, j in self.arm_roots().items()}
+        roles = {}
+        for name, frame in frames.items():
+            j = model.frames[model.getFrameId(frame)].parentJoint
+            if j in hand:
+                roles[name] = "hand"
+            elif j in arms[self.active_hand]:
+                roles[name] = "arm"
+            elif any(j in below for side, below in arms.items() if side != self.active_hand):
+                roles[name] = "other_arm"
+            else:
+                roles[name] = "body"
+        return roles
+
+    def hand_links(self) -> set[str]:
+        """Links of the URDF (full model, fingers included) that belong to the active hand."""
+        full = self.full_model
+        joint = full.frames[full.getFrameId(self.palm_frame)].parentJoint
+        below = self.subtree(full, joint)
+        return {f.name for f in full.frames if f.parentJoint in below}
 
     def _add_grasp_center_frame(self, side: str) -> str:
         """Add the frame the hand task controls: the palm frame moved to the grasp centre."""
         palm = self.model.frames[self.model.getFrameId(self.palm_frame)]
-        offset = pin.SE3(np.eye(3), np.asarray(self.spec.grasp_center, dtype=float))
+        offset = pin.SE3(np.eye(3), self.grasp_center)
         name = f"{side}_grasp_center"
         self.model.addFrame(pin.Frame(name, palm.parentJoint, self.model.getFrameId(self.palm_frame),
                                       palm.placement * offset, pin.FrameType.OP_FRAME))

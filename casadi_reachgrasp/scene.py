@@ -9,6 +9,7 @@ the two never disagree about where the object is.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from dataclasses import fields as dataclass_fields
 
 import numpy as np
 
@@ -263,6 +264,52 @@ def arrangement(name: str) -> Arrangement:
     if name not in ARRANGEMENTS:
         raise UnknownNameError("object", name, ARRANGEMENTS)
     return ARRANGEMENTS[name]()
+
+
+def arrangement_around(obj: SceneObject, others: list[SceneObject]) -> Arrangement:
+    """The arrangement a grasp evaluator simulates for ``obj`` in a scene: the object at
+    the origin, the ``others`` as fixtures in its frame."""
+    R = obj.R
+    local = replace(obj, position=(0.0, 0.0, 0.0), yaw=0.0)
+    fixtures = tuple(replace(o, position=tuple(R.T @ (o.p - obj.p)), yaw=o.yaw - obj.yaw)
+                     for o in others)
+    return Arrangement(obj.name, local, fixtures)
+
+
+def describe(obj: SceneObject) -> dict:
+    """A JSON-ready description of a scene object (its type and every field)."""
+    fields = {f.name: getattr(obj, f.name) for f in dataclass_fields(obj)}
+    fields["position"] = [float(v) for v in obj.position]
+    return {"type": type(obj).__name__, **fields}
+
+
+OBJECT_TYPES = {cls.__name__: cls for cls in (Table, Cylinder, Basket, Block)}
+
+
+def from_description(description: dict) -> SceneObject:
+    """The scene object of :func:`describe`; ProblemError names what is wrong."""
+    from .exceptions import UnknownNameError
+
+    if not isinstance(description, dict) or "type" not in description:
+        raise ProblemError(f"a scene object description must be a JSON object with a type; "
+                           f"got {description!r}")
+    kind = description["type"]
+    if kind not in OBJECT_TYPES:
+        raise UnknownNameError("scene object type", str(kind), OBJECT_TYPES)
+    cls = OBJECT_TYPES[kind]
+    known = {f.name for f in dataclass_fields(cls)}
+    values = {k: v for k, v in description.items() if k != "type"}
+    unknown = sorted(set(values) - known)
+    if unknown:
+        raise ProblemError(f"{kind}: unknown fields {unknown}; valid fields are {sorted(known)}")
+    try:
+        values["position"] = tuple(float(v) for v in values["position"])
+        obj = cls(**values)
+    except (KeyError, TypeError, ValueError) as err:
+        raise ProblemError(f"{kind} {values.get('name', '?')}: {type(err).__name__}: {err}") from err
+    if len(obj.position) != 3 or not np.isfinite([*obj.position, obj.yaw]).all():
+        raise ProblemError(f"{kind} {obj.name}: position must be 3 finite numbers, yaw finite")
+    return obj
 
 
 class Scene:

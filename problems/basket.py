@@ -19,6 +19,7 @@ PLACEMENTS = {0: (0.42, -0.45), 1: (0.42, -0.22), 2: (0.42, 0.12)}  # basket flo
 
 DEFAULTS = dict(
     robot="g1_with_hands",
+    hand="right",  # the reaching hand; for the left one the placements are mirrored (y -> -y)
     placement=0,
     steps=100,
     attractors=12,
@@ -40,9 +41,11 @@ def make_problem(**overrides) -> ReachProblem:
     o = with_overrides(DEFAULTS, overrides)
     if o["placement"] not in PLACEMENTS:
         raise ValueError(f"placement must be one of {sorted(PLACEMENTS)}; got {o['placement']}")
-    problem = ReachProblem(o["robot"], steps=o["steps"], attractors=o["attractors"],
-                           name=f"basket_placement{o['placement']}")
+    problem = ReachProblem(o["robot"], hand=o["hand"], steps=o["steps"],
+                           attractors=o["attractors"], name=f"basket_placement{o['placement']}")
     x, y = PLACEMENTS[o["placement"]]
+    if o["hand"] == "left":  # the mirror image of the right hand's scene
+        y = -y
     basket = problem.add_arrangement("basket", (x, y, o["table_height"]), o["yaw"])
     add_motion_costs(problem, o)
     hand = f"{problem.robot.name}_{problem.robot.active_hand}"

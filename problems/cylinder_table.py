@@ -2,7 +2,8 @@
 
 The G1 stands in front of a table; a long cylinder lies across it on two
 blocks, centred in front of the robot (the ``cylinder`` arrangement that the
-grasp evaluator also simulates). The right hand reaches over the table's edge
+grasp evaluator also simulates). The right (or, with ``hand="left"``, the
+left) hand reaches over the table's edge
 to grasp it, with the grasp axis along the stick. ``goal="exact"`` targets the
 stick's centre, across the body from the right shoulder; ``goal="map"`` lets
 the optimiser choose among the stick's learned grasps (paper Fig. 7).
@@ -17,6 +18,7 @@ MAPS = maps_dir()
 
 DEFAULTS = dict(
     robot="g1_with_hands",
+    hand="right",  # the reaching hand: right or left (the scene is symmetric about y = 0)
     goal="exact",
     steps=100,
     attractors=12,
@@ -40,8 +42,8 @@ DEFAULTS = dict(
 
 def make_problem(**overrides) -> ReachProblem:
     o = with_overrides(DEFAULTS, overrides)
-    problem = ReachProblem(o["robot"], steps=o["steps"], attractors=o["attractors"],
-                           name="cylinder_table")
+    problem = ReachProblem(o["robot"], hand=o["hand"], steps=o["steps"],
+                           attractors=o["attractors"], name="cylinder_table")
     stick = problem.add_arrangement("cylinder", (o["stick_x"], o["stick_y"], o["stick_z"]),
                                     o["stick_yaw"])
     add_motion_costs(problem, o)

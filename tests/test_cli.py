@@ -134,3 +134,28 @@ def test_reproduce_into_an_unwritable_folder_fails_before_solving(capsys, tmp_pa
     code, out, err = run(capsys, "reproduce", "--out", str(blocker / "plots"), "--solver", "rprop")
     assert code == EXIT_BAD_INPUT and "cannot create the output folder" in err
     assert "graph built" not in out  # nothing ran
+
+
+POINT_TARGET = """
+from casadi_reachgrasp import Collision, ExactTarget, JointLimits, JointRange, ReachProblem, Table
+
+def make_problem(**overrides):
+    problem = ReachProblem("g1_with_hands", hand="left", steps=60, attractors=8)
+    problem.add_object(Table("bench", position=(0.55, 0.1, 0.45)))  # add_object, no arrangement
+    problem.add_cost(JointLimits())
+    problem.add_cost(JointRange(weight=1e4))
+    problem.add_cost(Collision(weight=1e4))
+    problem.add_cost(ExactTarget(position=(0.30, 0.20, 0.60), axis=(0, 1, 0), weight=1e5))
+    return problem
+"""
+
+
+def test_check_takes_any_scene_and_skips_the_grasp_of_a_point_target(capsys, tmp_path):
+    problem = tmp_path / "point.py"
+    problem.write_text(POINT_TARGET)
+    csv = tmp_path / "point.csv"
+    code, out, _ = run(capsys, "solve", str(problem), "--quiet", "--csv", str(csv), "--check")
+    assert code == 0, out
+    assert "SKIP grasp: the goal is a point, not a grasp of an object" in out
+    assert "PASS collisions: URDF meshes against the scene" in out and "bench" in out
+    assert "PASS robot" in out

@@ -1,0 +1,91 @@
+"""Either hand: per-side data mirrored from the URDF, capsules that enclose every mesh
+vertex, collision roles from the kinematic tree, and honest left-hand verdicts."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from casadi_reachgrasp import ExactTarget, ReachProblem, solve
+from casadi_reachgrasp.collision import fit_capsule, fit_robot_capsules, segment_points
+from casadi_reachgrasp.problem import add_motion_costs
+from casadi_reachgrasp.robot import load_robot
+
+
+def outside(points, a, b, r):
+    """How far each point lies outside the capsule a–b of radius r [m]."""
+    ab = b - a
+    s = np.clip(((points - a) @ ab) / max(ab @ ab, 1e-18), 0.0, 1.0)
+    return np.linalg.norm(points - (a + s[:, None] * ab), axis=1) - r
+
+
+def test_a_fitted_capsule_encloses_random_point_clouds():
+    rng = np.random.default_rng(3)
+    for _ in range(100):
+        points = rng.normal(size=(40, 3)) * rng.uniform(0.005, 0.2, 3) + rng.uniform(-1, 1, 3)
+        a, b, r = fit_capsule(points)
+        assert outside(points, a, b, r).max() <= 1e-12
+
+
+@pytest.mark.parametrize("side", ["right", "left"])
+def test_robot_capsules_enclose_every_vertex_of_their_links(side):
+    robot = load_robot("g1_with_hands", active_hand=side)
+    segments = segment_points(robot)
+    assert {f"{s}_{part}" for s in ("right", "left")
+            for part in ("palm", "fingers", "thumb", "forearm", "upper_arm")} <= set(segments)
+    for capsule in fit_robot_capsules(robot):
+        frame, points = segments[capsule.name]
+        assert capsule.frame == frame
+        assert outside(points, capsule.a, capsule.b, capsule.radius).max() <= 1e-9, capsule.name
+
+
+def test_the_left_hand_is_the_right_ones_mirror_image():
+    right, left = (load_robot("g1_with_hands", active_hand=s) for s in ("right", "left"))
+    np.testing.assert_allclose(left.grasp_center, right.grasp_center * [1, -1, 1])
+    np.testing.assert_allclose(left.approach_axis, -right.approach_axis)
+    # The grasp centres, placed on each palm at the standing posture, mirror through y = 0.
+    ends = []
+    for robot in (right, left):
+        data = robot.model.createData()
+        pin.framesForwardKinematics(robot.model, data, robot.to_pinocchio(robot.q_default))
+        ends.append(data.oMf[robot.model.getFrameId(robot.hand_frame)].translation)
+    np.testing.assert_allclose(ends[1], ends[0] * [1, -1, 1], atol=1e-3)
+
+
+@pytest.mark.parametrize("side, other", [("right", "left"), ("left", "right")])
+def test_collision_roles_come_from_the_kinematic_tree(side, other):
+    robot = load_robot("g1_with_hands", active_hand=side)
+    roles = robot.segment_roles({c.name: c.frame for c in fit_robot_capsules(robot)})
+    assert {n for n, r in roles.items() if r == "hand"} == {f"{side}_palm", f"{side}_fingers",
+                                                            f"{side}_thumb"}
+    assert {n for n, r in roles.items() if r == "arm"} == {f"{side}_forearm", f"{side}_upper_arm"}
+    assert {n for n, r in roles.items() if r == "other_arm"} == {
+        f"{other}_{p}" for p in ("palm", "fingers", "thumb", "forearm", "upper_arm")}
+    assert {"torso", "pelvis", "left_thigh", "right_thigh"} <= {n for n, r in roles.items() if r == "body"}
+    assert all(n.startswith(side) for n in robot.hand_links() if "hand" in n)
+
+
+def left_hand_stick_problem(target):
+    problem = ReachProblem("g1_with_hands", hand="left", steps=60, attractors=8)
+    stick = problem.add_arrangement("cylinder", (0.38, 0.0, 0.52))
+    add_motion_costs(problem, {"w_joint_limits": 1.0, "w_joint_range": 1e4, "w_collision": 1e4,
+                               "w_path": 1e-3, "w_velocity": 1e-3, "margin_m": 0.03})
+    problem.add_cost(ExactTarget(position=tuple(target), axis=tuple(stick.axis), weight=1e5))
+    return problem
+
+
+def test_a_left_hand_target_inside_the_table_top_is_not_converged():
+    """Once the left arm had no collision pairs and this reported converged, 19 mm deep."""
+    graph = left_hand_stick_problem((0.34, 0.10, 0.40)).build()  # 2 cm below the table top
+    pairs = graph.collision.pair_names()
+    assert any(p.startswith("left_fingers-table") for p in pairs)
+    assert any(p.startswith("left_thumb-table") for p in pairs)
+    solution = solve(graph, "rprop")
+    assert not solution.converged
+    assert "out of reach" in solution.reason or "penetrate" in solution.reason
+
+
+def test_the_left_hand_reaches_the_stick():
+    graph = left_hand_stick_problem((0.38, 0.0, 0.52)).build()
+    solution = solve(graph, "rprop")
+    assert solution.converged, solution.reason
+    assert solution.hand[1, -1] == pytest.approx(0.0, abs=0.01)
