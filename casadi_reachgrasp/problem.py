@@ -122,17 +122,20 @@ class ReachProblem:
         return obj
 
     def add_arrangement(self, name: str, position: tuple[float, float, float],
-                        yaw: float = 0.0) -> SceneObject:
+                        yaw: float = 0.0, support_yaw: float | None = None) -> SceneObject:
         """Place a reference object arrangement (``cylinder``, ``basket``): its
-        fixtures, and the object as the one to grasp. Returns the object."""
+        fixtures, and the object as the one to grasp. Returns the object.
+
+        ``yaw`` turns the object and its fixtures; with ``support_yaw`` the tables
+        keep that yaw instead (:meth:`Arrangement.placed`)."""
         from .scene import arrangement
 
-        obj, fixtures = arrangement(name).placed(tuple(position), yaw)
+        obj, fixtures = arrangement(name).placed(tuple(position), yaw, support_yaw=support_yaw)
         for fixture in fixtures:
             self.add_object(fixture)
         self.add_object(obj, grasp=True)
         self.arrangement = {"arrangement": name, "position": [float(v) for v in position],
-                            "yaw": float(yaw)}
+                            "yaw": float(yaw), "support_yaw": support_yaw}
         return obj
 
     def add_cost(self, term: CostTerm) -> CostTerm:

@@ -221,11 +221,24 @@ class Arrangement:
     fixtures: tuple[SceneObject, ...]  # static, relative to the object frame
 
     def placed(self, position: tuple[float, float, float], yaw: float = 0.0,
-               prefix: str = "") -> tuple[SceneObject, list[SceneObject]]:
-        """The object and its fixtures with the object frame at (position, yaw) in the world."""
+               prefix: str = "", support_yaw: float | None = None
+               ) -> tuple[SceneObject, list[SceneObject]]:
+        """The object and its fixtures with the object frame at (position, yaw) in the world.
+
+        With ``support_yaw`` the tables keep that yaw instead of turning with the
+        object (the stick turned on a table square to the robot): each table turns
+        about the object's position, so the object still rests above the same point
+        of it. Supports on the table (the stick's blocks) turn with the object.
+        """
         p, R = np.asarray(position, float), rotation_z(yaw)
         obj = _moved(self.obj, p, R, yaw, prefix + self.obj.name)
-        return obj, [_moved(f, p, R, yaw, prefix + f.name) for f in self.fixtures]
+        fixtures = []
+        for f in self.fixtures:
+            if support_yaw is not None and isinstance(f, Table):
+                fixtures.append(_moved(f, p, rotation_z(support_yaw), support_yaw, prefix + f.name))
+            else:
+                fixtures.append(_moved(f, p, R, yaw, prefix + f.name))
+        return obj, fixtures
 
 
 def cylinder_arrangement() -> Arrangement:

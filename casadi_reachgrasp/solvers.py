@@ -169,7 +169,7 @@ def acceptance(graph: ReachGraph, Q: np.ndarray, grasp: dict,
         count = int(np.sum(over.max(axis=1) > JOINT_TOL_RAD))
         failures.append(f"{count} joint(s) leave their limits, most {robot.joint_names[j]} by "
                         f"{over[j, t]:.4f} rad at t = {t * dt:.2f} s")
-    held = np.array(graph.controller.held_targets.map(Q.shape[1])(Q))
+    held = np.array(graph.controller.held_targets.map(Q.shape[1])(Q))  # [p_lf, R_lf, p_rf, R_rf, com]
     feet = max(float(np.linalg.norm(held[k:k + 3] - held[k:k + 3, :1], axis=0).max()) for k in (0, 12))
     com = float(np.linalg.norm(held[24:] - held[24:, :1], axis=0).max())
     if feet > FEET_TOL_M:

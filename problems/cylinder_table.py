@@ -25,7 +25,8 @@ DEFAULTS = dict(
     stick_x=0.38,  # stick centre [m]; the table's front edge is 8 cm closer to the robot
     stick_y=0.0,
     stick_z=0.52,  # 10 cm above the table top
-    stick_yaw=0.0,  # [rad] about z; 0: the stick runs along y
+    stick_yaw=0.0,  # [rad] about z; 0: the stick runs along y. Its blocks turn with it
+    table_yaw=0.0,  # [rad] the table's own yaw: it stays square to the robot as the stick turns
     target_dx=0.0,  # exact target offset from the stick's centre along x [m]
     map="",  # task map file (goal=map); default maps/cylinder_<hand>.npz
     w_joint_limits=1.0,
@@ -45,7 +46,7 @@ def make_problem(**overrides) -> ReachProblem:
     problem = ReachProblem(o["robot"], hand=o["hand"], steps=o["steps"],
                            attractors=o["attractors"], name="cylinder_table")
     stick = problem.add_arrangement("cylinder", (o["stick_x"], o["stick_y"], o["stick_z"]),
-                                    o["stick_yaw"])
+                                    o["stick_yaw"], support_yaw=o["table_yaw"])
     add_motion_costs(problem, o)
     if o["goal"] == "exact":
         target = stick.p + stick.R @ [o["target_dx"], 0.0, 0.0]

@@ -306,3 +306,15 @@ def process_group(pgid: int) -> list[int]:
         if int(fields[2]) == pgid and fields[0] != "Z":
             alive.append(int(stat.parent.name))
     return alive
+
+
+def test_an_unreachable_target_warns_nothing_and_names_its_verdict(capsys, tmp_path):
+    """Once `--set stick_x=50` leaked numpy's "RuntimeWarning: overflow" and IPOPT's NaNs."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # any warning fails the test
+        code, out, err = run(capsys, "solve", "--set", "stick_x=50", "--max-iter", "15", "--quiet",
+                             "--csv", str(tmp_path / "far.csv"))
+    assert code == 1 and "Warning" not in err and err == ""
+    assert "NOT converged" in out and "the target is out of reach by" in out

@@ -173,9 +173,19 @@ def test_converged_needs_limits_kept_and_feet_held(cylinder_graph, cylinder_solu
 
 
 def test_a_scene_that_cuts_the_start_posture_is_refused_at_build(cylinder_problem_module):
-    """Yawing the stick's arrangement by 90° turns its table into the thighs."""
+    """Turning the stick's table by 90° with it puts the table into the thighs."""
     from casadi_reachgrasp.exceptions import ProblemError
 
     with pytest.raises(ProblemError, match=r"cuts the robot's start posture.*hip_yaw_link.*"
                                            r"mm inside table"):
-        cylinder_problem_module.make_problem(stick_yaw=float(np.pi / 2)).build()
+        cylinder_problem_module.make_problem(stick_yaw=float(np.pi / 2),
+                                             table_yaw=float(np.pi / 2)).build()
+
+
+def test_a_stick_turned_on_a_square_table_is_reached(cylinder_problem_module):
+    """The stick and its blocks turn; the table stays square to the robot."""
+    problem = cylinder_problem_module.make_problem(stick_yaw=0.5)
+    yaws = {name: obj.yaw for name, obj in problem.scene.objects.items()}
+    assert yaws == {"table": 0.0, "block0": 0.5, "block1": 0.5, "stick": 0.5}
+    solution = solve(problem.build(), "rprop")
+    assert solution.converged, solution.reason
