@@ -318,3 +318,18 @@ def test_an_unreachable_target_warns_nothing_and_names_its_verdict(capsys, tmp_p
                              "--csv", str(tmp_path / "far.csv"))
     assert code == 1 and "Warning" not in err and err == ""
     assert "NOT converged" in out and "the target is out of reach by" in out
+
+
+def test_library_errors_name_the_argument():
+    from casadi_reachgrasp import ReachProblem
+    from casadi_reachgrasp.map_learning import learn_rrt
+    from casadi_reachgrasp.robot import load_robot
+
+    with pytest.raises(ProblemError, match="steps"):
+        ReachProblem("g1_with_hands", steps=2.5)
+    with pytest.raises(ProblemError, match="hand=.left."):  # a right-hand robot, a left-hand problem
+        ReachProblem(load_robot("g1_with_hands"), hand="left")
+    with pytest.raises(ProblemError, match="step ε"):
+        learn_rrt("cylinder", step=-1)
+    with pytest.raises(TrajectoryFileError, match="cannot read"):
+        read_trajectory("/nonexistent/traj.csv")
