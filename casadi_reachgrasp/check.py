@@ -2,8 +2,9 @@
 
 They use neither the optimiser's model nor its costs:
 
-- **grasp**: the final hand pose relative to the object is replayed in the
-  Bullet grasp evaluator, which must succeed;
+- **grasp**: the final hand pose relative to the object to grasp is replayed
+  in the Bullet grasp evaluator, which must succeed (skipped for a point
+  target on no object, or a hand without an evaluator);
 - **collisions**: the robot's real collision meshes from the URDF (Pinocchio's
   geometry model, with the locked fingers at their preshape) against the
   scene's primitives, at every step: minimum distance, and any contact with
