@@ -3,8 +3,9 @@
     J#      = W⁻¹ Jᵀ (J W⁻¹ Jᵀ + λ I)⁻¹
     q_{t+1} = q_t + J# (x_{t+1} − φ(q_t)) − α (I − J# J) W⁻¹ ∇H(q_t)ᵀ
 
-followed (by default) by one chord-Newton correction q_{t+1} += J# e(q_{t+1})
-that reuses J# and removes the second-order task error left by the step.
+followed (by default) by one chord-Newton correction q_{t+1} += J# [0; e_held(q_{t+1})]
+that reuses J# and removes the second-order error left by the step in the held
+rows (feet, centre of mass) while the hand keeps its place.
 
 J stacks every controlled task row: the driven hand task (position,
 grasp-axis polar angles and, by default, the roll of the palm about that
@@ -19,13 +20,16 @@ So that no attractor can make the rollout diverge (a target beyond reach
 once sent joints hundreds of radians past their limits), three safeguards
 stay inactive in an ordinary reach: the hand rows' damping grows with the
 hand's error, λ = λ₀ + c ½‖e_hand‖² (the feet and centre-of-mass rows keep
-λ₀); a joint's W⁻¹ entry shrinks within ``limit_margin`` of its limit; and a
-step is scaled to at most ``max_joint_step`` per joint, then clamped to the
-joint range.
+λ₀); a joint's W⁻¹ entry shrinks within ``limit_margin`` of its limit; a
+joint that the step would carry past its limit is held (its W⁻¹ entry zeroed)
+and the step solved again, so the other joints keep the feet where they are;
+and a step is scaled to at most ``max_joint_step`` per joint, then clamped to
+the joint range.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import casadi as ca
@@ -125,6 +129,19 @@ class WholeBodyController:
         z = (q[n:] - self.q_mid[n:]) / self.q_range[n:]
         return 0.5 * ca.sumsqr(z)
 
+    def _scaled(self, dq: ca.SX) -> ca.SX:
+        """The step dq, scaled down as a whole to at most max_joint_step."""
+        if not np.isfinite(self.config.max_joint_step):
+            return dq
+        return dq * ca.fmin(1.0, self.config.max_joint_step / (ca.mmax(ca.fabs(dq)) + 1e-12))
+
+    def _within_limits(self, q: ca.SX) -> ca.SX:
+        """q with its joints clamped to their range (when ``clamp_to_limits``)."""
+        if not self.config.clamp_to_limits:
+            return q
+        robot = self.tree.robot
+        return ca.vertcat(q[:6], ca.fmin(ca.fmax(q[6:], ca.DM(robot.lower[6:])), ca.DM(robot.upper[6:])))
+
     def step_function(self) -> ca.Function:
         """``controller_step: (q_t, x_next, held) -> q_{t+1}`` as an SX Function."""
         tree, cfg = self.tree, self.config
@@ -161,42 +178,49 @@ class WholeBodyController:
             to_limit = ca.fmin(q[6:] - lo, hi - q[6:])
             stiffen = ca.fmax(ca.fmin(to_limit / cfg.limit_margin, 1.0), cfg.limit_floor)
             w_inv = w_inv * ca.vertcat(ca.DM.ones(6), stiffen)
-        JW = J * ca.repmat(w_inv.T, J.size1(), 1)  # J W⁻¹
-        # Only the hand rows get the error-dependent damping: the feet and the centre of
-        # mass stay held (λ₀) however far the hand's target is.
-        A = JW @ J.T + cfg.damping * ca.DM.eye(J.size1())
-        if cfg.error_damping > 0:
-            lam_hand = cfg.error_damping * 0.5 * ca.sumsqr(err)
-            A = A + ca.diag(ca.vertcat(ca.repmat(lam_hand, self.TASK_DIM, 1),
-                                       ca.DM.zeros(J.size1() - self.TASK_DIM, 1)))
         potential = self._H(q)
         if self.avoidance is not None and cfg.avoidance_gain > 0:
             potential += cfg.avoidance_gain * self.avoidance(q)
-        grad_H_w = w_inv * ca.gradient(potential, q)  # W⁻¹ ∇(H + β P)
-        # A is symmetric positive definite: one Cholesky factor A = UᵀU serves every
-        # right-hand side, solved by two triangular casadi.solve calls (a quarter of
-        # the instructions of a general solve).
-        U = ca.chol(A)
+        grad_potential = ca.gradient(potential, q)
+        damping = cfg.damping * ca.DM.eye(J.size1())
+        if cfg.error_damping > 0:
+            # Only the hand rows get the error-dependent damping: the feet and the centre
+            # of mass stay held (λ₀) however far the hand's target is.
+            lam_hand = cfg.error_damping * 0.5 * ca.sumsqr(err)
+            damping = damping + ca.diag(ca.vertcat(ca.repmat(lam_hand, self.TASK_DIM, 1),
+                                                   ca.DM.zeros(J.size1() - self.TASK_DIM, 1)))
 
-        def solve_A(rhs):
-            return ca.solve(U, ca.solve(U.T, rhs))
+        def resolved_rate(w: ca.SX) -> tuple[ca.SX, Callable[[ca.SX], ca.SX]]:
+            """The step Δq for the weights W⁻¹ = diag(w), and a solver of J W⁻¹ Jᵀ + Λ."""
+            JW = J * ca.repmat(w.T, J.size1(), 1)  # J W⁻¹
+            # A is symmetric positive definite: one Cholesky factor A = UᵀU serves every
+            # right-hand side, solved by two triangular casadi.solve calls (a quarter of
+            # the instructions of a general solve).
+            U = ca.chol(JW @ J.T + damping)
+            grad_H_w = w * grad_potential  # W⁻¹ ∇(H + β P)
+            y = ca.solve(U, ca.solve(U.T, ca.horzcat(e, J @ grad_H_w)))
+            dq = JW.T @ y[:, 0] - cfg.null_space_gain * (grad_H_w - JW.T @ y[:, 1])
+            return dq, lambda rhs: JW.T @ ca.solve(U, ca.solve(U.T, rhs))
 
-        y = solve_A(ca.horzcat(e, J @ grad_H_w))
-        dq_task = JW.T @ y[:, 0]
-        dq_null = -cfg.null_space_gain * (grad_H_w - JW.T @ y[:, 1])
-        q_next = q + dq_task + dq_null
-        if cfg.corrector:
-            # Chord-Newton corrector: the task errors left at q_next are O(|Δq|²);
-            # one more step with the same factorisation removes most of them, so
-            # the feet and centre of mass stay put even in fast motions.
-            task_error = ca.Function("task_error", [q, x_next, held], [e])
-            q_next = q_next + JW.T @ solve_A(task_error(q_next, x_next, held))
+        dq, _ = resolved_rate(w_inv)
+        if cfg.clamp_to_limits:
+            # A joint that the step would carry past a limit is held where it is, and the
+            # step is solved again without it: the other joints take over its share of
+            # the tasks, the feet's included, instead of the clamp cutting it off.
+            free = ca.vertcat(ca.DM.ones(6), ca.logic_and(q[6:] + dq[6:] >= lo, q[6:] + dq[6:] <= hi))
+            dq, correct = resolved_rate(w_inv * free)
+        else:
+            dq, correct = resolved_rate(w_inv)
         # Safety nets, inactive in an ordinary reach: a step larger than max_joint_step
         # is scaled down as a whole (its direction kept), and no joint leaves its range.
-        if np.isfinite(cfg.max_joint_step):
-            dq = q_next - q
-            q_next = q + dq * ca.fmin(1.0, cfg.max_joint_step / (ca.mmax(ca.fabs(dq)) + 1e-12))
-        if cfg.clamp_to_limits:
-            q_next = ca.vertcat(q_next[:6], ca.fmin(ca.fmax(q_next[6:], lo), hi))
+        q_next = self._within_limits(q + self._scaled(dq))
+        if cfg.corrector:
+            # Chord-Newton corrector: the feet and centre-of-mass errors left at q_next are
+            # O(|Δq|²). One more solve with the same factor removes most of them while the
+            # hand keeps its place (its rows ask for no motion), so the feet stay put in
+            # fast motions.
+            held_error = ca.Function("held_error", [q, held], [ca.vertcat(*errors[1:])])
+            rhs = ca.vertcat(ca.DM.zeros(self.TASK_DIM), held_error(q_next, held))
+            q_next = self._within_limits(q_next + correct(rhs))
         return ca.Function(
             "controller_step", [q, x_next, held], [q_next], ["q", "x_next", "held"], ["q_next"])

@@ -180,6 +180,9 @@ def farthest_points(points: np.ndarray, n: int) -> np.ndarray:
     return np.array(chosen)
 
 
+ROLL_SEEDS = 8  # rolls about an exact target's grasp axis tried for the initial guess
+
+
 class ReachGraph:
     """The transcribed problem: C(x*), dC/dx* and the motion, as CasADi Functions.
 
@@ -400,6 +403,8 @@ class ReachGraph:
     def initial_guess(self) -> np.ndarray:
         """The initial attractors: a straight line to the goal point.
 
+        The goal's roll about the grasp axis is a choice: :data:`ROLL_SEEDS` rolls
+        are scored with the full cost and the cheapest starts the descent.
         With a task map the goal is itself a choice: straight-line reaches to
         ``map_term.seeds`` map grasps spread over the map (farthest-point
         sampling in the embedding) are scored with the full cost, and the
@@ -407,9 +412,20 @@ class ReachGraph:
         neighbouring grasps, so this coarse pass is what lets distant parts of
         the map compete; ``seed_costs`` keeps every score.
         """
-        if self.placed_map is None or self.map_term.seeds <= 1:
-            return self.rollout.initial_attractors(self.problem.q0, self.goal_task_point())
-        pm, q0 = self.placed_map, self.problem.q0
+        q0 = self.problem.q0
+        if self.placed_map is None:
+            goal = self.goal_task_point()
+            if self.controller.TASK_DIM < 6:
+                return self.rollout.initial_attractors(q0, goal)
+            # The target fixes the grasp axis but not the roll about it: the hand may close
+            # around the object from above or below, so straight-line reaches with rolls all
+            # around the axis are scored, the initial posture's roll first.
+            X = []
+            for roll in goal[5] + np.linspace(0.0, 2 * np.pi, ROLL_SEEDS, endpoint=False):
+                X.append(self.rollout.initial_attractors(q0, [*goal[:5], np.arctan2(np.sin(roll), np.cos(roll))]))
+            costs = np.array(self._cost_p.map(len(X), "thread", 2)(np.hstack(X))).ravel()
+            return X[int(np.argmin(costs))]
+        pm = self.placed_map
         seeds = farthest_points(pm.points, self.map_term.seeds)
         X = [self.rollout.initial_attractors(q0, self.map_task_point(i)) for i in seeds]
         batch = self._cost_p.map(len(seeds), "thread", 2)

@@ -102,7 +102,28 @@ ROBOT_SPECS: dict[str, RobotSpec] = {
         feet_frames=("left_sole_link", "right_sole_link"),
         locked_joints=("gripper_*",),
         srdf_posture="half_sitting",
-        grasp_axis=(0.0, 0.0, 1.0),
+        # The fingers of talos_reduced are fixed, open, and point along the gripper
+        # base's −z; they close along its y. An object held between them lies along x.
+        grasp_axis=(1.0, 0.0, 0.0),
+        approach_axis=(0.0, 0.0, -1.0),
+        grasp_center=(0.016, 0.0, -0.10),
+        capsules={
+            "right_gripper": ("gripper_right_base_link", "gripper_right_motor_double_link",
+                              "gripper_right_motor_single_link"),
+            "right_double_finger": ("gripper_right_inner_double_link",
+                                    "gripper_right_fingertip_1_link", "gripper_right_fingertip_2_link"),
+            "right_single_finger": ("gripper_right_inner_single_link", "gripper_right_fingertip_3_link"),
+            "right_wrist": ("arm_right_7_link", "wrist_right_ft_link", "wrist_right_ft_tool_link"),
+            "right_forearm": ("arm_right_5_link", "arm_right_6_link"),
+            "right_elbow": ("arm_right_4_link",),
+            "right_upper_arm": ("arm_right_3_link",),
+            "right_shoulder": ("arm_right_2_link",),
+            "torso": ("torso_2_link",),
+            "pelvis": ("base_link",),
+            "head": ("head_2_link",),
+            "right_thigh": ("leg_right_3_link",),
+            "right_shin": ("leg_right_4_link",),
+        },
     ),
 }
 

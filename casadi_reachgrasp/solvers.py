@@ -48,6 +48,8 @@ class Solution:
             pregrasp travelling along a map.
         grasp: with a task map: the object pose, the final hand pose in the
             object frame, the nearest map grasp's index and the distance to it.
+        iteration: the iteration (from 1) whose attractors these are: the
+            cheapest, or the cheapest safe one when that is unsafe.
     """
 
     solver: str
@@ -67,6 +69,7 @@ class Solution:
     closest_pair: str | None = None
     hand_history: list[list[float]] = field(default_factory=list)
     grasp: dict = field(default_factory=dict)
+    iteration: int = 0  # the iteration whose attractors these are
 
 
 @contextlib.contextmanager
@@ -144,11 +147,9 @@ COM_TOL_M = 1e-3  # the same for the held centre-of-mass axes
 JOINT_TOL_RAD = 1e-6  # how far past a limit counts as breaking it [rad or m]
 
 
-def acceptance(graph: ReachGraph, Q: np.ndarray, grasp: dict,
-               D: np.ndarray) -> list[str]:
-    """Every condition of "converged" beyond the solver's own criterion that the motion
-    Q breaks, each in words with its figure: the target or map tolerance, the joint
-    limits, the feet and centre-of-mass drift, and SSV penetration."""
+def goal_failures(graph: ReachGraph, Q: np.ndarray, grasp: dict) -> list[str]:
+    """The goal conditions of "converged" that the motion Q misses, in words with their
+    figures: the exact target's or the map's tolerance."""
     failures = []
     if grasp and grasp["map_distance_m"] > graph.map_term.tolerance_m:
         failures.append(f"the final hand is {100 * grasp['map_distance_m']:.1f} cm from the nearest "
@@ -161,6 +162,14 @@ def acceptance(graph: ReachGraph, Q: np.ndarray, grasp: dict,
                 failures.append(f"the target is out of reach by {100 * err:.1f} cm: the hand ends "
                                 f"that far from it (tolerance {100 * term.tolerance_m:.1f} cm); move "
                                 "it closer, clear the way or raise the target weight")
+    return failures
+
+
+def safety_failures(graph: ReachGraph, Q: np.ndarray, D: np.ndarray) -> list[str]:
+    """The conditions that make the motion Q unsafe to run, in words with their figures:
+    joints past their limits, feet or centre of mass that drift, SSV penetration
+    (D: the SSV distances, pairs × steps)."""
+    failures = []
     robot = graph.problem.robot
     dt = graph.problem.dt
     over = np.maximum(Q[6:] - robot.upper[6:, None], robot.lower[6:, None] - Q[6:])
@@ -188,15 +197,45 @@ def acceptance(graph: ReachGraph, Q: np.ndarray, grasp: dict,
     return failures
 
 
-def _finish(graph: ReachGraph, solver: str, x_best: np.ndarray, history: list[dict[str, float]],
-            converged: bool, reason: str, iterations: int, solve_s: float,
-            stats: dict | None = None, hand_history: list | None = None) -> Solution:
+def acceptance(graph: ReachGraph, Q: np.ndarray, grasp: dict,
+               D: np.ndarray) -> list[str]:
+    """Every condition of "converged" beyond the solver's own criterion that the motion
+    Q breaks: :func:`goal_failures` and :func:`safety_failures`."""
+    return goal_failures(graph, Q, grasp) + safety_failures(graph, Q, D)
+
+
+SAFE_FALLBACK_TRIES = 20  # iterates, cheapest first, tried for a safe one when the best is not
+
+
+def _finish(graph: ReachGraph, solver: str, iterates: list[tuple[int, float, np.ndarray]],
+            history: list[dict[str, float]], converged: bool, reason: str, iterations: int,
+            solve_s: float, stats: dict | None = None, hand_history: list | None = None) -> Solution:
     """The Solution of the best iterate: converged only if the solver met its criterion
-    and :func:`acceptance` finds nothing wrong with the motion."""
-    Q, X, hand = (np.array(v) for v in graph.motion(x_best))
+    and :func:`acceptance` finds nothing wrong with the motion.
+
+    ``iterates``: (iteration, cost, attractors), the best first. When the best motion is
+    unsafe (:func:`safety_failures`), the cheapest of the next ones that is safe is
+    exported instead, so that a failed run never hands on a motion that breaks a
+    limit, moves the feet or penetrates; the verdict still names what the best broke.
+    """
+    def evaluate(x: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
+        return [np.array(v) for v in graph.motion(x)], np.array(graph.distances(x))
+
+    iteration, _, x_best = iterates[0]
+    motion, D = evaluate(x_best)
+    unsafe = safety_failures(graph, motion[0], D)
+    if unsafe:
+        for k, _, x in iterates[1:SAFE_FALLBACK_TRIES + 1]:
+            motion_k, D_k = evaluate(x)
+            if not safety_failures(graph, motion_k[0], D_k):
+                reason = (f"{reason}; the cheapest iterate ({iteration}) is unsafe ("
+                          + "; ".join(unsafe) + f"): iteration {k}, the cheapest safe one, "
+                          "is exported")
+                converged, x_best, iteration, motion, D = False, x, k, motion_k, D_k
+                break
+    Q, X, hand = motion
     values = graph.term_values(x_best)
     grasp = grasp_report(graph, Q[:, -1]) if graph.placed_map is not None else {}
-    D = np.array(graph.distances(x_best))
     failures = acceptance(graph, Q, grasp, D)
     if failures:
         converged = False
@@ -209,7 +248,7 @@ def _finish(graph: ReachGraph, solver: str, x_best: np.ndarray, history: list[di
         closest = f"{graph.collision.pair_names()[pair]} at step {step}"
     return Solution(solver, converged, reason, iterations, history, x_best, Q, X, hand,
                     values.values, values.total, timings, stats or {}, d_min, closest,
-                    hand_history or [], grasp)
+                    hand_history or [], grasp, iteration)
 
 
 def _start(graph: ReachGraph, x0: np.ndarray | None) -> np.ndarray:
@@ -248,8 +287,8 @@ def solve_rprop(graph: ReachGraph, *, max_iter: int = 100, initial_step: float =
     delta = np.full_like(x, initial_step)
     g_prev = np.zeros_like(x)
     step_prev = np.zeros_like(x)
-    C_prev = np.inf
-    best_x, best_C = x.copy(), np.inf
+    C_prev = best_C = np.inf
+    iterates: list[tuple[int, float, np.ndarray]] = []
     history: list[dict[str, float]] = []
     hand_history: list[list[float]] = []
     reason, converged = f"reached the iteration cap ({max_iter})", False
@@ -265,8 +304,8 @@ def solve_rprop(graph: ReachGraph, *, max_iter: int = 100, initial_step: float =
         if not (np.isfinite(C) and np.isfinite(g).all()):
             reason = f"the cost or its gradient is not finite at iteration {it}"
             break
-        if C < best_C:
-            best_x, best_C = x.copy(), C
+        iterates.append((it, C, x.copy()))
+        best_C = min(best_C, C)
         sign = np.sign(g) * np.sign(g_prev)  # not g * g_prev: that overflows on a diverging rollout
         grow, shrink = sign > 0, sign < 0
         delta[grow] = np.minimum(delta[grow] * eta_plus, max_step)
@@ -288,7 +327,10 @@ def solve_rprop(graph: ReachGraph, *, max_iter: int = 100, initial_step: float =
                 reason, converged = (f"cost improved less than {cost_rtol:g} (relative) in "
                                      f"{window} iterations"), True
                 break
-    return _finish(graph, "rprop", best_x, history, converged, reason, it,
+    if not iterates:  # the first cost was not finite
+        iterates = [(1, np.inf, _start(graph, x0))]
+    iterates.sort(key=lambda item: item[1])
+    return _finish(graph, "rprop", iterates, history, converged, reason, it,
                    time.perf_counter() - t0, hand_history=hand_history)
 
 
@@ -442,16 +484,18 @@ def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
     stats = solver.stats()
     status = stats.get("return_status", "unknown")
     converged = bool(stats.get("success", False))
-    x_best = np.array(sol["x"]).reshape(shape, order="F")
-    if not converged and iterates:
-        # Report the best iterate seen, not the last one: the cheapest of those that meet
-        # the hard constraints, or else the least infeasible.
-        totals = np.array([h["total"] for h in history])
-        feasible = np.array(violations) <= 1e-4  # IPOPT's default constr_viol_tol
-        pick = np.where(feasible, totals, np.inf).argmin() if feasible.any() else np.argmin(violations)
-        x_best = iterates[int(pick)]
+    # The cheapest iterate that meets the hard constraints comes first, then the other
+    # feasible ones by cost, then the infeasible ones, least infeasible first; IPOPT's
+    # own answer leads when it converged.
+    feasible = np.array(violations) <= 1e-4  # IPOPT's default constr_viol_tol
+    order = sorted(range(len(iterates)), key=lambda k: (not feasible[k], history[k]["total"]
+                                                        if feasible[k] else violations[k]))
+    candidates = [(k + 1, history[k]["total"], iterates[k]) for k in order]
+    if converged or not candidates:
+        x_sol = np.array(sol["x"]).reshape(shape, order="F")
+        candidates.insert(0, (int(stats.get("iter_count", len(history))), float(sol["f"]), x_sol))
     reason = f"IPOPT: {status}"
-    return _finish(graph, "ipopt", x_best, history, converged, reason,
+    return _finish(graph, "ipopt", candidates, history, converged, reason,
                    int(stats.get("iter_count", len(history))), time.perf_counter() - t0,
                    {"return_status": status}, hand_history)
 

@@ -89,3 +89,39 @@ def test_the_left_hand_reaches_the_stick():
     solution = solve(graph, "rprop")
     assert solution.converged, solution.reason
     assert solution.hand[1, -1] == pytest.approx(0.0, abs=0.01)
+
+
+def test_talos_capsules_cover_its_gripper_and_enclose_every_vertex():
+    robot = load_robot("talos")
+    segments = segment_points(robot)
+    capsules = fit_robot_capsules(robot)
+    for capsule in capsules:
+        frame, points = segments[capsule.name]
+        assert outside(points, capsule.a, capsule.b, capsule.radius).max() <= 1e-9, capsule.name
+    covered = {link for links in robot.capsule_segments().values() for link in links}
+    geom = pin.buildGeomFromUrdf(robot.full_model, str(robot.urdf_path), pin.COLLISION,
+                                 package_dirs=robot.package_dirs)
+    with_geometry = {robot.full_model.frames[g.parentFrame].name for g in geom.geometryObjects}
+    hand = robot.hand_links() & with_geometry
+    assert {"gripper_right_fingertip_1_link", "gripper_right_fingertip_3_link"} <= hand
+    assert hand <= covered  # every gripper link with collision geometry is in a capsule
+    roles = robot.segment_roles({c.name: c.frame for c in capsules})
+    assert {n for n, r in roles.items() if r == "hand"} == {
+        "right_gripper", "right_double_finger", "right_single_finger", "right_wrist"}
+    assert roles["right_forearm"] == "arm" and roles["left_forearm"] == "other_arm"
+    assert roles["torso"] == "body"
+
+
+@pytest.mark.parametrize("hand, y", [("right", -0.2), ("left", 0.2)])
+def test_talos_grasps_the_stick_on_a_table_and_passes_check(capsys, tmp_path, hand, y):
+    from casadi_reachgrasp.cli import main
+
+    csv = tmp_path / "talos.csv"
+    code = main(["solve", "cylinder_table", "--set", "robot=talos", "--set", f"hand={hand}",
+                 "--set", "stick_x=0.45", "--set", f"stick_y={y}", "--set", "stick_z=0.85",
+                 "--csv", str(csv), "--check", "--quiet"])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    assert "converged after" in out and "NOT converged" not in out
+    assert f"SKIP grasp: no evaluator for this hand (talos, {hand})" in out
+    assert "PASS collisions" in out and "PASS robot" in out

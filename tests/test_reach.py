@@ -10,6 +10,7 @@ from conftest import central_difference
 from casadi_reachgrasp import Collision, JointLimits, ReachProblem, Table, solve
 from casadi_reachgrasp.exceptions import UnknownNameError
 from casadi_reachgrasp.export import read_trajectory, write_solution
+from casadi_reachgrasp.solvers import COM_TOL_M, FEET_TOL_M, safety_failures
 
 SOLVERS = ["rprop", "ipopt"]
 
@@ -123,8 +124,14 @@ def test_unreachable_target_ends_unconverged_with_best_iterate(cylinder_problem_
     solution = solve(graph, "rprop", max_iter=30)
     assert not solution.converged
     assert "the target is out of reach by" in solution.reason
-    best = min(h["total"] for h in solution.history)
-    assert solution.cost == pytest.approx(best, rel=1e-9)
+    # The exported iterate is the cheapest one whose motion is safe: every iterate
+    # cheaper than it breaks a limit, moves the feet or penetrates.
+    assert solution.cost == pytest.approx(solution.history[solution.iteration - 1]["total"], rel=1e-9)
+    assert not safety_failures(graph, solution.Q, np.array(graph.distances(solution.attractors)))
+    if "the cheapest safe one" in solution.reason:
+        assert solution.cost > min(h["total"] for h in solution.history)
+    else:
+        assert solution.cost == pytest.approx(min(h["total"] for h in solution.history), rel=1e-9)
     assert solution.Q.shape == (graph.problem.robot.nq, graph.problem.attractor_config.steps + 1)
 
 
@@ -133,11 +140,11 @@ def test_unknown_solver_lists_the_valid_ones(cylinder_graph):
         solve(cylinder_graph, "lbfgs")
 
 
-@pytest.mark.parametrize("stick_x", [2.4, 50.0])
-def test_a_target_far_out_of_reach_gives_a_bounded_motion_within_the_limits(
-        cylinder_problem_module, stick_x):
-    """The controller never diverges: damping that grows with the hand's error, scaled
-    steps and joints clamped to their range (once 115 rad past a limit, 8 m up)."""
+@pytest.mark.parametrize("stick_x", [1.2, 2.4, 50.0])
+def test_a_target_out_of_reach_gives_a_safe_motion(cylinder_problem_module, stick_x):
+    """The controller never diverges (damping that grows with the hand's error, scaled
+    steps, joints held at their limits; once 115 rad past a limit, 8 m up), and the
+    exported motion of an unreachable target keeps the limits and the feet."""
     graph = cylinder_problem_module.make_problem(stick_x=stick_x).build()
     solution = solve(graph, "rprop", max_iter=20)
     robot = graph.problem.robot
@@ -145,11 +152,13 @@ def test_a_target_far_out_of_reach_gives_a_bounded_motion_within_the_limits(
     assert not solution.converged and "the target is out of reach by" in solution.reason
     assert np.isfinite(Q).all()
     assert (Q[6:] >= robot.lower[6:, None] - 1e-9).all() and (Q[6:] <= robot.upper[6:, None] + 1e-9).all()
-    assert np.abs(np.diff(Q, axis=1)).max() <= graph.controller.config.max_joint_step + 1e-9
-    assert np.abs(Q[:3] - Q[:3, :1]).max() < 0.3  # the base stays near where it stood
+    # The scaled step, plus the corrector's few millimetres that hold the feet.
+    assert np.abs(np.diff(Q, axis=1)).max() <= graph.controller.config.max_joint_step + 0.05
     held = np.array(graph.controller.held_targets.map(Q.shape[1])(Q))
     feet = max(np.linalg.norm(held[k:k + 3] - held[k:k + 3, :1], axis=0).max() for k in (0, 12))
-    assert (feet > 1e-3) == ("the feet drift" in solution.reason)  # named whenever it happens
+    com = np.linalg.norm(held[24:] - held[24:, :1], axis=0).max()
+    assert feet <= FEET_TOL_M and com <= COM_TOL_M
+    assert not safety_failures(graph, Q, np.array(graph.distances(solution.attractors)))
 
 
 def test_converged_needs_limits_kept_and_feet_held(cylinder_graph, cylinder_solutions):
