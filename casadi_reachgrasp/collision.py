@@ -12,13 +12,15 @@ d_B, the penalty is 0 for d ≥ d_B, (d_B − d)² below, and linear for d < 0.
 
 from __future__ import annotations
 
+import hashlib
+import json
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 import pinocchio as pin
 
-from .exceptions import ProblemError
+from .exceptions import ProblemError, ReachGraspError
 from .kinematics import KinematicTree
 from .robot import Robot
 from .ssv import Capsule, Rss, Sphere, capsule_distance, proximity_penalty, segment_segment_distance
@@ -125,12 +127,46 @@ def segment_points(robot: Robot) -> dict[str, tuple[str, np.ndarray]]:
     return segments
 
 
-def fit_robot_capsules(robot: Robot) -> list[LinkCapsule]:
-    """One capsule per segment, enclosing every vertex of its links' meshes."""
+CAPSULE_FIT_VERSION = 1  # bump when the fit changes: cached capsules are then refitted
+
+
+def capsule_cache_key(robot: Robot) -> str:
+    """What the fitted capsules depend on: the URDF and its collision meshes (by
+    content), the segments, the preshape and the standing posture."""
+    h = hashlib.sha256(robot.content_hash().encode())
+    h.update(json.dumps([CAPSULE_FIT_VERSION, robot.capsule_segments(), robot.spec.preshape,
+                         np.round(robot.q_default, 12).tolist()], sort_keys=True).encode())
+    return h.hexdigest()[:20]
+
+
+def fit_robot_capsules(robot: Robot, *, cache: bool = True) -> list[LinkCapsule]:
+    """One capsule per segment, enclosing every vertex of its links' meshes.
+
+    Reading the meshes takes most of a second or two, so the capsules are kept in the
+    cache folder (:func:`codegen.cache_dir`), keyed by :func:`capsule_cache_key`: a
+    changed URDF or mesh is refitted.
+    """
+    from .codegen import cache_dir
+    from .export import atomic_write
+
+    path = cache_dir() / f"capsules_{robot.name}_{capsule_cache_key(robot)}.json"
+    if cache and path.is_file():
+        try:
+            return [LinkCapsule(c["name"], c["frame"], np.array(c["a"], float), np.array(c["b"], float),
+                                float(c["radius"])) for c in json.loads(path.read_text())]
+        except (OSError, ValueError, KeyError, TypeError):
+            pass  # unreadable: fit again and overwrite it
     capsules = []
     for name, (frame, points) in segment_points(robot).items():
         a, b, r = fit_capsule(points)
         capsules.append(LinkCapsule(name, frame, a, b, r))
+    if cache:
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            atomic_write(path, json.dumps([{"name": c.name, "frame": c.frame, "a": c.a.tolist(),
+                                            "b": c.b.tolist(), "radius": c.radius} for c in capsules]))
+        except (OSError, ReachGraspError):
+            pass  # a read-only cache only costs the next build the fit again
     return capsules
 
 

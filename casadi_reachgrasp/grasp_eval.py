@@ -32,8 +32,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .codegen import cache_dir
 from .exceptions import ProblemError, UnknownNameError
-from .robot import ROBOT_SPECS, example_robot_files
+from .robot import ROBOT_SPECS, example_robot_files, find_mesh
 from .scene import Arrangement, Primitive, SceneObject
 
 
@@ -59,12 +60,10 @@ class HandModel:
 def _resolve_mesh(filename: str, search: list[Path]) -> str:
     if not filename.startswith("package://"):
         return filename
-    rest = filename[len("package://"):]
-    for root in search:
-        candidate = root / rest
-        if candidate.is_file():
-            return str(candidate)
-    raise ProblemError(f"mesh {filename} not found below {[str(s) for s in search]}")
+    found = find_mesh(filename, search)
+    if found is None:
+        raise ProblemError(f"mesh {filename} not found below {[str(s) for s in search]}")
+    return str(found)
 
 
 def extract_hand_urdf(robot_urdf: Path, palm_link: str, out_path: Path) -> Path:
@@ -116,8 +115,8 @@ def load_hand(robot: str = "g1_with_hands", side: str = "right") -> HandModel:
     # The grasp centre and approach axis of this side's palm frame (the left hand's are
     # the mirror image of the right's), exactly as the optimiser's hand task uses them.
     arm = load_robot(robot, active_hand=side)
-    cache = Path(os.environ.get("REACHGRASP_CACHE", Path.home() / ".cache" / "casadi_reachgrasp"))
-    out = cache / f"hand_{robot}_{side}.urdf"
+    # Keyed by the robot's files: a changed URDF or mesh extracts the hand again.
+    out = cache_dir() / f"hand_{robot}_{side}_{arm.content_hash()[:16]}.urdf"
     if not out.is_file():
         extract_hand_urdf(urdf, palm, out)
     s = side

@@ -11,7 +11,9 @@ to Pinocchio's ``[x y z, quaternion, joints]`` for reference computations.
 from __future__ import annotations
 
 import fnmatch
+import hashlib
 import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -126,6 +128,19 @@ ROBOT_SPECS: dict[str, RobotSpec] = {
         },
     ),
 }
+
+
+def find_mesh(ref: str, search) -> Path | None:
+    """The file a URDF mesh reference names, or None: ``package://pkg/...`` and relative
+    paths are looked up below each folder of ``search``; ``file://`` paths as they are."""
+    for prefix in ("package://", "file://"):
+        if ref.startswith(prefix):
+            ref = ref[len(prefix):]
+            if prefix == "file://":
+                return Path(ref) if Path(ref).is_file() else None
+    if Path(ref).is_absolute():
+        return Path(ref) if Path(ref).is_file() else None
+    return next((Path(root) / ref for root in search if (Path(root) / ref).is_file()), None)
 
 
 def example_robot_data_names() -> list[str]:
@@ -326,6 +341,19 @@ class Robot:
         self.model.addFrame(pin.Frame(name, palm.parentJoint, self.model.getFrameId(self.palm_frame),
                                       palm.placement * offset, pin.FrameType.OP_FRAME))
         return name
+
+    def content_hash(self) -> str:
+        """SHA-256 of the URDF and of every mesh file it names that can be found: what
+        anything cached from this robot's files (capsules, a hand URDF) is keyed by."""
+        if getattr(self, "_content_hash", None) is None:
+            text = self.urdf_path.read_bytes()
+            h = hashlib.sha256(text)
+            for ref in sorted(set(re.findall(rb'filename="([^"]+)"', text))):
+                mesh = find_mesh(ref.decode(errors="replace"), self.urdf_path.parents)
+                if mesh is not None:
+                    h.update(ref + mesh.read_bytes())
+            self._content_hash = h.hexdigest()
+        return self._content_hash
 
     @property
     def package_dirs(self) -> list[str]:
