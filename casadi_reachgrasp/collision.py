@@ -127,20 +127,33 @@ def segment_points(robot: Robot) -> dict[str, tuple[str, np.ndarray]]:
     return segments
 
 
-CAPSULE_FIT_VERSION = 1  # bump when the fit changes: cached capsules are then refitted
+def fit_capsules(points: np.ndarray, pieces: int) -> list[tuple[np.ndarray, np.ndarray, float]]:
+    """``pieces`` capsules that together enclose every one of ``points``: one per
+    k-means cluster of the points (seeded, so the same points give the same capsules)."""
+    if pieces <= 1:
+        return [fit_capsule(points)]
+    from scipy.cluster.vq import kmeans2
+
+    _, label = kmeans2(points, pieces, seed=0, minit="++")
+    return [fit_capsule(points[label == i]) for i in range(pieces) if np.any(label == i)]
+
+
+CAPSULE_FIT_VERSION = 2  # bump when the fit changes: cached capsules are then refitted
 
 
 def capsule_cache_key(robot: Robot) -> str:
     """What the fitted capsules depend on: the URDF and its collision meshes (by
     content), the segments, the preshape and the standing posture."""
     h = hashlib.sha256(robot.content_hash().encode())
-    h.update(json.dumps([CAPSULE_FIT_VERSION, robot.capsule_segments(), robot.spec.preshape,
+    pieces = {name: robot.capsule_pieces(name) for name in robot.capsule_segments()}
+    h.update(json.dumps([CAPSULE_FIT_VERSION, robot.capsule_segments(), pieces, robot.spec.preshape,
                          np.round(robot.q_default, 12).tolist()], sort_keys=True).encode())
     return h.hexdigest()[:20]
 
 
 def fit_robot_capsules(robot: Robot, *, cache: bool = True) -> list[LinkCapsule]:
-    """One capsule per segment, enclosing every vertex of its links' meshes.
+    """One capsule per segment (or :meth:`Robot.capsule_pieces` of them, named
+    ``<segment>_<i>``), enclosing every vertex of its links' meshes.
 
     Reading the meshes takes most of a second or two, so the capsules are kept in the
     cache folder (:func:`codegen.cache_dir`), keyed by :func:`capsule_cache_key`: a
@@ -158,8 +171,9 @@ def fit_robot_capsules(robot: Robot, *, cache: bool = True) -> list[LinkCapsule]
             pass  # unreadable: fit again and overwrite it
     capsules = []
     for name, (frame, points) in segment_points(robot).items():
-        a, b, r = fit_capsule(points)
-        capsules.append(LinkCapsule(name, frame, a, b, r))
+        fits = fit_capsules(points, robot.capsule_pieces(name))
+        for i, (a, b, r) in enumerate(fits):
+            capsules.append(LinkCapsule(name if len(fits) == 1 else f"{name}_{i}", frame, a, b, r))
     if cache:
         try:
             path.parent.mkdir(parents=True, exist_ok=True)

@@ -50,6 +50,10 @@ class RobotSpec:
     # first link is the capsule's frame; locked finger links are merged in.
     # Segments of one side are mirrored to the other (see ``mirror``) unless given.
     capsules: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    # Segments whose links one capsule would enclose loosely (a gripper finger with
+    # its fingertips): name -> number of capsules, fitted to clusters of the vertices
+    # and named "<segment>_<i>". Mirrored like ``capsules``.
+    capsule_pieces: dict[str, int] = field(default_factory=dict)
     # The side the hand data above (grasp centre, axes) describe; the other hand's
     # are its mirror image through the robot's sagittal plane, with names mapped by
     # swapping the two words of ``mirror``.
@@ -126,6 +130,9 @@ ROBOT_SPECS: dict[str, RobotSpec] = {
             "right_thigh": ("leg_right_3_link",),
             "right_shin": ("leg_right_4_link",),
         },
+        # One capsule over a finger and its fingertips is 5 cm thick and reaches 2 cm
+        # past the meshes, enough to keep the gripper off a grasp on a table.
+        capsule_pieces={"right_double_finger": 3, "right_single_finger": 2},
     ),
 }
 
@@ -279,6 +286,12 @@ class Robot:
             if twin != name and twin not in segments and all(map(self.full_model.existFrame, twin_links)):
                 segments[twin] = twin_links
         return segments
+
+    def capsule_pieces(self, segment: str) -> int:
+        """How many capsules segment ``segment`` is fitted with (its spec's, or its
+        mirror's)."""
+        pieces = self.spec.capsule_pieces
+        return int(pieces.get(segment, pieces.get(self.spec.mirrored(segment), 1)))
 
     def subtree(self, model: pin.Model, joint: int) -> set[int]:
         """The joints at and below ``joint`` in ``model``."""

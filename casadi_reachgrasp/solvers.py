@@ -262,6 +262,16 @@ def _start(graph: ReachGraph, x0: np.ndarray | None) -> np.ndarray:
     return x.copy()
 
 
+def stalled(totals: list[float], window: int, rtol: float) -> bool:
+    """The stopping rule both solvers share: the best of ``totals`` (one cost per
+    iteration, inf where an iterate does not count) improved on the best before the
+    last ``window`` iterations by less than ``rtol`` (relative)."""
+    if len(totals) <= window:
+        return False
+    old, best = min(totals[:-window]), min(totals)
+    return bool(np.isfinite(old)) and old - best <= rtol * abs(old)
+
+
 def solve_rprop(graph: ReachGraph, *, max_iter: int = 100, initial_step: float = 0.02,
                 step_tol: float = 1e-4, cost_rtol: float = 1e-2, window: int = 10,
                 eta_plus: float = 1.2, eta_minus: float = 0.5, max_step: float = 0.1,
@@ -287,7 +297,7 @@ def solve_rprop(graph: ReachGraph, *, max_iter: int = 100, initial_step: float =
     delta = np.full_like(x, initial_step)
     g_prev = np.zeros_like(x)
     step_prev = np.zeros_like(x)
-    C_prev = best_C = np.inf
+    C_prev = np.inf
     iterates: list[tuple[int, float, np.ndarray]] = []
     history: list[dict[str, float]] = []
     hand_history: list[list[float]] = []
@@ -305,7 +315,6 @@ def solve_rprop(graph: ReachGraph, *, max_iter: int = 100, initial_step: float =
             reason = f"the cost or its gradient is not finite at iteration {it}"
             break
         iterates.append((it, C, x.copy()))
-        best_C = min(best_C, C)
         sign = np.sign(g) * np.sign(g_prev)  # not g * g_prev: that overflows on a diverging rollout
         grow, shrink = sign > 0, sign < 0
         delta[grow] = np.minimum(delta[grow] * eta_plus, max_step)
@@ -321,12 +330,9 @@ def solve_rprop(graph: ReachGraph, *, max_iter: int = 100, initial_step: float =
         if delta.max() < step_tol:
             reason, converged = f"every step below {step_tol:g}", True
             break
-        if it > window:
-            old = min(h["total"] for h in history[:-window])
-            if old - best_C <= cost_rtol * abs(old):
-                reason, converged = (f"cost improved less than {cost_rtol:g} (relative) in "
-                                     f"{window} iterations"), True
-                break
+        if stalled([h["total"] for h in history], window, cost_rtol):
+            reason, converged = _stall_reason(cost_rtol, window), True
+            break
     if not iterates:  # the first cost was not finite
         iterates = [(1, np.inf, _start(graph, x0))]
     iterates.sort(key=lambda item: item[1])
@@ -334,11 +340,19 @@ def solve_rprop(graph: ReachGraph, *, max_iter: int = 100, initial_step: float =
                    time.perf_counter() - t0, hand_history=hand_history)
 
 
+def _stall_reason(rtol: float, window: int) -> str:
+    return f"cost improved less than {rtol:g} (relative) in {window} iterations"
+
+
+FEASIBLE_VIOLATION = 1e-4  # IPOPT's default constr_viol_tol
+
+
 class _IterationRecorder(ca.Callback):
-    """IPOPT iteration callback: keeps every iterate's x and reports progress."""
+    """IPOPT iteration callback: keeps every iterate's x and reports progress;
+    ``on_iterate`` returning True stops IPOPT (User_Requested_Stop)."""
 
     def __init__(self, nx: int, ng: int,
-                 on_iterate: Callable[[np.ndarray, np.ndarray], None]) -> None:
+                 on_iterate: Callable[[np.ndarray, np.ndarray], bool]) -> None:
         ca.Callback.__init__(self)
         self.nx, self.ng, self.on_iterate = nx, ng, on_iterate
         self.construct("ipopt_iterations", {})
@@ -367,8 +381,7 @@ class _IterationRecorder(ca.Callback):
 
     def eval(self, arg):
         g = np.array(arg[ca.nlpsol_out().index("g")]).ravel() if self.ng else np.zeros(0)
-        self.on_iterate(np.array(arg[0]).ravel(), g)
-        return [0]
+        return [1 if self.on_iterate(np.array(arg[0]).ravel(), g) else 0]
 
 
 class _CostCallback(ca.Callback):
@@ -411,7 +424,7 @@ class _CostCallback(ca.Callback):
 
 
 def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
-                obj_change_rtol: float = 1e-3,
+                obj_change_rtol: float = 1e-3, cost_rtol: float = 1e-3, window: int = 10,
                 hard_collisions: bool = False, callback: IterationCallback | None = None,
                 x0: np.ndarray | None = None, print_level: int = 0,
                 trust_box: tuple[float, float] = (0.5, 1.5), hard_map: bool = False,
@@ -423,13 +436,18 @@ def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
     of its nearest map grasp. The SSV penalties make the cost stiff, so L-BFGS rarely meets a tight
     dual-infeasibility ``tol``; IPOPT's "acceptable" exit is therefore set to
     fire when the objective changes by less than ``obj_change_rtol``
-    (relative) for 10 iterations, and reports Solved_To_Acceptable_Level. A
-    30-pair L-BFGS memory was the most robust on the reference problems.
+    (relative) for 10 iterations, and reports Solved_To_Acceptable_Level.
+    L-BFGS on these costs also creeps: it can gain a fraction of a percent per
+    iteration for a hundred iterations. So IPOPT also stops on RPROP's rule (the best
+    feasible cost improved less than ``cost_rtol`` over ``window`` iterations) and
+    returns that best iterate. A 30-pair L-BFGS memory was the most robust on the reference problems.
     ``trust_box`` bounds the attractors to ±(metres, radians) around the
     initial ones: far outside, the controller leaves its workspace and the
     cost is not informative. ``options`` are passed to nlpsol as they are.
     """
     require(is_integer(max_iter) and max_iter >= 1, f"max_iter must be an integer ≥ 1; got {max_iter!r}")
+    require(is_number(cost_rtol) and cost_rtol > 0, f"cost_rtol must be a positive number; got {cost_rtol!r}")
+    require(is_integer(window) and window >= 1, f"window must be an integer ≥ 1; got {window!r}")
     t0 = time.perf_counter()
     shape = graph.x0.shape
     x_sym = ca.MX.sym("x", int(np.prod(shape)))
@@ -451,16 +469,22 @@ def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
     iterates: list[np.ndarray] = []
 
     violations: list[float] = []
+    feasible_costs: list[float] = []
+    stall = [False]
 
-    def on_iterate(x_vec: np.ndarray, g: np.ndarray) -> None:
+    def on_iterate(x_vec: np.ndarray, g: np.ndarray) -> bool:
         x_mat = x_vec.reshape(shape, order="F")
         violations.append(float(np.max(-g, initial=0.0)))  # every g must be ≥ 0
         values = graph.term_values(x_mat)
         iterates.append(x_mat)
         history.append({**values.values, "total": values.total})
         hand_history.append(np.array(graph.final_hand(x_mat)).ravel().tolist())
+        counts = violations[-1] <= FEASIBLE_VIOLATION and np.isfinite(values.total)
+        feasible_costs.append(values.total if counts else np.inf)
         if callback:
             callback(len(history), values.total, values.values)
+        stall[0] = stalled(feasible_costs, window, cost_rtol)
+        return stall[0]
 
     recorder = _IterationRecorder(x_sym.numel(), ng, on_iterate)
     opts = {"ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": max_iter,
@@ -483,18 +507,18 @@ def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
         raise KeyboardInterrupt
     stats = solver.stats()
     status = stats.get("return_status", "unknown")
-    converged = bool(stats.get("success", False))
+    converged = bool(stats.get("success", False)) or stall[0]
     # The cheapest iterate that meets the hard constraints comes first, then the other
     # feasible ones by cost, then the infeasible ones, least infeasible first; IPOPT's
     # own answer leads when it converged.
-    feasible = np.array(violations) <= 1e-4  # IPOPT's default constr_viol_tol
+    feasible = np.array(violations) <= FEASIBLE_VIOLATION
     order = sorted(range(len(iterates)), key=lambda k: (not feasible[k], history[k]["total"]
                                                         if feasible[k] else violations[k]))
     candidates = [(k + 1, history[k]["total"], iterates[k]) for k in order]
-    if converged or not candidates:
+    if (converged and not stall[0]) or not candidates:
         x_sol = np.array(sol["x"]).reshape(shape, order="F")
         candidates.insert(0, (int(stats.get("iter_count", len(history))), float(sol["f"]), x_sol))
-    reason = f"IPOPT: {status}"
+    reason = f"IPOPT: {_stall_reason(cost_rtol, window) if stall[0] else status}"
     return _finish(graph, "ipopt", candidates, history, converged, reason,
                    int(stats.get("iter_count", len(history))), time.perf_counter() - t0,
                    {"return_status": status}, hand_history)

@@ -95,9 +95,11 @@ def test_talos_capsules_cover_its_gripper_and_enclose_every_vertex():
     robot = load_robot("talos")
     segments = segment_points(robot)
     capsules = fit_robot_capsules(robot)
-    for capsule in capsules:
-        frame, points = segments[capsule.name]
-        assert outside(points, capsule.a, capsule.b, capsule.radius).max() <= 1e-9, capsule.name
+    for name, (frame, points) in segments.items():  # each vertex inside one of its capsules
+        pieces = [c for c in capsules if c.name == name or c.name.rsplit("_", 1)[0] == name]
+        assert len(pieces) == robot.capsule_pieces(name) and {c.frame for c in pieces} == {frame}
+        gap = np.min([outside(points, c.a, c.b, c.radius) for c in pieces], axis=0)
+        assert gap.max() <= 1e-9, name
     covered = {link for links in robot.capsule_segments().values() for link in links}
     geom = pin.buildGeomFromUrdf(robot.full_model, str(robot.urdf_path), pin.COLLISION,
                                  package_dirs=robot.package_dirs)
@@ -107,17 +109,19 @@ def test_talos_capsules_cover_its_gripper_and_enclose_every_vertex():
     assert hand <= covered  # every gripper link with collision geometry is in a capsule
     roles = robot.segment_roles({c.name: c.frame for c in capsules})
     assert {n for n, r in roles.items() if r == "hand"} == {
-        "right_gripper", "right_double_finger", "right_single_finger", "right_wrist"}
+        "right_gripper", "right_double_finger_0", "right_double_finger_1", "right_double_finger_2",
+        "right_single_finger_0", "right_single_finger_1", "right_wrist"}
     assert roles["right_forearm"] == "arm" and roles["left_forearm"] == "other_arm"
     assert roles["torso"] == "body"
 
 
+@pytest.mark.parametrize("solver", ["rprop", "ipopt"])
 @pytest.mark.parametrize("hand, y", [("right", -0.2), ("left", 0.2)])
-def test_talos_grasps_the_stick_on_a_table_and_passes_check(capsys, tmp_path, hand, y):
+def test_talos_grasps_the_stick_on_a_table_and_passes_check(capsys, tmp_path, hand, y, solver):
     from casadi_reachgrasp.cli import main
 
     csv = tmp_path / "talos.csv"
-    code = main(["solve", "cylinder_table", "--set", "robot=talos", "--set", f"hand={hand}",
+    code = main(["solve", "cylinder_table", "--solver", solver, "--set", "robot=talos", "--set", f"hand={hand}",
                  "--set", "stick_x=0.45", "--set", f"stick_y={y}", "--set", "stick_z=0.85",
                  "--csv", str(csv), "--check", "--quiet"])
     out = capsys.readouterr().out
