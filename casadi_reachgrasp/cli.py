@@ -1,12 +1,12 @@
 """The ``reachgrasp`` command line.
 
     reachgrasp solve [PROBLEM] [--solver rprop|ipopt] [--csv PATH] [--plot PATH]
-                     [--max-iter N] [--set KEY=VALUE ...] [--compile] [--check]
+                     [--max-iter N] [--set KEY=VALUE ...] [--[no-]compile] [--check]
                      [--hard-collisions] [--hard-map] [--quiet]
     reachgrasp learn-map OBJECT [--method rrt|grid] [--budget N] [--step M]
                      [--workers N] [--seed S] [--out PATH]
     reachgrasp check TRAJ.csv
-    reachgrasp reproduce [--out DIR] [--solver rprop|ipopt ...] [--csv-dir DIR] [--compile]
+    reachgrasp reproduce [--out DIR] [--solver rprop|ipopt ...] [--csv-dir DIR] [--[no-]compile]
     reachgrasp map-info PATH
     reachgrasp plot-map PATH --out PNG
 
@@ -92,6 +92,31 @@ def posture_path(plot: str | os.PathLike) -> Path:
     return Path(plot).with_name(Path(plot).stem + "_posture.png")
 
 
+COMPILE_HELP = ("compile the controller step and its adjoint to C (the default when a C compiler "
+                "is found and $REACHGRASP_COMPILE is not 0): about 40 s once per robot, hand and "
+                "scene structure, then cached; a new placement compiles nothing. --no-compile "
+                "runs on CasADi's virtual machine, several times slower")
+
+
+def want_compile(flag: bool | None) -> bool:
+    """--compile / --no-compile as given; unset: compile when a C compiler is found,
+    unless $REACHGRASP_COMPILE is 0."""
+    from .codegen import compiler
+
+    if flag is not None:
+        return flag
+    return os.environ.get("REACHGRASP_COMPILE", "1").strip() not in ("0", "no", "false") \
+        and compiler() is not None
+
+
+def compiled_note(graph) -> str:
+    if not graph.compiled:
+        return "running on CasADi's virtual machine"
+    if graph.compile_s > 1.0:
+        return f"compiled to C ({graph.compile_s:.1f} s of it)"
+    return "compiled C loaded from the cache"
+
+
 def cmd_solve(args: argparse.Namespace) -> int:
     from .export import write_solution
     from .solvers import SOLVERS, solve
@@ -110,9 +135,8 @@ def cmd_solve(args: argparse.Namespace) -> int:
     log(f"problem {problem.name}: robot {problem.robot.name}, T={problem.attractor_config.steps}, "
         f"K={problem.attractor_config.attractors}, solver {args.solver}")
     t = time.perf_counter()
-    graph = problem.build(compile=args.compile, verbose=not args.quiet)
-    log(f"built the CasADi graph in {time.perf_counter() - t:.2f} s"
-        + (f" (compiled in {graph.compile_s:.1f} s)" if args.compile else ""))
+    graph = problem.build(compile=want_compile(args.compile), verbose=not args.quiet)
+    log(f"built the CasADi graph in {time.perf_counter() - t:.2f} s, " + compiled_note(graph))
     if graph.seed_costs:
         best = min(graph.seed_costs, key=graph.seed_costs.get)
         log(f"scored straight reaches to {len(graph.seed_costs)} map grasps; starting from "
@@ -262,8 +286,9 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
                                   "choose another with --out / --csv-dir") from err
         check_writable(Path(folder) / "RESULTS.md")
     command = "reachgrasp reproduce" + "".join(f" --solver {s}" for s in args.solver or [])
-    command += " --compile" * args.compile
-    checks, _ = reproduce(out, solvers=solvers, csv_dir=args.csv_dir, compile=args.compile,
+    compile_ = want_compile(args.compile)
+    command += "" if compile_ else " --no-compile"
+    checks, _ = reproduce(out, solvers=solvers, csv_dir=args.csv_dir, compile=compile_,
                           command=command)
     return EXIT_OK if all(ok for _, ok in checks) else EXIT_FAILED
 
@@ -294,8 +319,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="iteration cap of the solver, ≥ 1 (default: rprop 100, ipopt 200)")
     p.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override a problem parameter, e.g. --set stick_x=0.4 (repeatable)")
-    p.add_argument("--compile", action="store_true",
-                   help="compile the cost and gradient to C first (one-time cost, then cached)")
+    p.add_argument("--compile", action=argparse.BooleanOptionalAction, default=None,
+                   help=COMPILE_HELP)
     p.add_argument("--hard-collisions", action="store_true",
                    help="with ipopt: every SSV distance >= 0 as a hard constraint")
     p.add_argument("--hard-map", action="store_true",
@@ -350,8 +375,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--solver", action="append", metavar="NAME",
                    help="rprop and/or ipopt (repeatable; default both). The figures use the first")
     p.add_argument("--csv-dir", metavar="DIR", help="keep the trajectories (CSV + sidecar) here")
-    p.add_argument("--compile", action="store_true",
-                   help="compile the cost graphs to C first (slow the first time; cached)")
+    p.add_argument("--compile", action=argparse.BooleanOptionalAction, default=None,
+                   help=COMPILE_HELP)
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("map-info", help="summarise a task map file", parents=[common])

@@ -13,6 +13,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import casadi as ca
@@ -40,33 +41,62 @@ def compiler() -> str | None:
     return None
 
 
-def compile_function(fn: ca.Function, *, flags: tuple[str, ...] = DEFAULT_FLAGS,
-                     verbose: bool = False) -> ca.Function:
-    """Return ``fn`` compiled to C and loaded with ``casadi.external``.
+def library_path(fn: ca.Function, flags: tuple[str, ...] = DEFAULT_FLAGS) -> Path:
+    """Where ``fn``'s compiled library is cached: keyed by its serialisation (so by its
+    structure and every constant in it), the flags and the CasADi version."""
+    key = hashlib.sha256((fn.serialize() + " ".join(flags) + ca.__version__).encode()).hexdigest()[:20]
+    return cache_dir() / f"{fn.name()}_{key}.so"
 
-    Raises ReachGraspError when there is no C compiler; callers that can run
-    uncompiled catch it and fall back to ``fn`` itself.
+
+def compile_functions(fns: list[ca.Function], *, flags: tuple[str, ...] = DEFAULT_FLAGS,
+                      verbose: bool = False) -> list[ca.Function]:
+    """Each of ``fns`` compiled to C and loaded with ``casadi.external``; the ones not
+    cached yet are compiled at the same time, one compiler process each.
+
+    Raises ReachGraspError when there is no C compiler or a compile fails; callers
+    that can run uncompiled catch it and fall back to the functions themselves.
     """
     cc = compiler()
     if cc is None:
-        raise ReachGraspError("no C compiler found (set $CC); run with compile=False")
-    key = hashlib.sha256((fn.serialize() + " ".join(flags) + ca.__version__).encode()).hexdigest()[:20]
-    directory = cache_dir()
-    lib = directory / f"{fn.name()}_{key}.so"
-    if not lib.is_file():
+        raise ReachGraspError("no C compiler found (set $CC); run uncompiled (--no-compile)")
+    libs = [library_path(fn, flags) for fn in fns]
+    todo = [(fn, lib) for fn, lib in zip(fns, libs) if not lib.is_file()]
+    if todo:
+        directory = cache_dir()
         directory.mkdir(parents=True, exist_ok=True)
+        t = time.perf_counter()
+        if verbose:
+            what = ", ".join(f"{fn.name()} ({fn.n_instructions()} instructions)" for fn, _ in todo)
+            print(f"compiling {what} to C with {' '.join(flags)}: once for this structure, cached in "
+                  f"{directory} ...", file=sys.stderr, flush=True)
         with tempfile.TemporaryDirectory(dir=directory) as tmp:
-            c_file = f"{fn.name()}.c"
-            gen = ca.CodeGenerator(c_file)
-            gen.add(fn)
-            gen.generate(tmp + os.sep)
-            tmp_lib = Path(tmp, lib.name)
-            cmd = [cc, *flags, "-fPIC", "-shared", str(Path(tmp, c_file)), "-o", str(tmp_lib), "-lm"]
-            if verbose:
-                print(f"compiling {fn.name()} ({fn.n_instructions()} instructions) ...",
-                      file=sys.stderr, flush=True)
-            done = subprocess.run(cmd, capture_output=True, text=True)
-            if done.returncode != 0:
-                raise ReachGraspError(f"compiling {fn.name()} failed:\n{done.stderr[-2000:]}")
-            os.replace(tmp_lib, lib)  # atomic: a concurrent run sees all of it or nothing
-    return ca.external(fn.name(), str(lib))
+            running = []
+            for fn, lib in todo:
+                c_file = f"{fn.name()}.c"
+                gen = ca.CodeGenerator(c_file)
+                gen.add(fn)
+                gen.generate(tmp + os.sep)
+                tmp_lib = Path(tmp, lib.name)
+                cmd = [cc, *flags, "-fPIC", "-shared", str(Path(tmp, c_file)), "-o", str(tmp_lib), "-lm"]
+                running.append((fn, lib, tmp_lib, subprocess.Popen(
+                    cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)))
+            try:
+                for fn, lib, tmp_lib, proc in running:
+                    _, err = proc.communicate()
+                    if proc.returncode != 0:
+                        raise ReachGraspError(f"compiling {fn.name()} failed:\n{err[-2000:]}")
+                    os.replace(tmp_lib, lib)  # atomic: a concurrent run sees all of it or nothing
+            finally:
+                for *_, proc in running:
+                    if proc.poll() is None:  # an error or Ctrl-C: no compiler left behind
+                        proc.kill()
+                        proc.wait()
+        if verbose:
+            print(f"compiled in {time.perf_counter() - t:.1f} s", file=sys.stderr, flush=True)
+    return [ca.external(fn.name(), str(lib)) for fn, lib in zip(fns, libs)]
+
+
+def compile_function(fn: ca.Function, *, flags: tuple[str, ...] = DEFAULT_FLAGS,
+                     verbose: bool = False) -> ca.Function:
+    """``fn`` compiled to C (:func:`compile_functions`)."""
+    return compile_functions([fn], flags=flags, verbose=verbose)[0]

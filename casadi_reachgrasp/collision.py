@@ -23,7 +23,8 @@ import pinocchio as pin
 from .exceptions import ProblemError, ReachGraspError
 from .kinematics import KinematicTree
 from .robot import Robot
-from .ssv import Capsule, Rss, Sphere, capsule_distance, proximity_penalty, segment_segment_distance
+from .ssv import (SSV_SIZES, Capsule, Rss, Sphere, capsule_distance, proximity_penalty,
+                  segment_segment_distance, ssv_values, symbolic_ssv)
 
 
 @dataclass(frozen=True)
@@ -193,11 +194,37 @@ class CollisionPair:
     margin_m: float
 
 
+def _pair_function(kind: str) -> ca.Function:
+    """``pair_<kind>: (a, b, r, other, margin) -> (d, penalty)`` for a robot capsule
+    (a–b, radius r) against one SSV of ``kind``: another robot capsule ("self",
+    other = (a, b, r)) or a scene Capsule, Rss or Sphere (other = its
+    :func:`ssv.ssv_values`)."""
+    a, b, r, margin = ca.SX.sym("a", 3), ca.SX.sym("b", 3), ca.SX.sym("r"), ca.SX.sym("margin")
+    if kind == "self":
+        other = ca.SX.sym("other", 7)
+        d = segment_segment_distance(a, b, other[0:3], other[3:6]) - r - other[6]
+    else:
+        cls = {"Capsule": Capsule, "Rss": Rss, "Sphere": Sphere}[kind]
+        other = ca.SX.sym("other", SSV_SIZES[cls])
+        d = capsule_distance(a, b, r, symbolic_ssv(cls, other))
+    return ca.Function(f"pair_{kind}", [a, b, r, other, margin], [d, proximity_penalty(d, margin)],
+                       ["a", "b", "r", "other", "margin"], ["d", "penalty"], {"cse": True})
+
+
 class CollisionModel:
     """Signed SSV distances of the robot against the scene and itself, in CasADi.
 
-    ``distances``: ``q -> d`` (one entry per pair, [m]); ``penalty``: ``q ->``
-    Σ_pairs penalty(d). Capsule endpoints follow the kinematic tree.
+    ``distances``: ``(q, env) -> d`` (one entry per pair, [m]); ``penalty``:
+    ``(q, env) ->`` Σ_pairs penalty(d). ``env`` is the scene's SSVs as one vector
+    (:func:`ssv.ssv_values`, in the scene's order; :attr:`env_values` is this
+    scene's), so the functions depend on which kinds of SSV the scene has and which
+    pairs are checked, not on where the objects are.
+
+    The pairs are slots of a few small functions, one per kind of pair (robot
+    capsule against a robot capsule, a scene capsule, rectangle or sphere), each
+    mapped over its pairs; the capsule endpoints follow the kinematic tree in one
+    function of q. Compiled, that is a handful of small C functions rather than
+    one that inlines every pair, and the same for any placement.
     """
 
     def __init__(self, tree: KinematicTree, capsules: list[LinkCapsule],
@@ -206,32 +233,59 @@ class CollisionModel:
         self.scene_ssvs = scene_ssvs
         self.pairs = pairs
         q = tree.q
-        world = {}
+        ends = []
         for c in capsules:
             p, R = tree.frame_pose_expr(c.frame)
-            world[c.name] = (p + R @ ca.DM(c.a), p + R @ ca.DM(c.b), c.radius)
-        self.world_capsules = ca.Function(
-            "capsules_world", [q], [ca.horzcat(*[ca.horzcat(a, b) for a, b, _ in world.values()])],
-            ["q"], ["endpoints"])
-        d = []
-        for pair in pairs:
-            if pair.robot_capsule not in world:
+            ends += [p + R @ ca.DM(c.a), p + R @ ca.DM(c.b)]
+        self.world_capsules = ca.Function("capsules_world", [q], [ca.horzcat(*ends)],
+                                          ["q"], ["endpoints"], {"cse": True})
+        values = [ssv_values(s) for s in scene_ssvs.values()]
+        self.env_values = np.concatenate(values) if values else np.zeros(0)
+        offsets = np.cumsum([0] + [v.size for v in values])
+        scene_index = {name: i for i, name in enumerate(scene_ssvs)}
+        index = {name: i for i, name in enumerate(self.capsules)}
+
+        groups: dict[str, list[int]] = {}
+        for k, pair in enumerate(pairs):
+            if pair.robot_capsule not in index:
                 raise ProblemError(f'collision pair names robot capsule "{pair.robot_capsule}"; '
-                                   f"capsules are: {sorted(world)}")
-            a, b, r = world[pair.robot_capsule]
-            if pair.other in world:  # self-collision
-                a2, b2, r2 = world[pair.other]
-                d.append(segment_segment_distance(a, b, a2, b2) - r - r2)
+                                   f"capsules are: {sorted(index)}")
+            if pair.other in index:
+                kind = "self"
             elif pair.other in scene_ssvs:
-                d.append(capsule_distance(a, b, r, scene_ssvs[pair.other]))
+                kind = type(scene_ssvs[pair.other]).__name__
             else:
                 raise ProblemError(f'collision pair names "{pair.other}"; valid names are: '
-                                   f"{sorted(world) + sorted(scene_ssvs)}")
-        d = ca.vertcat(*d) if d else ca.SX.zeros(0, 1)
-        self.distances = ca.Function("ssv_distances", [q], [d], ["q"], ["d"])
-        margins = [p.margin_m for p in pairs]
-        pen = sum((proximity_penalty(d[i], m) for i, m in enumerate(margins)), ca.SX(0))
-        self.penalty = ca.Function("collision_penalty", [q], [pen], ["q"], ["penalty"])
+                                   f"{sorted(index) + sorted(scene_ssvs)}")
+            groups.setdefault(kind, []).append(k)
+
+        q_m, env = ca.MX.sym("q", q.numel()), ca.MX.sym("env", self.env_values.size)
+        E = self.world_capsules(q_m)
+        radius = {name: c.radius for name, c in self.capsules.items()}
+        d_parts, pen_parts, order = [], [], []
+        for kind, members in sorted(groups.items()):
+            ps = [pairs[k] for k in members]
+            ia = [2 * index[p.robot_capsule] for p in ps]
+            A, B = E[:, ia], E[:, [i + 1 for i in ia]]
+            r = ca.DM([[radius[p.robot_capsule] for p in ps]])
+            margin = ca.DM([[p.margin_m for p in ps]])
+            if kind == "self":
+                ja = [2 * index[p.other] for p in ps]
+                other = ca.vertcat(E[:, ja], E[:, [j + 1 for j in ja]], ca.DM([[radius[p.other] for p in ps]]))
+            else:
+                other = ca.horzcat(*[env[int(offsets[scene_index[p.other]]):
+                                         int(offsets[scene_index[p.other] + 1])] for p in ps])
+            d, pen = _pair_function(kind).map(len(ps))(A, B, r, other, margin)
+            d_parts.append(d.T)
+            pen_parts.append(ca.sum2(pen))
+            order += members
+        if order:
+            d_all = ca.vertcat(*d_parts)[[order.index(k) for k in range(len(pairs))]]
+            pen_all = sum(pen_parts[1:], pen_parts[0])
+        else:
+            d_all, pen_all = ca.MX.zeros(0, 1), ca.MX(0)
+        self.distances = ca.Function("ssv_distances", [q_m, env], [d_all], ["q", "env"], ["d"])
+        self.penalty = ca.Function("collision_penalty", [q_m, env], [pen_all], ["q", "env"], ["penalty"])
 
     def pair_names(self) -> list[str]:
         return [f"{p.robot_capsule}-{p.other}" for p in self.pairs]

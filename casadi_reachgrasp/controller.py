@@ -82,11 +82,13 @@ class WholeBodyController:
 
     def __init__(self, tree: KinematicTree, config: ControllerConfig | None = None,
                  avoidance: ca.Function | None = None) -> None:
-        """``avoidance``: a potential P(q) (e.g. the SSV collision penalty); with
-        ``config.avoidance_gain`` β > 0 the null-space term descends H + β P."""
+        """``avoidance``: a potential P(q, env) (the SSV collision penalty, ``env`` the
+        scene's SSV vector); with ``config.avoidance_gain`` β > 0 the null-space term
+        descends H + β P."""
         self.tree = tree
         self.config = config = config or ControllerConfig()
         self.avoidance = avoidance
+        self.env_dim = avoidance.size1_in(1) if avoidance is not None else 0
         robot = tree.robot
         if not config.com_axes or set(config.com_axes) - {"x", "y", "z"}:
             raise ValueError(f'com_axes must be made of "x", "y", "z"; got "{config.com_axes}"')
@@ -143,12 +145,32 @@ class WholeBodyController:
         return ca.vertcat(q[:6], ca.fmin(ca.fmax(q[6:], ca.DM(robot.lower[6:])), ca.DM(robot.upper[6:])))
 
     def step_function(self) -> ca.Function:
-        """``controller_step: (q_t, x_next, held) -> q_{t+1}`` as an SX Function."""
+        """``controller_step: (q_t, x_next, held, env) -> q_{t+1}``.
+
+        The resolved-rate step is one SX function of the avoidance gradient; with an
+        avoidance potential, the step is a thin MX function that feeds it β ∇P(q, env),
+        so that P's pairs stay small functions of their own (see CollisionModel).
+        """
+        core = self._core_step()
+        n = self.tree.robot.nq
+        q, x_next = ca.MX.sym("q", n), ca.MX.sym("x_next", self.TASK_DIM)
+        held, env = ca.MX.sym("held", self.held_dim), ca.MX.sym("env", self.env_dim)
+        if self.avoidance is not None and self.config.avoidance_gain > 0:
+            grad = self.config.avoidance_gain * ca.gradient(self.avoidance(q, env), q)
+        else:
+            grad = ca.MX.zeros(n)
+        return ca.Function("controller_step", [q, x_next, held, env], [core(q, x_next, held, grad)],
+                           ["q", "x_next", "held", "env"], ["q_next"])
+
+    def _core_step(self) -> ca.Function:
+        """``controller_core: (q_t, x_next, held, g) -> q_{t+1}``, g the gradient of the
+        extra null-space potential (the collision avoidance), as an SX Function."""
         tree, cfg = self.tree, self.config
         robot = tree.robot
         q = tree.q
         x_next = ca.SX.sym("x_next", self.TASK_DIM)
         held = ca.SX.sym("held", self.held_dim)
+        grad_avoidance = ca.SX.sym("grad_avoidance", robot.nq)
 
         # Driven task: error and Jacobian. The azimuth and roll errors are wrapped to (−π, π].
         x_now = self.hand_task(q)
@@ -178,10 +200,7 @@ class WholeBodyController:
             to_limit = ca.fmin(q[6:] - lo, hi - q[6:])
             stiffen = ca.fmax(ca.fmin(to_limit / cfg.limit_margin, 1.0), cfg.limit_floor)
             w_inv = w_inv * ca.vertcat(ca.DM.ones(6), stiffen)
-        potential = self._H(q)
-        if self.avoidance is not None and cfg.avoidance_gain > 0:
-            potential += cfg.avoidance_gain * self.avoidance(q)
-        grad_potential = ca.gradient(potential, q)
+        grad_potential = ca.gradient(self._H(q), q) + grad_avoidance
         damping = cfg.damping * ca.DM.eye(J.size1())
         if cfg.error_damping > 0:
             # Only the hand rows get the error-dependent damping: the feet and the centre
@@ -222,5 +241,5 @@ class WholeBodyController:
             held_error = ca.Function("held_error", [q, held], [ca.vertcat(*errors[1:])])
             rhs = ca.vertcat(ca.DM.zeros(self.TASK_DIM), held_error(q_next, held))
             q_next = self._within_limits(q_next + correct(rhs))
-        return ca.Function(
-            "controller_step", [q, x_next, held], [q_next], ["q", "x_next", "held"], ["q_next"])
+        return ca.Function("controller_core", [q, x_next, held, grad_avoidance], [q_next],
+                           ["q", "x_next", "held", "grad_avoidance"], ["q_next"], {"cse": True})

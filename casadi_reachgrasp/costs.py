@@ -31,6 +31,20 @@ class BuildContext:
     hand_axis: ca.Function  # q -> grasp axis (unit vector, world)
     hand_embedding: ca.Function | None = None  # q -> (p, √w_a a), for a task map
     map_target: ca.MX | None = None  # the nearest map grasp, a parameter of the graph
+    env: ca.MX | None = None  # the scene's SSVs as one vector, an input of the step
+    # Numbers of one problem that a term's expression uses (a target pose): inputs
+    # of the graph, not constants, so that a compiled graph serves any problem of
+    # the same structure. name -> (symbol, value).
+    parameters: dict[str, tuple[ca.MX, np.ndarray]] = field(default_factory=dict)
+
+    def parameter(self, name: str, value) -> ca.MX:
+        """A graph input called ``name`` that takes ``value`` in this problem."""
+        value = np.atleast_1d(np.asarray(value, dtype=float)).ravel()
+        if name in self.parameters:
+            raise ProblemError(f'two cost terms ask for a parameter named "{name}"')
+        symbol = ca.MX.sym(name, value.size)
+        self.parameters[name] = (symbol, value)
+        return symbol
 
 
 @dataclass
@@ -40,7 +54,7 @@ class CostTerm:
     weight: float = 1.0
     name: str = ""
 
-    def stage(self, ctx: BuildContext, q: ca.SX) -> ca.SX | None:
+    def stage(self, ctx: BuildContext, q: ca.MX) -> ca.MX | None:
         """g(q_t) for a stage term; None for a trajectory term."""
         return None
 
@@ -109,7 +123,7 @@ class Collision(CostTerm):
         if ctx.collision is None or not ctx.collision.pairs:
             raise ProblemError("the collision term needs collision pairs; add scene objects "
                                "or remove the term")
-        return ctx.collision.penalty(q)
+        return ctx.collision.penalty(q, ctx.env)
 
 
 @dataclass
@@ -161,14 +175,19 @@ class ExactTarget(CostTerm):
         if np.shape(self.position) != (3,) or not np.isfinite(self.position).all():
             raise ProblemError(f"target position must be a finite 3-vector; got {self.position}")
 
-    def offsets(self, ctx: BuildContext, q_T) -> tuple:
-        """(position offset [m], axis offset) of the final hand pose."""
+    def offsets(self, ctx: BuildContext, q_T, position=None, axis=None) -> tuple:
+        """(position offset [m], axis offset) of the final hand pose from ``position``
+        and ``axis`` (the term's own by default)."""
+        position = ca.DM(self.position) if position is None else position
+        axis = ca.DM(self.axis) if axis is None else axis
         p = ctx.tree.position_task(ctx.tree.robot.hand_frame)(q_T)
-        return p - ca.DM(self.position), ctx.hand_axis(q_T) - ca.DM(self.axis)
+        return p - position, ctx.hand_axis(q_T) - axis
 
     def trajectory(self, ctx, Q, X):
-        dp, da = self.offsets(ctx, Q[:, -1])
-        return ca.sumsqr(dp) + self.axis_weight * ca.sumsqr(da)
+        position = ctx.parameter(f"{self.name}_position", self.position)
+        axis = ctx.parameter(f"{self.name}_axis", self.axis)
+        dp, da = self.offsets(ctx, Q[:, -1], position, axis)
+        return ca.sumsqr(dp) + ctx.parameter(f"{self.name}_axis_weight", self.axis_weight) * ca.sumsqr(da)
 
 
 @dataclass

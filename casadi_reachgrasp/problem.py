@@ -20,6 +20,7 @@ Example::
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import casadi as ca
@@ -218,9 +219,14 @@ class ReachGraph:
             term = collision_terms[0] if collision_terms else Collision()
             self.collision = self._collision_model(term.margin_m, term.hand_margin_m)
         self.start_allowance_m = self._check_start_posture()
-        avoidance = self.collision.penalty if self.collision and self.collision.pairs else None
+        has_pairs = self.collision is not None and bool(self.collision.pairs)
+        avoidance = self.collision.penalty if has_pairs else None
         self.controller = controller = WholeBodyController(tree, problem.controller_config, avoidance)
-        ctx = BuildContext(tree, controller, self.collision, problem.dt, hand_axis)
+        # The scene enters the graph as one input vector (empty without pairs). Stage
+        # terms are MX expressions of q, so the collision pairs stay small functions.
+        self.env_values = self.collision.env_values if has_pairs else np.zeros(0)
+        env = ca.MX.sym("env", self.env_values.size)
+        ctx = BuildContext(tree, controller, self.collision, problem.dt, hand_axis, env=env)
         self.context = ctx
         self.placed_map = self.map_term = None
         map_terms = [t for t in problem.costs.terms if isinstance(t, MapTarget)]
@@ -241,12 +247,18 @@ class ReachGraph:
             ctx.map_target = ca.MX.sym("map_target", self.placed_map.dim)
 
         terms = problem.costs.terms
-        stage_exprs = [(i, t.stage(ctx, q)) for i, t in enumerate(terms)]
+        q_m = ca.MX.sym("q", robot.nq)
+        stage_exprs = [(i, t.stage(ctx, q_m)) for i, t in enumerate(terms)]
         stage_exprs = [(i, e) for i, e in stage_exprs if e is not None]
-        stage = ca.Function("stage_terms", [q], [ca.vertcat(*[e for _, e in stage_exprs])
-                                                 if stage_exprs else ca.SX.zeros(0, 1)],
-                            ["q"], ["terms"])
-        self.rollout = Rollout(controller, problem.attractor_config, stage=stage)
+        stage = ca.Function("stage_terms", [q_m, env], [ca.vertcat(*[e for _, e in stage_exprs])
+                                                        if stage_exprs else ca.MX.zeros(0, 1)],
+                            ["q", "env"], ["terms"])
+        self.build_s = 0.0
+        self.compile_s = 0.0
+        self.compiled = False
+        compile_with = self._compiler(verbose) if compile else None
+        self.rollout = Rollout(controller, problem.attractor_config, stage=stage,
+                               compile_with=compile_with)
 
         # Every term is a function of the rolled-out trajectories (Q, X, S).
         T, K = problem.attractor_config.steps, problem.attractor_config.attractors
@@ -263,40 +275,42 @@ class ReachGraph:
                     raise ProblemError(f'cost term "{t.name}" defines neither stage() nor trajectory()')
         self.term_names = [t.name for t in terms]
         self.weights = np.array([t.weight for t in terms])
+        W_s = ca.MX.sym("weights", len(terms))
         c_traj = ca.vertcat(*values)
         # The final hand pose: position, grasp axis and approach direction (world).
         R_hand = tree.frame_pose_expr(robot.hand_frame)[1]
         hand_pose = ca.Function("hand_pose", [q], [ca.vertcat(
             tree.position_task(robot.hand_frame)(q), hand_axis(q), R_hand @ ca.DM(robot.approach_axis))])
         hand_T = hand_pose(Q_s[:, -1])
-        params = [ctx.map_target] if ctx.map_target is not None else []
+        # Inputs, not constants: the weights, the terms' parameters (a target pose) and
+        # the map target, looked up between the forward and the backward pass.
+        self.parameter_values = [v for _, v in ctx.parameters.values()]
+        params = [W_s, *(sym for sym, _ in ctx.parameters.values())]
+        if ctx.map_target is not None:
+            params.append(ctx.map_target)
         trajectory_cost = ca.Function(
-            "trajectory_cost", [Q_s, X_s, S_s, *params],
-            [ca.dot(ca.DM(self.weights), c_traj), c_traj, hand_T],
+            "trajectory_cost", [Q_s, X_s, S_s, *params], [ca.dot(W_s, c_traj), c_traj, hand_T],
             ["Q", "X", "S"] + [p.name() for p in params], ["C", "c", "hand_T"])
 
-        # The three pieces that get compiled: the forward rollout, the trajectory's cost
-        # and the backward sweep. The map target, looked up in between, is a parameter.
+        # The forward rollout, the trajectory's cost and the backward sweep depend on the
+        # problem's structure alone; its numbers (q0, the scene, the weights, the
+        # targets) are bound to them in _wrap.
+        self._forward = self.rollout.function
+        self._trajectory_cost = compile_with([trajectory_cost])[0] if compile_with else trajectory_cost
+        self._adjoint = self.rollout.adjoint(trajectory_cost, "adjoint")
         A = ca.MX.sym("attractors", controller.TASK_DIM, K)
-        Q, X, S = self.rollout.function(ca.DM(problem.q0), A)
-        self._forward = ca.Function("forward", [A], [Q, X, S], ["attractors"], ["Q", "X", "S"])
-        self._trajectory_cost = trajectory_cost
-        self._adjoint = self.rollout.adjoint(problem.q0, trajectory_cost, "adjoint")
+        Q, X, _ = self._forward(ca.DM(problem.q0), A, ca.DM(self.env_values))
         self.final_hand = ca.Function("final_hand", [A], [hand_pose(Q[:, -1])],
                                       ["attractors"], ["hand_T"])
         self._wrap()
         hand = controller.hand_task.map(Q.size2())(Q)
         self.motion = ca.Function("motion", [A], [Q, X, hand], ["attractors"], ["Q", "X", "hand"])
-        if self.collision is not None and self.collision.pairs:
-            D = self.collision.distances.map(Q.size2())(Q)
+        if has_pairs:
+            D = self.collision.distances.map(Q.size2())(Q, ca.repmat(ca.DM(self.env_values), 1, Q.size2()))
         else:
             D = ca.MX.zeros(0, Q.size2())
         self.distances = ca.Function("ssv_distances_traj", [A], [D], ["attractors"], ["D"])
-        self.build_s = time.perf_counter() - t_start
-        self.compile_s = 0.0
-        self.compiled = False
-        if compile:
-            self._compile(verbose)
+        self.build_s = time.perf_counter() - t_start - self.compile_s
         t_seed = time.perf_counter()
         self.seed_costs: dict[int, float] = {}
         self.x0 = self.initial_guess()
@@ -349,7 +363,7 @@ class ReachGraph:
         if self.collision is None or not self.collision.pairs:
             return np.zeros(0)
         problem = self.problem
-        d0 = np.array(self.collision.distances(problem.q0)).ravel()
+        d0 = np.array(self.collision.distances(problem.q0, self.collision.env_values)).ravel()
         if d0.min() >= 0 or not problem.scene.objects:
             return np.minimum(d0, 0.0)
         meshes = MeshScene(problem.robot, list(problem.scene.objects.values()),
@@ -362,43 +376,58 @@ class ReachGraph:
         return np.minimum(d0, 0.0)
 
     def _wrap(self) -> None:
-        """cost, terms, cost_grad of the attractors alone: one forward rollout, then the
-        map target, if any (the nearest map grasp to the final hand pose, looked up by
-        the NearestGrasp Callback), then the cost and the backward sweep."""
-        A = ca.MX.sym("attractors", *self._forward.sparsity_in(0).shape)
-        Q, X, S = self._forward(A)
+        """cost, terms, cost_grad of the attractors alone: this problem's numbers bound
+        to the structural functions; one forward rollout, then the map target, if any
+        (the nearest map grasp to the final hand pose, looked up by the NearestGrasp
+        Callback), then the cost and the backward sweep."""
+        A = ca.MX.sym("attractors", *self._forward.sparsity_in(1).shape)
+        q0, env = ca.DM(self.problem.q0), ca.DM(self.env_values)
+        fixed = [ca.DM(self.weights), *(ca.DM(v) for v in self.parameter_values)]
+        Q, X, S = self._forward(q0, A, env)
         P = [ca.MX.sym(p.name(), p.sparsity()) for p in
              ([self.context.map_target] if self.placed_map is not None else [])]
         # With the map target as an input: the initial guess scores seeds with it.
-        self._cost_p = ca.Function("cost_p", [A, *P], [self._trajectory_cost(Q, X, S, *P)[0]])
+        self._cost_p = ca.Function("cost_p", [A, *P], [self._trajectory_cost(Q, X, S, *fixed, *P)[0]])
         params = []
         if self.placed_map is not None:
             self.nearest = NearestGrasp(self.placed_map)
             params = [self.nearest(self.context.hand_embedding(Q[:, -1]))]
-        C, c, _ = self._trajectory_cost(Q, X, S, *params)
+        C, c, _ = self._trajectory_cost(Q, X, S, *fixed, *params)
         self.cost = ca.Function("cost", [A], [C], ["attractors"], ["C"])
         self.terms = ca.Function("cost_terms", [A], [c], ["attractors"], ["c"])
         self.final_embedding = None
         if self.placed_map is not None:
             self.final_embedding = ca.Function("final_embedding", [A],
                                                [self.context.hand_embedding(Q[:, -1])])
-        self.cost_grad = ca.Function("cost_grad", [A], self._adjoint.call([A, Q, X, S, *params]),
+        self.cost_grad = ca.Function("cost_grad", [A],
+                                     self._adjoint.call([A, Q, X, S, q0, env, *fixed, *params]),
                                      ["attractors"], ["C", "dC_dx", "c", "hand_T"])
 
-    def _compile(self, verbose: bool) -> None:
-        from .codegen import compile_function
+    def _compiler(self, verbose: bool) -> Callable[[list[ca.Function]], list[ca.Function]] | None:
+        """Functions -> the same compiled to C (cached by their structure), timed in
+        ``compile_s``; without a compiler, or if a compile fails, they run uncompiled
+        and ``compiled`` is False."""
+        from .codegen import compile_functions, compiler
 
-        t = time.perf_counter()
-        try:
-            self._forward = compile_function(self._forward, verbose=verbose)
-            self._trajectory_cost = compile_function(self._trajectory_cost, verbose=verbose)
-            self._adjoint = compile_function(self._adjoint, verbose=verbose)
-            self.compiled = True
-        except ReachGraspError as err:
+        if compiler() is None:
             if verbose:
-                print(f"running uncompiled: {err}")
-        self._wrap()
-        self.compile_s = time.perf_counter() - t
+                print("no C compiler found: running uncompiled (set $CC to compile)")
+            return None
+        self.compiled = True
+
+        def compile_all(fns: list[ca.Function]) -> list[ca.Function]:
+            t = time.perf_counter()
+            try:
+                return compile_functions(fns, verbose=verbose)
+            except ReachGraspError as err:
+                if verbose:
+                    print(f"running uncompiled: {err}")
+                self.compiled = False
+                return fns
+            finally:
+                self.compile_s += time.perf_counter() - t
+
+        return compile_all
 
     def initial_guess(self) -> np.ndarray:
         """The initial attractors: a straight line to the goal point.

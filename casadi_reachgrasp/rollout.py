@@ -22,7 +22,7 @@ mapaccum tower as a whole costs about 6.6 (``benchmarks/rollout.py``).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import casadi as ca
@@ -65,10 +65,16 @@ class AttractorConfig:
 class Rollout:
     """The whole motion q_0..T, x_0..T as a function of the attractors.
 
-    ``function`` is ``rollout: (q0, attractors 5×K) -> (Q nq×(T+1), X 5×(T+1), S)``
+    ``function`` is ``rollout: (q0, attractors 5×K, env) -> (Q nq×(T+1), X 5×(T+1), S)``
     where S (n_stage × (T+1)) holds the stage terms of ``stage`` evaluated at
-    every q_t. ``stage`` is an SX Function ``q -> vector``; by default the
-    joint-limit cost H alone.
+    every q_t, and ``env`` is the scene's SSV vector (empty without a scene).
+    ``stage`` is an SX Function ``(q, env) -> vector``; by default the joint-limit
+    cost H alone. Nothing of a particular problem (start posture, scene) is a
+    constant of these functions, so they can be compiled once per structure.
+
+    ``compile_with`` (functions -> functions, e.g. :func:`codegen.compile_functions`)
+    is applied to the step and its adjoint step, the two SX functions the mapaccums
+    repeat; the rest is a thin MX layer around them.
     """
 
     def __init__(
@@ -76,112 +82,134 @@ class Rollout:
         controller: WholeBodyController,
         config: AttractorConfig | None = None,
         stage: ca.Function | None = None,
+        *,
+        compile_with: Callable[[list[ca.Function]], list[ca.Function]] | None = None,
     ) -> None:
         self.controller = controller
         self.config = config = config or AttractorConfig()
         self.weights = config.weights()
-        self.stage = stage if stage is not None else ca.Function(
-            "stage_terms", [controller.tree.q], [controller.joint_limit_cost(controller.tree.q)],
-            ["q"], ["terms"])
+        self.env_dim = controller.env_dim
+        if stage is None:
+            q, env = controller.tree.q, ca.SX.sym("env", self.env_dim)
+            stage = ca.Function("stage_terms", [q, env], [controller.joint_limit_cost(q)],
+                                ["q", "env"], ["terms"])
+        self.stage = stage
         self.step = self._step_function()
+        if compile_with is None:
+            # On the virtual machine one flat SX step (and its flat adjoint) runs about
+            # 2.5× faster than the MX composition of small functions that compiles fast.
+            self.step = self.step.expand("attractor_step", {"cse": True})
+        self.adjoint_step = self._adjoint_step()
+        if compile_with is not None:
+            self.step, self.adjoint_step = compile_with([self.step, self.adjoint_step])
         T, K, n = config.steps, config.attractors, controller.tree.robot.nq
         dim = controller.TASK_DIM
         self.steps = self.step.mapaccum("rollout_steps", T, [0, 1, 2], [0, 1, 2])
 
         q0 = ca.MX.sym("q0", n)
         attractors = ca.MX.sym("attractors", dim, K)
+        env = ca.MX.sym("env", self.env_dim)
         x0 = controller.hand_task(q0)
         held = controller.held_targets(q0)
         r = attractors @ ca.DM(self.weights.T)  # dim × T
-        Q, X, _, S = self.steps(q0, x0, x0, r, ca.repmat(held, 1, T))
-        S_T = self.stage(Q[:, -1])
+        Q, X, _, S = self.steps(q0, x0, x0, r, ca.repmat(held, 1, T), ca.repmat(env, 1, T))
+        S_T = self.stage(Q[:, -1], env)
         self.function = ca.Function(
-            "rollout", [q0, attractors],
+            "rollout", [q0, attractors, env],
             [ca.horzcat(q0, Q), ca.horzcat(x0, X), ca.horzcat(S, S_T)],
-            ["q0", "attractors"], ["Q", "X", "S"])
+            ["q0", "attractors", "env"], ["Q", "X", "S"])
 
-    def cost_gradient(self, q0: np.ndarray, cost: ca.Function, name: str = "cost_grad") -> ca.Function:
+    def cost_gradient(self, q0: np.ndarray, cost: ca.Function, name: str = "cost_grad",
+                      env: np.ndarray | None = None) -> ca.Function:
         """``name: (attractors, *params) -> (C, dC/dx*, *extras)`` by an explicit adjoint sweep:
-        the forward rollout, then :meth:`adjoint` on its trajectory.
+        the forward rollout, then :meth:`adjoint` on its trajectory, at start posture
+        ``q0`` and scene ``env`` (constants here).
 
         ``cost`` maps the rollout's ``(Q, X, S, *params)`` to ``(C, *extras)``;
         C must be scalar. Parameters (e.g. the task-map target) are inputs the
-        gradient treats as constants. The initial posture ``q0`` is a constant.
+        gradient treats as constants.
         """
+        env = ca.DM(np.zeros(self.env_dim) if env is None else env)
         A = ca.MX.sym("attractors", self.controller.TASK_DIM, self.config.attractors)
         params = [ca.MX.sym(cost.name_in(i), cost.sparsity_in(i)) for i in range(3, cost.n_in())]
-        adjoint = self.adjoint(q0, cost)
-        outputs = adjoint.call([A, *self.function(ca.DM(q0), A), *params])
+        adjoint = self.adjoint(cost)
+        outputs = adjoint.call([A, *self.function(ca.DM(q0), A, env), ca.DM(q0), env, *params])
         return ca.Function(name, [A, *params], outputs, ["attractors"] + [p.name() for p in params],
                            [adjoint.name_out(i) for i in range(adjoint.n_out())])
 
-    def adjoint(self, q0: np.ndarray, cost: ca.Function, name: str = "rollout_adjoint") -> ca.Function:
-        """``name: (attractors, Q, X, S, *params) -> (C, dC/dx*, *extras)``: the cost of a
-        rolled-out trajectory (Q, X, S from :attr:`function` at ``q0``) and its gradient
-        by the backward sweep. Split from the forward pass so that a caller can look
-        at the trajectory (e.g. the task-map lookup at q_T) in between."""
+    def adjoint(self, cost: ca.Function, name: str = "rollout_adjoint") -> ca.Function:
+        """``name: (attractors, Q, X, S, q0, env, *params) -> (C, dC/dx*, *extras)``: the
+        cost of a rolled-out trajectory (Q, X, S from :attr:`function` at ``q0``,
+        ``env``) and its gradient by the backward sweep. Split from the forward pass so
+        that a caller can look at the trajectory (e.g. the task-map lookup at q_T) in
+        between."""
         c = self.controller
         T, K, n = self.config.steps, self.config.attractors, c.tree.robot.nq
         dim, n_stage = c.TASK_DIM, self.stage.numel_out()
         A = ca.MX.sym("attractors", dim, K)
         Q, X = ca.MX.sym("Q", n, T + 1), ca.MX.sym("X", dim, T + 1)
         S = ca.MX.sym("S", n_stage, T + 1)
+        q0, env = ca.MX.sym("q0", n), ca.MX.sym("env", self.env_dim)
         params = [ca.MX.sym(cost.name_in(i), cost.sparsity_in(i)) for i in range(3, cost.n_in())]
-        q0 = ca.DM(q0)
         x0, held = c.hand_task(q0), c.held_targets(q0)
         R = A @ ca.DM(self.weights.T)
-        H = ca.repmat(held, 1, T)
+        H, E = ca.repmat(held, 1, T), ca.repmat(env, 1, T)
         Sn = S[:, :-1]
         outputs = cost.call([Q, X, S, *params])
 
         # Seeds ∂C/∂(Q, X, S_steps); the terminal stage term is folded into ∂C/∂q_T.
         Q_s, X_s = ca.MX.sym("Q", n, T + 1), ca.MX.sym("X", dim, T + 1)
         S_s = ca.MX.sym("S", n_stage, T)
+        env_s = ca.MX.sym("env", self.env_dim)
         P_s = [ca.MX.sym(p.name(), p.sparsity()) for p in params]
-        C_s = cost.call([Q_s, X_s, ca.horzcat(S_s, self.stage(Q_s[:, -1])), *P_s])[0]
-        seeds = ca.Function("cost_seeds", [Q_s, X_s, S_s, *P_s],
+        C_s = cost.call([Q_s, X_s, ca.horzcat(S_s, self.stage(Q_s[:, -1], env_s)), *P_s])[0]
+        seeds = ca.Function("cost_seeds", [Q_s, X_s, S_s, env_s, *P_s],
                             [ca.gradient(C_s, Q_s), ca.gradient(C_s, X_s), ca.gradient(C_s, S_s)])
-        gQ, gX, gS = seeds(Q, X, Sn, *params)
+        gQ, gX, gS = seeds(Q, X, Sn, env, *params)
 
-        back = self._adjoint_step().mapaccum("adjoint_sweep", T, [0, 1, 2], [0, 1, 2])
+        back = self.adjoint_step.mapaccum("adjoint_sweep", T, [0, 1, 2], [0, 1, 2])
         rev = list(range(T - 1, -1, -1))
         states = (Q[:, :-1], X[:, :-1], ca.horzcat(x0, X[:, :-2]))  # (q_t, x_t, x_{t-1}), x_{-1} = x_0
         *_, adj_R = back(ca.DM.zeros(n), ca.DM.zeros(dim), ca.DM.zeros(dim),
-                         *(s[:, rev] for s in states), R[:, rev], H,
+                         *(s[:, rev] for s in states), R[:, rev], H, E,
                          gQ[:, 1:][:, rev], gX[:, 1:][:, rev], gS[:, rev])
         grad = adj_R[:, rev] @ ca.DM(self.weights)  # R = x* Wᵀ  =>  ∂C/∂x* = ∂C/∂R · W
-        names = (["attractors", "Q", "X", "S"] + [p.name() for p in params],
+        names = (["attractors", "Q", "X", "S", "q0", "env"] + [p.name() for p in params],
                  ["C", "dC_dx"] + [cost.name_out(i) for i in range(1, len(outputs))])
-        return ca.Function(name, [A, Q, X, S, *params], [outputs[0], grad, *outputs[1:]], *names)
+        return ca.Function(name, [A, Q, X, S, q0, env, *params], [outputs[0], grad, *outputs[1:]],
+                           *names)
 
     def _adjoint_step(self) -> ca.Function:
-        """``(λq, λx, λx_prev, q, x, x_prev, r, held, gq, gx, gs) -> (λq', λx', λx_prev', ∂C/∂r)``."""
+        """``(λq, λx, λx_prev, q, x, x_prev, r, held, env, gq, gx, gs) -> (λq', λx', λx_prev', ∂C/∂r)``."""
         step = self.step
-        q, x, x_prev, r, held = step.sx_in()
+        flat = step.is_a("SXFunction")
+        Sym = ca.SX if flat else ca.MX
+        q, x, x_prev, r, held, env = step.sx_in() if flat else step.mx_in()
         n, dim, n_stage = q.numel(), x.numel(), self.stage.numel_out()
-        lam_q, lam_x, lam_xp = ca.SX.sym("lam_q", n), ca.SX.sym("lam_x", dim), ca.SX.sym("lam_xp", dim)
-        g_q, g_x, g_s = ca.SX.sym("g_q", n), ca.SX.sym("g_x", dim), ca.SX.sym("g_s", n_stage)
-        no_outputs = [ca.SX(ca.Sparsity(o.size1(), o.size2())) for o in step.sx_out()]
-        adj = step.reverse(1)(q, x, x_prev, r, held, *no_outputs,
+        lam_q, lam_x, lam_xp = Sym.sym("lam_q", n), Sym.sym("lam_x", dim), Sym.sym("lam_xp", dim)
+        g_q, g_x, g_s = Sym.sym("g_q", n), Sym.sym("g_x", dim), Sym.sym("g_s", n_stage)
+        no_outputs = [Sym(ca.Sparsity(*step.size_out(i))) for i in range(step.n_out())]
+        adj = step.reverse(1)(q, x, x_prev, r, held, env, *no_outputs,
                               lam_q + g_q, lam_x + g_x, lam_xp, g_s)
         return ca.Function("attractor_step_adjoint",
-                           [lam_q, lam_x, lam_xp, q, x, x_prev, r, held, g_q, g_x, g_s],
+                           [lam_q, lam_x, lam_xp, q, x, x_prev, r, held, env, g_q, g_x, g_s],
                            [adj[0], adj[1], adj[2], adj[3]], {"cse": True})
 
     def _step_function(self) -> ca.Function:
-        """``attractor_step: (q_t, x_t, x_{t−1}, r_{t+1}, held) -> (q_{t+1}, x_{t+1}, x_t, s(q_t))``."""
+        """``attractor_step: (q_t, x_t, x_{t−1}, r_{t+1}, held, env) -> (q_{t+1}, x_{t+1}, x_t, s(q_t))``."""
         c = self.controller
         a, b = self.config.stiffness, self.config.damping
-        q = c.tree.q
+        q = ca.MX.sym("q", c.tree.robot.nq)
         dim = c.TASK_DIM
-        x, x_prev, r = (ca.SX.sym(n, dim) for n in ("x", "x_prev", "r"))
-        held = ca.SX.sym("held", c.held_dim)
+        x, x_prev, r = (ca.MX.sym(n, dim) for n in ("x", "x_prev", "r"))
+        held = ca.MX.sym("held", c.held_dim)
+        env = ca.MX.sym("env", self.env_dim)
         x_next = x + a * (r - x) + b * (x - x_prev)
-        q_next = c.step_function()(q, x_next, held)
+        q_next = c.step_function()(q, x_next, held, env)
         return ca.Function(
-            "attractor_step", [q, x, x_prev, r, held],
-            [q_next, x_next, x, self.stage(q)],
-            ["q", "x", "x_prev", "r", "held"], ["q_next", "x_next", "x_now", "stage"],
+            "attractor_step", [q, x, x_prev, r, held, env],
+            [q_next, x_next, x, self.stage(q, env)],
+            ["q", "x", "x_prev", "r", "held", "env"], ["q_next", "x_next", "x_now", "stage"],
             {"cse": True})
 
     def check_attractors(self, attractors: np.ndarray) -> np.ndarray:
@@ -207,7 +235,9 @@ class Rollout:
         s = np.linspace(1.0 / self.config.attractors, 1.0, self.config.attractors)
         return x0[:, None] + d[:, None] * s[None, :]
 
-    def __call__(self, q0: np.ndarray, attractors: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def __call__(self, q0: np.ndarray, attractors: np.ndarray,
+                 env: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Numeric rollout: (Q, X, S) as numpy arrays."""
-        Q, X, S = self.function(q0, self.check_attractors(attractors))
+        env = np.zeros(self.env_dim) if env is None else env
+        Q, X, S = self.function(q0, self.check_attractors(attractors), env)
         return np.array(Q), np.array(X), np.array(S)

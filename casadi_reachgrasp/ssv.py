@@ -58,6 +58,43 @@ class Rss:
         return [c - du - dv, c + du - dv, c + du + dv, c - du + dv]
 
 
+SSV = Sphere | Capsule | Rss
+# Length of each kind's parameter vector (:func:`ssv_values`).
+SSV_SIZES = {Sphere: 4, Capsule: 7, Rss: 12}
+
+
+def ssv_values(ssv: SSV) -> np.ndarray:
+    """The SSV as a flat vector: a sphere (centre, r), a capsule (a, b, r), a
+    rectangle (centre, u, v, half_u, half_v, r). A compiled graph takes the scene
+    as this vector, so moving an object changes an input, not the graph."""
+    if isinstance(ssv, Sphere):
+        parts = [ssv.center, [ssv.radius]]
+    elif isinstance(ssv, Capsule):
+        parts = [ssv.a, ssv.b, [ssv.radius]]
+    elif isinstance(ssv, Rss):
+        parts = [ssv.center, ssv.u, ssv.v, [ssv.half_u, ssv.half_v, ssv.radius]]
+    else:
+        raise TypeError(f"unsupported SSV {type(ssv).__name__}; use Sphere, Capsule or Rss")
+    return np.concatenate([np.asarray(p, dtype=float).ravel() for p in parts])
+
+
+def symbolic_ssv(kind: type, p) -> SSV:
+    """An SSV of ``kind`` whose fields are the entries of ``p`` (casadi, the layout
+    of :func:`ssv_values`)."""
+    if kind is Sphere:
+        return Sphere(p[0:3], p[3])
+    if kind is Capsule:
+        return Capsule(p[0:3], p[3:6], p[6])
+    if kind is Rss:
+        return Rss(p[0:3], p[3:6], p[6:9], p[9], p[10], p[11])
+    raise TypeError(f"unsupported SSV {kind.__name__}; use Sphere, Capsule or Rss")
+
+
+def _col(x):
+    """A casadi column: symbolic fields stay symbolic, numbers become DM."""
+    return x if isinstance(x, (ca.SX, ca.MX)) else ca.DM(x)
+
+
 def _clamp01(s):
     return ca.fmin(ca.fmax(s, 0.0), 1.0)
 
@@ -90,7 +127,7 @@ def segment_segment_distance(p1, q1, p2, q2):
 
 def point_rectangle_distance(p, rect: Rss):
     """Distance from point p to the rectangle core of ``rect``."""
-    c, u, v = ca.DM(rect.center), ca.DM(rect.u), ca.DM(rect.v)
+    c, u, v = _col(rect.center), _col(rect.u), _col(rect.v)
     d = p - c
     su = ca.fmin(ca.fmax(ca.dot(d, u), -rect.half_u), rect.half_u)
     sv = ca.fmin(ca.fmax(ca.dot(d, v), -rect.half_v), rect.half_v)
@@ -103,7 +140,9 @@ def segment_rectangle_distance(a, b, rect: Rss):
     The minimum over the segment's end points against the rectangle and the
     segment against the four edges; zero when the segment pierces the rectangle.
     """
-    corners = [ca.DM(c) for c in rect.corners()]
+    c, u, v = _col(rect.center), _col(rect.u), _col(rect.v)
+    du, dv = rect.half_u * u, rect.half_v * v
+    corners = [c - du - dv, c + du - dv, c + du + dv, c - du + dv]
     candidates = [point_rectangle_distance(a, rect), point_rectangle_distance(b, rect)]
     for i in range(4):
         candidates.append(segment_segment_distance(a, b, corners[i], corners[(i + 1) % 4]))
@@ -111,13 +150,11 @@ def segment_rectangle_distance(a, b, rect: Rss):
     for other in candidates[1:]:
         d = ca.fmin(d, other)
     # Piercing: the end points lie on opposite sides and the crossing is inside.
-    n = ca.DM(np.cross(rect.u, rect.v))
-    c = ca.DM(rect.center)
+    n = ca.cross(u, v)
     ha, hb = ca.dot(a - c, n), ca.dot(b - c, n)
     s = ha / (ha - hb + _EPS)
     x = a + s * (b - a) - c
-    inside = ca.logic_and(ca.fabs(ca.dot(x, ca.DM(rect.u))) <= rect.half_u,
-                          ca.fabs(ca.dot(x, ca.DM(rect.v))) <= rect.half_v)
+    inside = ca.logic_and(ca.fabs(ca.dot(x, u)) <= rect.half_u, ca.fabs(ca.dot(x, v)) <= rect.half_v)
     pierces = ca.logic_and(ha * hb < 0, inside)
     return ca.if_else(pierces, 0.0, d)
 
@@ -125,11 +162,11 @@ def segment_rectangle_distance(a, b, rect: Rss):
 def capsule_distance(a, b, radius: float, other) -> ca.SX:
     """Signed distance between a capsule (a–b, radius) and a scene SSV ``other``."""
     if isinstance(other, Capsule):
-        core = segment_segment_distance(a, b, ca.DM(other.a), ca.DM(other.b))
+        core = segment_segment_distance(a, b, _col(other.a), _col(other.b))
     elif isinstance(other, Rss):
         core = segment_rectangle_distance(a, b, other)
     elif isinstance(other, Sphere):
-        core = point_segment_distance(ca.DM(other.center), a, b)
+        core = point_segment_distance(_col(other.center), a, b)
     else:
         raise TypeError(f"unsupported SSV {type(other).__name__}; use Sphere, Capsule or Rss")
     return core - radius - other.radius

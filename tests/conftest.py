@@ -12,6 +12,10 @@ settings.register_profile("ci", derandomize=True, print_blob=True)
 if os.environ.get("CI"):
     settings.load_profile("ci")
 
+# The CLI compiles by default; the tests run its commands on the virtual machine (each
+# new structure would compile for about 40 s). tests/test_compile.py compiles for real.
+os.environ.setdefault("REACHGRASP_COMPILE", "0")
+
 from casadi_reachgrasp.controller import WholeBodyController
 from casadi_reachgrasp.kinematics import KinematicTree
 from casadi_reachgrasp.robot import load_robot

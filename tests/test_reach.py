@@ -61,7 +61,7 @@ def test_exported_trajectory_meets_the_task(cylinder_graph, exported, solver):
     assert drift <= 1e-3
     # No swept-sphere penetration anywhere along the motion.
     for q in Q.T:
-        assert np.array(cylinder_graph.collision.distances(q)).min() >= 0.0
+        assert np.array(cylinder_graph.collision.distances(q, cylinder_graph.env_values)).min() >= 0.0
     meta = json.loads(exported[solver].with_suffix(".json").read_text())
     assert meta["solver"] == solver and meta["converged"] is True
     assert meta["robot"] == "g1_with_hands" and meta["problem"] == "cylinder_table"

@@ -1,0 +1,47 @@
+"""Compiled C equals the virtual machine, and depends on the structure alone: a new
+placement of the scene, a new start posture or new weights compile nothing."""
+
+import numpy as np
+import pytest
+
+from casadi_reachgrasp.codegen import compiler
+from casadi_reachgrasp.problem_files import load_problem_module
+
+pytestmark = pytest.mark.skipif(compiler() is None, reason="no C compiler on this machine")
+
+
+def build(module, compile_, **overrides):
+    return module.make_problem(steps=30, attractors=6, **overrides).build(compile=compile_)
+
+
+def libraries(cache):
+    return sorted(p.name for p in cache.glob("*.so"))
+
+
+def test_a_new_placement_reuses_the_compiled_step_and_matches_the_virtual_machine(
+        tmp_path, monkeypatch):
+    monkeypatch.setenv("REACHGRASP_CACHE", str(tmp_path))
+    module = load_problem_module("cylinder_table")
+    first = build(module, True)
+    assert first.compiled and first.compile_s > 0
+    compiled_once = libraries(tmp_path)
+    assert any(name.startswith("attractor_step_adjoint_") for name in compiled_once)
+
+    moved = dict(stick_x=0.42, stick_y=-0.08, stick_yaw=0.4, w_path=0.01)
+    second = build(module, True, **moved)
+    assert second.compiled
+    assert libraries(tmp_path) == compiled_once  # nothing compiled for the new placement
+
+    for graph, overrides in ((first, {}), (second, moved)):
+        reference = build(module, False, **overrides)
+        assert not reference.compiled
+        rng = np.random.default_rng(3)
+        x = reference.x0 + rng.normal(0, 0.01, reference.x0.shape)
+        C, g, c, hand = (np.array(v) for v in graph.cost_grad(x))
+        C_vm, g_vm, c_vm, hand_vm = (np.array(v) for v in reference.cost_grad(x))
+        np.testing.assert_allclose(C, C_vm, rtol=1e-9)
+        np.testing.assert_allclose(g, g_vm, rtol=1e-7, atol=1e-9 * np.abs(g_vm).max())
+        np.testing.assert_allclose(c, c_vm, rtol=1e-9, atol=1e-15)
+        np.testing.assert_allclose(hand, hand_vm, atol=1e-12)
+    # The two placements really are different problems.
+    assert abs(float(first.cost(first.x0)) - float(second.cost(first.x0))) > 1e-6
