@@ -1,16 +1,20 @@
 """Solve benchmark: the reference problems under RPROP and IPOPT.
 
     python benchmarks/solve.py [--repeats N] [--no-compile] [--all-placements]
-                               [--case I ...] [--avoidance-gain BETA]
+                               [--case I ...] [--avoidance-gain BETA] [--no-process]
 
 For cylinder_table with its exact target, cylinder_table with its task map
 and the basket with its handle map (placement 1; `--all-placements` for 0-2),
 prints: the graph build time (first run: build + C compile into an empty
-cache; cached: build + loading the compiled library), per solver the median
-solve time over N runs, iterations, convergence and the final cost terms, and
-for map problems the time of one nearest-grasp Callback call, the time of one
-cost-and-gradient evaluation and the chosen grasp. The map problems' build
-includes scoring straight reaches to every map grasp (the initial guess).
+cache; cached: build + loading the compiled library; a placement never seen
+before, and how many libraries it compiled), the time of one forward
+evaluation and of one cost-and-gradient evaluation (and their ratio), per
+solver the median solve time over N runs, iterations, convergence and the
+final cost terms (and IPOPT's time over RPROP's), for map problems the time of
+one nearest-grasp Callback call and the chosen grasp, and the median wall time
+of `reachgrasp solve` as a whole process with the cache warm, for the problem
+and for a placement never seen before. The map problems' build includes
+scoring straight reaches to every map grasp (the initial guess).
 """
 
 from __future__ import annotations
@@ -18,8 +22,11 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -28,6 +35,30 @@ from casadi_reachgrasp.problem_files import load_problem_module
 from casadi_reachgrasp.controller import ControllerConfig
 
 CASES = [("cylinder_table", {}), ("cylinder_table", {"goal": "map"}), ("basket", {"placement": 1})]
+# Placements of each problem that none of the others uses: one built in this process,
+# one solved by a new process.
+NEW_PLACEMENT = {"cylinder_table": {"stick_x": 0.41, "stick_y": -0.07, "stick_yaw": 0.3},
+                 "basket": {"yaw": 1.75}}
+FRESH_PLACEMENT = {"cylinder_table": {"stick_x": 0.40, "stick_y": 0.05, "stick_yaw": -0.2},
+                   "basket": {"yaw": 1.42}}
+CLI = "import sys; from casadi_reachgrasp.cli import main; sys.exit(main(sys.argv[1:]))"
+
+
+def median_time(fn, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return statistics.median(times)
+
+
+def process_seconds(name: str, overrides: dict, compile_: bool, repeats: int) -> float:
+    """Median wall time of `reachgrasp solve NAME --set ...` as a new process."""
+    sets = [a for k, v in overrides.items() for a in ("--set", f"{k}={v}")]
+    cmd = [sys.executable, "-c", CLI, "solve", name, "--quiet", *sets,
+           "--compile" if compile_ else "--no-compile"]
+    return median_time(lambda: subprocess.run(cmd, stdout=subprocess.DEVNULL, check=False), repeats)
 
 
 def main() -> None:
@@ -39,6 +70,8 @@ def main() -> None:
                         help="run only these cases (0: cylinder exact, 1: cylinder map, 2: basket)")
     parser.add_argument("--avoidance-gain", type=float, metavar="BETA",
                         help="the controller's null-space collision-avoidance gain (default 1000)")
+    parser.add_argument("--no-process", action="store_true",
+                        help="skip timing `reachgrasp solve` as a whole process")
     args = parser.parse_args()
     compile_ = not args.no_compile
     cases = CASES + ([("basket", {"placement": p}) for p in (0, 2)] if args.all_placements else [])
@@ -65,6 +98,17 @@ def main() -> None:
             print(f"{name} {overrides or ''} ({mode})")
             print(f"  build: first run {first_s:.1f} s (of which C compile {first.compile_s:.1f} s), "
                   f"cached {cached_s:.2f} s")
+            before = set(Path(cache).glob("*.so"))
+            moved = {**overrides, **NEW_PLACEMENT[name]}
+            t = time.perf_counter()
+            build(make_problem, moved)
+            print(f"  build of a placement never seen before {NEW_PLACEMENT[name]}: "
+                  f"{time.perf_counter() - t:.2f} s, {len(set(Path(cache).glob('*.so')) - before)} "
+                  "libraries compiled")
+            forward_s = median_time(lambda: graph.cost(graph.x0), 20)
+            gradient_s = median_time(lambda: graph.cost_grad(graph.x0), 20)
+            print(f"  forward (rollout and cost) {1e3 * forward_s:.2f} ms; with the gradient "
+                  f"{1e3 * gradient_s:.2f} ms: {gradient_s / forward_s:.1f}× the forward")
             if graph.placed_map is not None:
                 rng = np.random.default_rng(0)
                 es = graph.placed_map.points[rng.integers(len(graph.placed_map.points), size=2000)]
@@ -74,24 +118,27 @@ def main() -> None:
                     graph.nearest(e)
                 print(f"  nearest-grasp Callback: {1e6 * (time.perf_counter() - t) / len(es):.1f} µs "
                       f"per call ({len(graph.placed_map.points)} map grasps)")
-            t = time.perf_counter()
-            for _ in range(20):
-                graph.cost_grad(graph.x0)
-            print(f"  one cost-and-gradient evaluation (rollout, map lookup if any, adjoint sweep): "
-                  f"{1e3 * (time.perf_counter() - t) / 20:.2f} ms")
+            medians = {}
             for solver in ("rprop", "ipopt"):
                 times, solution = [], None
                 for _ in range(args.repeats):
                     solution = solve(graph, solver)
                     times.append(solution.timings["solve_s"])
                 terms = ", ".join(f"{k}={v:.4g}" for k, v in solution.terms.items())
-                print(f"  {solver:6s} median solve {statistics.median(times):.3f} s over {args.repeats} "
+                medians[solver] = statistics.median(times)
+                print(f"  {solver:6s} median solve {medians[solver]:.3f} s over {args.repeats} "
                       f"runs, {solution.iterations} iterations, converged={solution.converged}")
                 print(f"         final cost {solution.cost:.5g}: {terms}")
                 if solution.grasp:
                     g = solution.grasp
                     print(f"         grasp {g['map_index']} at {np.round(g['map_grasp_position_in_object'], 3).tolist()} "
                           f"(object frame), {1000 * g['map_distance_m']:.1f} mm from the hand")
+            print(f"  IPOPT / RPROP solve time: {medians['ipopt'] / medians['rprop']:.1f}×")
+            if not args.no_process:
+                whole = process_seconds(name, overrides, compile_, args.repeats)
+                fresh = process_seconds(name, {**overrides, **FRESH_PLACEMENT[name]}, compile_, 1)
+                print(f"  `reachgrasp solve` as a whole process, cache warm: median {whole:.2f} s; "
+                      f"a placement never seen before: {fresh:.2f} s")
 
 
 if __name__ == "__main__":

@@ -384,6 +384,45 @@ class _IterationRecorder(ca.Callback):
         return [1 if self.on_iterate(np.array(arg[0]).ravel(), g) else 0]
 
 
+class _Evaluations:
+    """The graph's values at the last few points IPOPT asked about.
+
+    IPOPT asks for C at a point, then ∇C there, and the iteration callback wants the
+    terms and the final hand there too: one forward rollout (C alone) or one
+    rollout and adjoint sweep (everything) serves them all.
+    """
+
+    KEEP = 8
+
+    def __init__(self, graph: ReachGraph) -> None:
+        self.graph = graph
+        self.shape = graph.x0.shape
+        self.costs: dict[bytes, float] = {}
+        self.full: dict[bytes, tuple] = {}
+
+    def _remember(self, table: dict, key: bytes, value) -> None:
+        table[key] = value
+        while len(table) > self.KEEP:
+            table.pop(next(iter(table)))
+
+    def cost(self, x_vec: np.ndarray) -> float:
+        key = x_vec.tobytes()
+        if key in self.full:
+            return self.full[key][0]
+        if key not in self.costs:
+            self._remember(self.costs, key, float(self.graph.cost(x_vec.reshape(self.shape, order="F"))))
+        return self.costs[key]
+
+    def everything(self, x_vec: np.ndarray) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+        """(C, dC/dx* as a flat vector, the unweighted terms, the final hand pose)."""
+        key = x_vec.tobytes()
+        if key not in self.full:
+            C, g, c, hand = self.graph.cost_grad(x_vec.reshape(self.shape, order="F"))
+            self._remember(self.full, key, (float(C), np.array(g).ravel(order="F"),
+                                            np.array(c).ravel(), np.array(hand).ravel()))
+        return self.full[key]
+
+
 class _CostCallback(ca.Callback):
     """C(x*) for nlpsol, with the graph's adjoint-sweep gradient as its Jacobian.
 
@@ -391,11 +430,11 @@ class _CostCallback(ca.Callback):
     whole-graph reverse mode, and never the compiled code).
     """
 
-    def __init__(self, graph: ReachGraph) -> None:
+    def __init__(self, evaluations: _Evaluations) -> None:
         ca.Callback.__init__(self)
-        self.graph = graph
-        self.shape = graph.x0.shape
-        self.nx = int(np.prod(self.shape))
+        self.evaluations = evaluations
+        self.nx = int(np.prod(evaluations.shape))
+        self.gradient = None
         self.construct("reach_cost", {"enable_fd": False})
 
     def get_n_in(self):
@@ -411,16 +450,46 @@ class _CostCallback(ca.Callback):
         return ca.Sparsity.scalar()
 
     def eval(self, arg):
-        return [self.graph.cost(ca.reshape(arg[0], *self.shape))]
+        return [self.evaluations.cost(np.array(arg[0]).ravel())]
 
     def has_jacobian(self):
         return True
 
     def get_jacobian(self, name, inames, onames, opts):
-        x = ca.MX.sym("x", self.nx)
-        nominal = ca.MX.sym("C", 1, 1)
-        grad = self.graph.cost_grad(ca.reshape(x, *self.shape))[1]
-        return ca.Function(name, [x, nominal], [ca.reshape(grad, 1, self.nx)], inames, onames)
+        self.gradient = _CostGradient(name, self.evaluations, inames, onames)  # kept alive here
+        return self.gradient
+
+
+class _CostGradient(ca.Callback):
+    """(x*, C) -> dC/dx* (a row), from :class:`_Evaluations`."""
+
+    def __init__(self, name: str, evaluations: _Evaluations, inames, onames) -> None:
+        ca.Callback.__init__(self)
+        self.evaluations = evaluations
+        self.nx = int(np.prod(evaluations.shape))
+        self.names = list(inames), list(onames)
+        self.construct(name, {"enable_fd": False})
+
+    def get_n_in(self):
+        return 2
+
+    def get_name_in(self, i):
+        return self.names[0][i]
+
+    def get_name_out(self, i):
+        return self.names[1][i]
+
+    def get_n_out(self):
+        return 1
+
+    def get_sparsity_in(self, i):
+        return ca.Sparsity.dense(self.nx, 1) if i == 0 else ca.Sparsity.scalar()
+
+    def get_sparsity_out(self, i):
+        return ca.Sparsity.dense(1, self.nx)
+
+    def eval(self, arg):
+        return [self.evaluations.everything(np.array(arg[0]).ravel())[1][None, :]]
 
 
 def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
@@ -452,7 +521,8 @@ def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
     shape = graph.x0.shape
     x_sym = ca.MX.sym("x", int(np.prod(shape)))
     A = ca.reshape(x_sym, *shape)
-    cost = _CostCallback(graph)
+    evaluations = _Evaluations(graph)
+    cost = _CostCallback(evaluations)
     nlp = {"x": x_sym, "f": cost(x_sym)}
     if hard_collisions:
         nlp["g"] = ca.vec(graph.distances(A))
@@ -475,14 +545,16 @@ def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
     def on_iterate(x_vec: np.ndarray, g: np.ndarray) -> bool:
         x_mat = x_vec.reshape(shape, order="F")
         violations.append(float(np.max(-g, initial=0.0)))  # every g must be ≥ 0
-        values = graph.term_values(x_mat)
+        _, _, c, hand = evaluations.everything(x_vec)
+        values = dict(zip(graph.term_names, c.tolist()))
+        total = float(graph.weights @ c)
         iterates.append(x_mat)
-        history.append({**values.values, "total": values.total})
-        hand_history.append(np.array(graph.final_hand(x_mat)).ravel().tolist())
-        counts = violations[-1] <= FEASIBLE_VIOLATION and np.isfinite(values.total)
-        feasible_costs.append(values.total if counts else np.inf)
+        history.append({**values, "total": total})
+        hand_history.append(hand.tolist())
+        counts = violations[-1] <= FEASIBLE_VIOLATION and np.isfinite(total)
+        feasible_costs.append(total if counts else np.inf)
         if callback:
-            callback(len(history), values.total, values.values)
+            callback(len(history), total, values)
         stall[0] = stalled(feasible_costs, window, cost_rtol)
         return stall[0]
 
