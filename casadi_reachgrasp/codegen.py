@@ -8,12 +8,14 @@ changed graph recompiles and an unchanged one loads in milliseconds.
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import shutil
 import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import casadi as ca
@@ -66,7 +68,7 @@ def compile_functions(fns: list[ca.Function], *, flags: tuple[str, ...] = DEFAUL
         directory.mkdir(parents=True, exist_ok=True)
         t = time.perf_counter()
         if verbose:
-            what = ", ".join(f"{fn.name()} ({fn.n_instructions()} instructions)" for fn, _ in todo)
+            what = ", ".join(fn.name() for fn, _ in todo)
             print(f"compiling {what} to C with {' '.join(flags)}: once for this structure, cached in "
                   f"{directory} ...", file=sys.stderr, flush=True)
         with tempfile.TemporaryDirectory(dir=directory) as tmp:
@@ -94,6 +96,43 @@ def compile_functions(fns: list[ca.Function], *, flags: tuple[str, ...] = DEFAUL
         if verbose:
             print(f"compiled in {time.perf_counter() - t:.1f} s", file=sys.stderr, flush=True)
     return [ca.external(fn.name(), str(lib)) for fn, lib in zip(fns, libs)]
+
+
+def code_fingerprint() -> str:
+    """Hash of this package's source: a structure key includes it, so a changed
+    controller or cost never loads a library built from the old code."""
+    h = hashlib.sha256(ca.__version__.encode())
+    for path in sorted(Path(__file__).parent.glob("*.py")):
+        h.update(path.name.encode() + path.read_bytes())
+    return h.hexdigest()
+
+
+def compiled_by_structure(key: str, build: Callable[[], list[ca.Function]], *,
+                          flags: tuple[str, ...] = DEFAULT_FLAGS,
+                          verbose: bool = False) -> tuple[list[ca.Function], bool]:
+    """The functions ``build()`` returns, compiled; and whether they came straight from
+    the cache. ``key`` names everything the functions depend on (see
+    ``ReachGraph.structure_key``): when it was compiled before, the libraries are
+    loaded without calling ``build``, which saves constructing and serialising them.
+    """
+    from .export import atomic_write
+
+    index = cache_dir() / f"structure_{hashlib.sha256((key + ' '.join(flags)).encode()).hexdigest()[:20]}.json"
+    try:
+        entries = json.loads(index.read_text())
+        libs = [(e["name"], cache_dir() / e["library"]) for e in entries]
+        if all(lib.is_file() for _, lib in libs):
+            return [ca.external(name, str(lib)) for name, lib in libs], True
+    except (OSError, ValueError, KeyError, TypeError, RuntimeError):
+        pass  # not compiled yet, or an unreadable index: build and compile
+    fns = build()
+    compiled = compile_functions(fns, flags=flags, verbose=verbose)
+    try:
+        atomic_write(index, json.dumps([{"name": fn.name(), "library": library_path(fn, flags).name}
+                                        for fn in fns]))
+    except (OSError, ReachGraspError):
+        pass  # a read-only cache: the next build serialises again to find the libraries
+    return compiled, False
 
 
 def compile_function(fn: ca.Function, *, flags: tuple[str, ...] = DEFAULT_FLAGS,

@@ -19,8 +19,10 @@ Example::
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
+import json
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import casadi as ca
@@ -250,15 +252,16 @@ class ReachGraph:
         q_m = ca.MX.sym("q", robot.nq)
         stage_exprs = [(i, t.stage(ctx, q_m)) for i, t in enumerate(terms)]
         stage_exprs = [(i, e) for i, e in stage_exprs if e is not None]
+        self._stage_terms = [terms[i] for i, _ in stage_exprs]
         stage = ca.Function("stage_terms", [q_m, env], [ca.vertcat(*[e for _, e in stage_exprs])
                                                         if stage_exprs else ca.MX.zeros(0, 1)],
                             ["q", "env"], ["terms"])
         self.build_s = 0.0
         self.compile_s = 0.0
         self.compiled = False
-        compile_with = self._compiler(verbose) if compile else None
+        compile_with, compile_steps = self._compiler(verbose) if compile else (None, None)
         self.rollout = Rollout(controller, problem.attractor_config, stage=stage,
-                               compile_with=compile_with)
+                               compile_with=compile_steps)
 
         # Every term is a function of the rolled-out trajectories (Q, X, S).
         T, K = problem.attractor_config.steps, problem.attractor_config.attractors
@@ -403,31 +406,67 @@ class ReachGraph:
                                      self._adjoint.call([A, Q, X, S, q0, env, *fixed, *params]),
                                      ["attractors"], ["C", "dC_dx", "c", "hand_T"])
 
-    def _compiler(self, verbose: bool) -> Callable[[list[ca.Function]], list[ca.Function]] | None:
-        """Functions -> the same compiled to C (cached by their structure), timed in
-        ``compile_s``; without a compiler, or if a compile fails, they run uncompiled
-        and ``compiled`` is False."""
-        from .codegen import compile_functions, compiler
+    def structure_key(self) -> str:
+        """Everything the controller step and its adjoint depend on: the package's code,
+        the robot's files and spec, the hand, the controller and attractor settings,
+        the stage terms (weights aside: they apply outside the step), the capsules,
+        the collision pairs with their margins and the kinds of the scene's SSVs.
+        Not the placement, the start posture, targets or weights: those are inputs."""
+        from .codegen import code_fingerprint
+
+        problem, robot = self.problem, self.problem.robot
+
+        def described(term: CostTerm) -> str:
+            try:
+                return repr(dataclasses.replace(term, weight=0.0))
+            except TypeError:  # not a dataclass: its repr may hold its id, a safe miss
+                return repr(term)
+
+        collision = None
+        if self.collision is not None:
+            collision = ([(c.name, c.frame, c.a.tolist(), c.b.tolist(), c.radius)
+                          for c in self.collision.capsules.values()],
+                         [(p.robot_capsule, p.other, p.margin_m) for p in self.collision.pairs],
+                         [(name, type(ssv).__name__) for name, ssv in self.collision.scene_ssvs.items()])
+        parts = [code_fingerprint(), robot.content_hash(), robot.name, robot.active_hand,
+                 repr(robot.spec), repr(problem.controller_config), problem.attractor_config.stiffness,
+                 problem.dt, [described(t) for t in self._stage_terms], collision]
+        return hashlib.sha256(json.dumps(parts, default=repr).encode()).hexdigest()
+
+    def _compiler(self, verbose: bool):
+        """Two compilers, timed in ``compile_s``: functions -> the same compiled to C
+        (cached by their serialisation), and a builder of the step functions -> them
+        compiled (cached by :meth:`structure_key`, so that a known structure skips
+        building them). Without a C compiler both are None; if a compile fails the
+        functions run uncompiled, and ``compiled`` is False."""
+        from .codegen import compile_functions, compiled_by_structure, compiler
 
         if compiler() is None:
             if verbose:
                 print("no C compiler found: running uncompiled (set $CC to compile)")
-            return None
+            return None, None
         self.compiled = True
 
-        def compile_all(fns: list[ca.Function]) -> list[ca.Function]:
+        def timed(compile_, fallback):
             t = time.perf_counter()
             try:
-                return compile_functions(fns, verbose=verbose)
+                return compile_()
             except ReachGraspError as err:
                 if verbose:
                     print(f"running uncompiled: {err}")
                 self.compiled = False
-                return fns
+                return fallback()
             finally:
                 self.compile_s += time.perf_counter() - t
 
-        return compile_all
+        def compile_all(fns: list[ca.Function]) -> list[ca.Function]:
+            return timed(lambda: compile_functions(fns, verbose=verbose), lambda: fns)
+
+        def compile_steps(build):
+            return timed(lambda: compiled_by_structure(self.structure_key(), build, verbose=verbose),
+                         lambda: (build(), False))
+
+        return compile_all, compile_steps
 
     def initial_guess(self) -> np.ndarray:
         """The initial attractors: a straight line to the goal point.

@@ -72,9 +72,10 @@ class Rollout:
     cost H alone. Nothing of a particular problem (start posture, scene) is a
     constant of these functions, so they can be compiled once per structure.
 
-    ``compile_with`` (functions -> functions, e.g. :func:`codegen.compile_functions`)
-    is applied to the step and its adjoint step, the two SX functions the mapaccums
-    repeat; the rest is a thin MX layer around them.
+    ``compile_with`` takes a builder of the step and its adjoint step (the two
+    functions the mapaccums repeat) and returns them compiled, perhaps without
+    calling it (:func:`codegen.compiled_by_structure`); the rest is a thin MX layer
+    around them. ``steps_from_cache`` says whether they were loaded as they were.
     """
 
     def __init__(
@@ -83,7 +84,8 @@ class Rollout:
         config: AttractorConfig | None = None,
         stage: ca.Function | None = None,
         *,
-        compile_with: Callable[[list[ca.Function]], list[ca.Function]] | None = None,
+        compile_with: Callable[[Callable[[], list[ca.Function]]], tuple[list[ca.Function], bool]]
+        | None = None,
     ) -> None:
         self.controller = controller
         self.config = config = config or AttractorConfig()
@@ -94,14 +96,18 @@ class Rollout:
             stage = ca.Function("stage_terms", [q, env], [controller.joint_limit_cost(q)],
                                 ["q", "env"], ["terms"])
         self.stage = stage
-        self.step = self._step_function()
+        self.steps_from_cache = False
         if compile_with is None:
             # On the virtual machine one flat SX step (and its flat adjoint) runs about
             # 2.5× faster than the MX composition of small functions that compiles fast.
-            self.step = self.step.expand("attractor_step", {"cse": True})
-        self.adjoint_step = self._adjoint_step()
-        if compile_with is not None:
-            self.step, self.adjoint_step = compile_with([self.step, self.adjoint_step])
+            self.step = self._step_function().expand("attractor_step", {"cse": True})
+            self.adjoint_step = self._adjoint_step(self.step)
+        else:
+            def build() -> list[ca.Function]:
+                step = self._step_function()
+                return [step, self._adjoint_step(step)]
+
+            (self.step, self.adjoint_step), self.steps_from_cache = compile_with(build)
         T, K, n = config.steps, config.attractors, controller.tree.robot.nq
         dim = controller.TASK_DIM
         self.steps = self.step.mapaccum("rollout_steps", T, [0, 1, 2], [0, 1, 2])
@@ -179,9 +185,8 @@ class Rollout:
         return ca.Function(name, [A, Q, X, S, q0, env, *params], [outputs[0], grad, *outputs[1:]],
                            *names)
 
-    def _adjoint_step(self) -> ca.Function:
+    def _adjoint_step(self, step: ca.Function) -> ca.Function:
         """``(λq, λx, λx_prev, q, x, x_prev, r, held, env, gq, gx, gs) -> (λq', λx', λx_prev', ∂C/∂r)``."""
-        step = self.step
         flat = step.is_a("SXFunction")
         Sym = ca.SX if flat else ca.MX
         q, x, x_prev, r, held, env = step.sx_in() if flat else step.mx_in()

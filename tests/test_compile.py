@@ -29,8 +29,10 @@ def test_a_new_placement_reuses_the_compiled_step_and_matches_the_virtual_machin
 
     moved = dict(stick_x=0.42, stick_y=-0.08, stick_yaw=0.4, w_path=0.01)
     second = build(module, True, **moved)
-    assert second.compiled
+    assert second.compiled and second.rollout.steps_from_cache  # not even built again
     assert libraries(tmp_path) == compiled_once  # nothing compiled for the new placement
+    assert second.structure_key() == first.structure_key()
+    assert build(module, False, margin_m=0.04).structure_key() != first.structure_key()
 
     for graph, overrides in ((first, {}), (second, moved)):
         reference = build(module, False, **overrides)
