@@ -19,7 +19,6 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
-from scipy.spatial import cKDTree
 
 from .costs import CostTerm, require_positive
 from .exceptions import ProblemError, is_integer, is_number, require
@@ -46,6 +45,8 @@ class PlacedMap:
             parts.append(np.sqrt(axis_weight) * self.approaches)
         self.points = np.hstack(parts)
         self.dim = self.points.shape[1]
+        from scipy.spatial import cKDTree  # here: scipy.spatial takes 0.1–0.3 s to import
+
         self.tree = cKDTree(self.points)
 
     def nearest(self, e: np.ndarray) -> tuple[float, int]:
