@@ -30,6 +30,9 @@ from dataclasses import dataclass
 from datetime import datetime, timezone
 
 import numpy as np
+# Loaded here, before any worker forks: the workers' poses need it, and importing it
+# (0.1–0.3 s) in the window where the pool starts with Ctrl-C held back widens that window.
+from scipy.spatial.transform import Rotation
 
 from .exceptions import UnknownNameError, is_integer, is_number, require
 from .grasp_eval import EvaluatorConfig, GraspEvaluator, HandModel, load_hand
@@ -72,8 +75,6 @@ class GraspFamily:
 
     def quaternion(self, theta: np.ndarray, approach_axis=(0.0, 1.0, 0.0),
                    grasp_axis=(0.0, 0.0, 1.0)) -> np.ndarray:
-        from scipy.spatial.transform import Rotation
-
         return Rotation.from_matrix(self.pose(theta, approach_axis, grasp_axis)[1]).as_quat()
 
     def distance(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
