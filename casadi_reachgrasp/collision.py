@@ -23,8 +23,9 @@ import pinocchio as pin
 from .exceptions import ProblemError, ReachGraspError
 from .kinematics import KinematicTree
 from .robot import Robot
-from .ssv import (SSV_SIZES, Capsule, Rss, Sphere, capsule_distance, proximity_penalty,
-                  segment_segment_distance, ssv_values, symbolic_ssv)
+from .ssv import (SSV_SIZES, Capsule, Rss, Sphere, capsule_distance, point_rectangle_distance,
+                  point_segment_distance, proximity_penalty, segment_segment_distance, ssv_values,
+                  symbolic_ssv)
 
 
 @dataclass(frozen=True)
@@ -211,6 +212,44 @@ def _pair_function(kind: str) -> ca.Function:
                        ["a", "b", "r", "other", "margin"], ["d", "penalty"], {"cse": True})
 
 
+def _gated_penalties(kind: str, n: int) -> ca.Function:
+    """``gated_<kind>: (A, B, r, other, margin) -> penalties`` (1 × n) for n pairs of
+    ``kind`` (columns), as :func:`_pair_function`'s penalty, but each evaluated only
+    when a cheap lower bound on its distance is below its margin: the distance from
+    the capsule's midpoint to the other core, less the capsule's half length and
+    both radii. Above the margin a penalty and all its derivatives are exactly
+    zero, so skipping the full distance (a segment against a rectangle is six
+    distances) changes no number, and most pairs are far at most steps. The bounds
+    are one flat SX function; each pair is a switch between zero and its SX
+    penalty, so a far pair costs one call. A Sphere's full distance is as cheap as
+    the bound, so it is not gated."""
+    full = _pair_function(kind)
+    cls = {"self": Capsule, "Capsule": Capsule, "Rss": Rss, "Sphere": Sphere}[kind]
+    m = SSV_SIZES[cls]
+    A, B, r = ca.SX.sym("A", 3, n), ca.SX.sym("B", 3, n), ca.SX.sym("r", 1, n)
+    other, margin = ca.SX.sym("other", m, n), ca.SX.sym("margin", 1, n)
+    inputs, names = [A, B, r, other, margin], ["A", "B", "r", "other", "margin"]
+    if cls is Sphere:
+        return ca.Function(f"gated_{kind}", inputs, [full.map(n)(*inputs)[1]], names, ["penalty"])
+    near = []
+    for i in range(n):
+        a, b = A[:, i], B[:, i]
+        mid, half = 0.5 * (a + b), 0.5 * ca.norm_2(b - a)
+        ssv = symbolic_ssv(cls, other[:, i])
+        core = (point_segment_distance(mid, ssv.a, ssv.b) if cls is Capsule
+                else point_rectangle_distance(mid, ssv))
+        # The 1e-6 covers the ε inside the distances' square roots.
+        near.append(core - half - r[i] - ssv.radius < margin[i] + 1e-6)
+    is_near = ca.Function(f"near_{kind}", inputs, [ca.horzcat(*near)], {"cse": True})
+    a, b, ri, oi, mi = (ca.SX.sym(k, *full.size_in(j)) for j, k in enumerate(names))
+    penalty = ca.Function(f"penalty_{kind}", [a, b, ri, oi, mi], [full(a, b, ri, oi, mi)[1]])
+    zero = ca.Function(f"far_{kind}", [a, b, ri, oi, mi], [ca.SX(1, 1)])
+    switch = ca.Function.conditional(f"gate_{kind}", [zero], penalty)
+    Am, Bm, rm, om, mm = (ca.MX.sym(k, *s.shape) for k, s in zip(names, inputs))
+    pen = switch.map(n)(is_near(Am, Bm, rm, om, mm), Am, Bm, rm, om, mm)
+    return ca.Function(f"gated_{kind}", [Am, Bm, rm, om, mm], [pen], names, ["penalty"])
+
+
 class CollisionModel:
     """Signed SSV distances of the robot against the scene and itself, in CasADi.
 
@@ -275,9 +314,9 @@ class CollisionModel:
             else:
                 other = ca.horzcat(*[env[int(offsets[scene_index[p.other]]):
                                          int(offsets[scene_index[p.other] + 1])] for p in ps])
-            d, pen = _pair_function(kind).map(len(ps))(A, B, r, other, margin)
+            d, _ = _pair_function(kind).map(len(ps))(A, B, r, other, margin)
             d_parts.append(d.T)
-            pen_parts.append(ca.sum2(pen))
+            pen_parts.append(ca.sum2(_gated_penalties(kind, len(ps))(A, B, r, other, margin)))
             order += members
         if order:
             d_all = ca.vertcat(*d_parts)[[order.index(k) for k in range(len(pairs))]]

@@ -127,3 +127,39 @@ def test_penalty_is_zero_beyond_margin_and_c1_through_contact():
     assert float(below[0]) == pytest.approx(float(above[0]), abs=1e-9)
     assert float(below[1]) == pytest.approx(float(above[1]), abs=1e-6)
     assert float(f(-0.01)[1]) < 0  # penetration still pushes outward
+
+
+@pytest.mark.parametrize("kind", ["self", "Capsule", "Rss"])
+def test_gated_penalties_equal_the_full_ones_with_their_derivatives(kind):
+    """The gate skips a pair only where its penalty is exactly zero: values, gradients
+    and Hessian-vector products (the adjoint of the avoidance gradient) are unchanged,
+    for pairs spread from overlapping to far."""
+    from casadi_reachgrasp.collision import _gated_penalties, _pair_function
+
+    n = 24
+    size = {"self": 7, "Capsule": 7, "Rss": 12}[kind]
+    A = rng.uniform(-0.1, 0.1, (3, n))
+    A[2, ::2] += 0.2  # every other pair lifted away
+    B = A + rng.uniform(-0.1, 0.1, (3, n))
+    r = rng.uniform(0.01, 0.05, (1, n))
+    margin = np.full((1, n), 0.03)
+    if kind == "Rss":
+        other = np.tile(np.r_[0, 0, 0, 1, 0, 0, 0, 1, 0, 0.15, 0.1, 0.01][:, None], (1, n))
+    else:
+        other = np.tile(np.r_[-0.1, 0, 0, 0.1, 0, 0, 0.02][:, None], (1, n))
+    assert other.shape[0] == size
+    syms = [ca.MX.sym(k, *x.shape) for k, x in zip("ABrom", (A, B, r, other, margin))]
+    ends = ca.vertcat(ca.vec(syms[0]), ca.vec(syms[1]))
+    v = ca.MX.sym("v", ends.numel())
+
+    def value_grad_hessvec(total):
+        g = ca.gradient(total, ends)
+        return ca.Function("f", [*syms, v], [total, g, ca.jtimes(g, ends, v, True)])
+
+    gated = value_grad_hessvec(ca.sum2(_gated_penalties(kind, n)(*syms)))
+    full = value_grad_hessvec(ca.sum2(_pair_function(kind).map(n)(*syms)[1]))
+    d = np.array(_pair_function(kind).map(n)(A, B, r, other, margin)[0]).ravel()
+    assert (d < 0.03).sum() >= 3 and (d > 0.03).sum() >= 3  # both near and far pairs
+    seed = rng.normal(size=ends.numel())
+    for got, want in zip(gated(A, B, r, other, margin, seed), full(A, B, r, other, margin, seed)):
+        np.testing.assert_allclose(np.array(got), np.array(want), rtol=1e-12, atol=1e-12)
