@@ -10,7 +10,8 @@ cache; cached: build + loading the compiled library; a placement never seen
 before, and how many libraries it compiled), the time of one forward
 evaluation and of one cost-and-gradient evaluation (and their ratio), per
 solver the median solve time over N runs, iterations, convergence and the
-final cost terms (and IPOPT's time over RPROP's), for map problems the time of
+final cost terms (and IPOPT's time over RPROP's), the warm start (RPROP from
+the previous solution's attractors after the object moved 5 cm), for map problems the time of
 one nearest-grasp Callback call and the chosen grasp, and the median wall time
 of `reachgrasp solve` as a whole process with the cache warm, for the problem
 and for a placement never seen before. The map problems' build includes
@@ -41,6 +42,8 @@ NEW_PLACEMENT = {"cylinder_table": {"stick_x": 0.41, "stick_y": -0.07, "stick_ya
                  "basket": {"yaw": 1.75}}
 FRESH_PLACEMENT = {"cylinder_table": {"stick_x": 0.40, "stick_y": 0.05, "stick_yaw": -0.2},
                    "basket": {"yaw": 1.42}}
+# The object moved 5 cm, for the warm start from the previous solution's attractors.
+WARM_MOVE = {"cylinder_table": {"stick_x": 0.38 + 0.05}, "basket": {"basket_x": 0.42 + 0.05}}
 CLI = "import sys; from casadi_reachgrasp.cli import main; sys.exit(main(sys.argv[1:]))"
 
 
@@ -134,6 +137,15 @@ def main() -> None:
                     print(f"         grasp {g['map_index']} at {np.round(g['map_grasp_position_in_object'], 3).tolist()} "
                           f"(object frame), {1000 * g['map_distance_m']:.1f} mm from the hand")
             print(f"  IPOPT / RPROP solve time: {medians['ipopt'] / medians['rprop']:.1f}×")
+            previous = solve(graph, "rprop")
+            moved_graph = build(make_problem, {**overrides, **WARM_MOVE[name]})
+            runs = [solve(moved_graph, "rprop", x0=previous.attractors) for _ in range(args.repeats)]
+            cold = solve(moved_graph, "rprop")
+            print(f"  warm start after the object moved 5 cm {WARM_MOVE[name]}: RPROP from the previous "
+                  f"attractors, median {statistics.median(r.timings['solve_s'] for r in runs):.3f} s, "
+                  f"{runs[0].iterations} iterations, cost {runs[0].cost:.5g}, converged={runs[0].converged} "
+                  f"(from the problem's own start: {cold.timings['solve_s']:.3f} s, {cold.iterations} "
+                  f"iterations, cost {cold.cost:.5g})")
             if not args.no_process:
                 whole = process_seconds(name, overrides, compile_, args.repeats)
                 fresh = process_seconds(name, {**overrides, **FRESH_PLACEMENT[name]}, compile_, 1)

@@ -212,42 +212,67 @@ def _pair_function(kind: str) -> ca.Function:
                        ["a", "b", "r", "other", "margin"], ["d", "penalty"], {"cse": True})
 
 
+GATE_CHUNK = 8  # pairs behind one gate: fewer switch calls against more wasted full distances
+
+
 def _gated_penalties(kind: str, n: int) -> ca.Function:
-    """``gated_<kind>: (A, B, r, other, margin) -> penalties`` (1 × n) for n pairs of
-    ``kind`` (columns), as :func:`_pair_function`'s penalty, but each evaluated only
-    when a cheap lower bound on its distance is below its margin: the distance from
-    the capsule's midpoint to the other core, less the capsule's half length and
-    both radii. Above the margin a penalty and all its derivatives are exactly
-    zero, so skipping the full distance (a segment against a rectangle is six
-    distances) changes no number, and most pairs are far at most steps. The bounds
-    are one flat SX function; each pair is a switch between zero and its SX
-    penalty, so a far pair costs one call. A Sphere's full distance is as cheap as
-    the bound, so it is not gated."""
+    """``gated_<kind>: (A, B, r, other, margin) -> penalty``, the sum of
+    :func:`_pair_function`'s penalties over n pairs of ``kind`` (columns), with each
+    chunk of :data:`GATE_CHUNK` pairs evaluated only when a cheap lower bound on one
+    of its distances is below its margin: the distance from the capsule's midpoint
+    to the other core, less the capsule's half length and both radii.
+
+    Above the margin a penalty and all its derivatives are exactly zero, so skipping
+    the full distances (a segment against a rectangle is six distances) changes no
+    number, and most pairs are far at most steps. The bounds are one flat SX
+    function; each chunk is a switch between zero and its flat SX penalty sum, so a
+    far chunk costs one call, in the step and in every derivative of it. A
+    Sphere's full distance is as cheap as the bound, so it is not gated."""
     full = _pair_function(kind)
     cls = {"self": Capsule, "Capsule": Capsule, "Rss": Rss, "Sphere": Sphere}[kind]
     m = SSV_SIZES[cls]
-    A, B, r = ca.SX.sym("A", 3, n), ca.SX.sym("B", 3, n), ca.SX.sym("r", 1, n)
-    other, margin = ca.SX.sym("other", m, n), ca.SX.sym("margin", 1, n)
-    inputs, names = [A, B, r, other, margin], ["A", "B", "r", "other", "margin"]
+    names = ["A", "B", "r", "other", "margin"]
+
+    def symbols(Sym, k):
+        return [Sym.sym("A", 3, k), Sym.sym("B", 3, k), Sym.sym("r", 1, k),
+                Sym.sym("other", m, k), Sym.sym("margin", 1, k)]
+
+    def total(k):  # the flat SX sum of k pairs' penalties
+        ins = symbols(ca.SX, k)
+        return ca.Function(f"penalty_{kind}_{k}", ins, [ca.sum2(full.map(k)(*ins)[1])], names,
+                           ["penalty"], {"cse": True})
+
     if cls is Sphere:
-        return ca.Function(f"gated_{kind}", inputs, [full.map(n)(*inputs)[1]], names, ["penalty"])
+        return total(n)
+    ins = symbols(ca.SX, n)
+    A, B, r, other, margin = ins
     near = []
     for i in range(n):
-        a, b = A[:, i], B[:, i]
-        mid, half = 0.5 * (a + b), 0.5 * ca.norm_2(b - a)
+        mid, half = 0.5 * (A[:, i] + B[:, i]), 0.5 * ca.norm_2(B[:, i] - A[:, i])
         ssv = symbolic_ssv(cls, other[:, i])
         core = (point_segment_distance(mid, ssv.a, ssv.b) if cls is Capsule
                 else point_rectangle_distance(mid, ssv))
         # The 1e-6 covers the ε inside the distances' square roots.
         near.append(core - half - r[i] - ssv.radius < margin[i] + 1e-6)
-    is_near = ca.Function(f"near_{kind}", inputs, [ca.horzcat(*near)], {"cse": True})
-    a, b, ri, oi, mi = (ca.SX.sym(k, *full.size_in(j)) for j, k in enumerate(names))
-    penalty = ca.Function(f"penalty_{kind}", [a, b, ri, oi, mi], [full(a, b, ri, oi, mi)[1]])
-    zero = ca.Function(f"far_{kind}", [a, b, ri, oi, mi], [ca.SX(1, 1)])
-    switch = ca.Function.conditional(f"gate_{kind}", [zero], penalty)
-    Am, Bm, rm, om, mm = (ca.MX.sym(k, *s.shape) for k, s in zip(names, inputs))
-    pen = switch.map(n)(is_near(Am, Bm, rm, om, mm), Am, Bm, rm, om, mm)
-    return ca.Function(f"gated_{kind}", [Am, Bm, rm, om, mm], [pen], names, ["penalty"])
+    chunks = [near[j:j + GATE_CHUNK] for j in range(0, n, GATE_CHUNK)]
+    flags = ca.horzcat(*[sum(c[1:], c[0]) > 0 for c in chunks])
+    is_near = ca.Function(f"near_{kind}", ins, [flags], {"cse": True})
+
+    def gate(k):
+        zero = ca.Function(f"far_{kind}_{k}", symbols(ca.SX, k), [ca.SX(1, 1)])
+        return ca.Function.conditional(f"gate_{kind}_{k}", [zero], total(k))
+
+    syms = symbols(ca.MX, n)
+    flag = is_near(*syms)
+    whole, rest = divmod(n, GATE_CHUNK)
+    parts = []
+    if whole:
+        cols = slice(0, whole * GATE_CHUNK)
+        parts.append(ca.sum2(gate(GATE_CHUNK).map(whole)(flag[:, :whole], *(s[:, cols] for s in syms))))
+    if rest:
+        cols = slice(whole * GATE_CHUNK, n)
+        parts.append(gate(rest)(flag[:, whole], *(s[:, cols] for s in syms)))
+    return ca.Function(f"gated_{kind}", syms, [sum(parts[1:], parts[0])], names, ["penalty"])
 
 
 class CollisionModel:
@@ -316,7 +341,7 @@ class CollisionModel:
                                          int(offsets[scene_index[p.other] + 1])] for p in ps])
             d, _ = _pair_function(kind).map(len(ps))(A, B, r, other, margin)
             d_parts.append(d.T)
-            pen_parts.append(ca.sum2(_gated_penalties(kind, len(ps))(A, B, r, other, margin)))
+            pen_parts.append(_gated_penalties(kind, len(ps))(A, B, r, other, margin))
             order += members
         if order:
             d_all = ca.vertcat(*d_parts)[[order.index(k) for k in range(len(pairs))]]

@@ -206,7 +206,14 @@ class Robot:
         self.spec = spec
         if not self.urdf_path.is_file():
             raise ProblemError(f"URDF file {self.urdf_path} does not exist")
-        self.full_model = pin.buildModelFromUrdf(str(self.urdf_path), pin.JointModelFreeFlyer())
+        # The model is built from the bytes that content_hash keys the caches by, so a
+        # file changed after loading cannot pair old numbers with a new key.
+        self._urdf_bytes = self.urdf_path.read_bytes()
+        try:
+            self.full_model = pin.buildModelFromXML(self._urdf_bytes.decode(), pin.JointModelFreeFlyer())
+        except (UnicodeDecodeError, RuntimeError, ValueError) as e:
+            raise ProblemError(f"URDF file {self.urdf_path} could not be read as a robot model "
+                               f"({str(e).strip()[:300]}); give a valid URDF") from None
         full = self.full_model
         if active_hand not in spec.hand_frames:
             raise UnknownNameError("hand", active_hand, spec.hand_frames)
@@ -359,7 +366,7 @@ class Robot:
         """SHA-256 of the URDF and of every mesh file it names that can be found: what
         anything cached from this robot's files (capsules, a hand URDF) is keyed by."""
         if getattr(self, "_content_hash", None) is None:
-            text = self.urdf_path.read_bytes()
+            text = self._urdf_bytes
             h = hashlib.sha256(text)
             for ref in sorted(set(re.findall(rb'filename="([^"]+)"', text))):
                 mesh = find_mesh(ref.decode(errors="replace"), self.urdf_path.parents)

@@ -21,6 +21,8 @@ DEFAULTS = dict(
     robot="g1_with_hands",
     hand="right",  # the reaching hand; for the left one the placements are mirrored (y -> -y)
     placement=0,
+    basket_x=None,  # basket floor centre x [m]; default: the placement's
+    basket_y=None,  # basket floor centre y [m]; default: the placement's (mirrored for the left hand)
     steps=100,
     attractors=12,
     table_height=0.40,  # [m]
@@ -46,6 +48,11 @@ def make_problem(**overrides) -> ReachProblem:
     x, y = PLACEMENTS[o["placement"]]
     if o["hand"] == "left":  # the mirror image of the right hand's scene
         y = -y
+    for key in ("basket_x", "basket_y"):
+        if o[key] is not None and (isinstance(o[key], bool) or not isinstance(o[key], (int, float))):
+            raise ValueError(f"{key} must be a number [m]; got {o[key]!r}")
+    x = x if o["basket_x"] is None else float(o["basket_x"])
+    y = y if o["basket_y"] is None else float(o["basket_y"])
     basket = problem.add_arrangement("basket", (x, y, o["table_height"]), o["yaw"])
     add_motion_costs(problem, o)
     hand = f"{problem.robot.name}_{problem.robot.active_hand}"

@@ -333,3 +333,13 @@ def test_library_errors_name_the_argument():
         learn_rrt("cylinder", step=-1)
     with pytest.raises(TrajectoryFileError, match="cannot read"):
         read_trajectory("/nonexistent/traj.csv")
+
+
+@pytest.mark.parametrize("content", [b"not xml", b"<robot name='talos'></robot", b"\xff\xfe\x00binary"])
+def test_a_malformed_urdf_is_named_and_refused(tmp_path, content):
+    from casadi_reachgrasp.robot import load_robot
+
+    urdf = tmp_path / "talos.urdf"  # a known spec, so the file itself is what fails
+    urdf.write_bytes(content)
+    with pytest.raises(ProblemError, match=r"talos\.urdf could not be read as a robot model"):
+        load_robot(str(urdf))

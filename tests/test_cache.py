@@ -7,6 +7,7 @@ import shutil
 import numpy as np
 
 from casadi_reachgrasp.collision import capsule_cache_key, fit_robot_capsules
+from casadi_reachgrasp.problem_files import load_problem_module
 from casadi_reachgrasp.robot import example_robot_files, load_robot
 
 
@@ -24,26 +25,48 @@ def test_cached_capsules_equal_the_fitted_ones(tmp_path, monkeypatch):
             np.testing.assert_array_equal(c.b, f.b)
 
 
-def test_the_cache_is_invalidated_when_the_urdf_changes(tmp_path, monkeypatch):
-    monkeypatch.setenv("REACHGRASP_CACHE", str(tmp_path / "cache"))
+def talos_copies(tmp_path):
+    """Paths of two copies of Talos's URDF, the second with wider wrist cylinders,
+    whose package:// meshes still resolve (the package folder is linked above them)."""
     urdf, _ = example_robot_files("talos")
     share = next(p for p in urdf.parents if (p / "example-robot-data").is_dir())
-    # A copy of the URDF whose package:// meshes still resolve: the package folder is
-    # linked next to it.
     root = tmp_path / "share"
     root.mkdir()
     os.symlink(share / "example-robot-data", root / "example-robot-data")
-    copy = root / "talos.urdf"
-    shutil.copy(urdf, copy)
-    before = load_robot(str(copy))
-    old = {c.name: c for c in fit_robot_capsules(before)}
-    text = copy.read_text()
+    text = urdf.read_text()
     wrist = '<cylinder length="0.0157" radius="0.0225"/>'
     assert text.count(wrist) == 4  # visual and collision, of both wrists
-    copy.write_text(text.replace(wrist, '<cylinder length="0.0157" radius="0.09"/>'))
-    after = load_robot(str(copy))
+    paths = []
+    for folder, content in (("same", text), ("wider", text.replace(wrist, wrist.replace("0.0225", "0.09")))):
+        (root / folder).mkdir()
+        paths.append(root / folder / "talos.urdf")
+        paths[-1].write_text(content)
+    return paths
+
+
+def test_the_cache_is_invalidated_when_the_urdf_changes(tmp_path, monkeypatch):
+    monkeypatch.setenv("REACHGRASP_CACHE", str(tmp_path / "cache"))
+    before, after = (load_robot(str(p)) for p in talos_copies(tmp_path))
+    old = {c.name: c for c in fit_robot_capsules(before)}
     assert capsule_cache_key(after) != capsule_cache_key(before)
     new = {c.name: c for c in fit_robot_capsules(after)}
     assert new["right_wrist"].radius > old["right_wrist"].radius + 0.02
     assert new["torso"].radius == old["torso"].radius
     assert len(list((tmp_path / "cache").glob("capsules_talos_*.json"))) == 2
+
+
+def test_the_compiled_structure_is_keyed_by_the_urdf(tmp_path, monkeypatch):
+    """A changed URDF gives another structure key, so its compiled step is not reused;
+    the same URDF loaded twice gives the same key."""
+    monkeypatch.setenv("REACHGRASP_CACHE", str(tmp_path / "cache"))
+    same, wider = talos_copies(tmp_path)
+    module = load_problem_module("cylinder_table")
+    place = dict(stick_x=0.45, stick_y=-0.2, stick_z=0.85, map_seeds=1)
+
+    def key(path):
+        robot = load_robot(str(path))
+        return module.make_problem(robot=robot, **place).build(compile=False).structure_key()
+
+    first = key(same)
+    assert key(same) == first
+    assert key(wider) != first

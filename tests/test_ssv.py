@@ -156,7 +156,7 @@ def test_gated_penalties_equal_the_full_ones_with_their_derivatives(kind):
         g = ca.gradient(total, ends)
         return ca.Function("f", [*syms, v], [total, g, ca.jtimes(g, ends, v, True)])
 
-    gated = value_grad_hessvec(ca.sum2(_gated_penalties(kind, n)(*syms)))
+    gated = value_grad_hessvec(_gated_penalties(kind, n)(*syms))
     full = value_grad_hessvec(ca.sum2(_pair_function(kind).map(n)(*syms)[1]))
     d = np.array(_pair_function(kind).map(n)(A, B, r, other, margin)[0]).ravel()
     assert (d < 0.03).sum() >= 3 and (d > 0.03).sum() >= 3  # both near and far pairs
