@@ -29,7 +29,8 @@ from pathlib import Path
 import numpy as np
 
 from .exceptions import OutputPathError, ProblemError, ReachGraspError, UnknownNameError
-from .problem_files import load_problem_module, make_problem, parse_overrides
+from .problem_files import (builtin_problems, describe_problems, load_problem_module, make_problem,
+                            parse_overrides)
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 DEFAULT_PROBLEM = "cylinder_table"
@@ -293,6 +294,11 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return EXIT_OK if all(ok for _, ok in checks) else EXIT_FAILED
 
 
+def cmd_problems(args: argparse.Namespace) -> int:
+    print(describe_problems())
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="reachgrasp",
@@ -309,8 +315,9 @@ def build_parser() -> argparse.ArgumentParser:
                     "Exits 1 if the solver did not converge (the best iterate is still "
                     "reported and exported), 2 on bad input.")
     p.add_argument("problem", nargs="?", default=DEFAULT_PROBLEM,
-                   help="a problem file (path ending in .py) or the name of a built-in problem "
-                        f"in problems/ (default: {DEFAULT_PROBLEM})")
+                   help="a problem file (path ending in .py) or a built-in problem: "
+                        f"{', '.join(builtin_problems())} (default: {DEFAULT_PROBLEM}; "
+                        "`reachgrasp problems` lists their --set keys)")
     p.add_argument("--solver", default="rprop", help="rprop (default, the paper's) or ipopt")
     p.add_argument("--csv", metavar="PATH", help="write the trajectory as CSV (+ a .json sidecar)")
     p.add_argument("--plot", metavar="PATH", help="write the cost history as PNG "
@@ -378,6 +385,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--compile", action=argparse.BooleanOptionalAction, default=None,
                    help=COMPILE_HELP)
     p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser(
+        "problems", help="list the built-in problems and the --set keys of each",
+        parents=[common],
+        description="The built-in problems (problems/), each with its --set keys, their "
+                    "defaults and meanings. A problem file of your own takes the same form.")
+    p.set_defaults(func=cmd_problems)
 
     p = sub.add_parser("map-info", help="summarise a task map file", parents=[common])
     p.add_argument("path")

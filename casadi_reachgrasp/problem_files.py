@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import importlib.util
 import inspect
+import io
 import math
+import tokenize
 from pathlib import Path
 from types import ModuleType
 
@@ -69,6 +71,54 @@ def parameter_defaults(module: ModuleType) -> dict:
     params = inspect.signature(module.make_problem).parameters.values()
     return {p.name: (None if p.default is inspect.Parameter.empty else p.default)
             for p in params if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)}
+
+
+def parameter_help(module: ModuleType) -> dict[str, str]:
+    """One-line meanings of the ``--set`` keys: the comment at the end of each key's
+    line in the file's ``DEFAULTS = dict(...)`` (read as tokens, not run)."""
+    try:
+        source = Path(module.__file__).read_text()
+        tokens = list(tokenize.generate_tokens(io.StringIO(source).readline))
+    except (OSError, TypeError, tokenize.TokenError, SyntaxError):
+        return {}
+    meanings, depth, inside, key = {}, 0, False, None
+    for i, tok in enumerate(tokens):
+        if not inside:
+            inside = (tok.type == tokenize.NAME and tok.string == "DEFAULTS" and i + 3 < len(tokens)
+                      and [t.string for t in tokens[i + 1:i + 4]] == ["=", "dict", "("])
+            continue
+        if tok.type == tokenize.OP and tok.string in "([{":
+            depth += 1
+        elif tok.type == tokenize.OP and tok.string in ")]}":
+            depth -= 1
+            if depth == 0:
+                break
+        elif depth == 1 and tok.type == tokenize.NAME and tokens[i + 1].string == "=":
+            key = tok.string
+        elif tok.type == tokenize.COMMENT and key and key not in meanings:
+            meanings[key] = tok.string.lstrip("#").strip()
+        elif tok.type == tokenize.NL and depth == 1:
+            key = None
+    return meanings
+
+
+def describe_problems() -> str:
+    """The built-in problems, each with its first docstring line and its ``--set``
+    keys, defaults and meanings (``reachgrasp problems``)."""
+    blocks = []
+    for name in builtin_problems():
+        module = load_problem_module(name)
+        summary = (module.__doc__ or "").strip().splitlines()[:1]
+        lines = [f"{name}: {summary[0] if summary else ''}".rstrip()]
+        meanings = parameter_help(module)
+        defaults = parameter_defaults(module)
+        shown = {k: (f"{v:.6g}" if isinstance(v, float) else "" if v is None else str(v))
+                 for k, v in defaults.items()}
+        width = max((len(f"{k}={v}") for k, v in shown.items()), default=0)
+        for key, value in shown.items():
+            lines.append(f"  --set {f'{key}={value}':<{width}}  {meanings.get(key, '')}".rstrip())
+        blocks.append("\n".join(lines))
+    return "\n\n".join(blocks)
 
 
 def parse_value(text: str):

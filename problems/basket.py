@@ -18,24 +18,24 @@ MAPS = maps_dir()
 PLACEMENTS = {0: (0.42, -0.45), 1: (0.42, -0.22), 2: (0.42, 0.12)}  # basket floor centre (x, y) [m]
 
 DEFAULTS = dict(
-    robot="g1_with_hands",
+    robot="g1_with_hands",  # an example-robot-data robot with a RobotSpec: g1_with_hands or talos
     hand="right",  # the reaching hand; for the left one the placements are mirrored (y -> -y)
-    placement=0,
+    placement=0,  # 0, 1 or 2: the paper's three basket placements (Fig. 9)
     basket_x=None,  # basket floor centre x [m]; default: the placement's
     basket_y=None,  # basket floor centre y [m]; default: the placement's (mirrored for the left hand)
-    steps=100,
-    attractors=12,
+    steps=100,  # T, controller steps of the 2 s motion
+    attractors=12,  # K, attractor points of the hand task
     table_height=0.40,  # [m]
     yaw=float(np.pi / 2),  # the handle's arc spans the robot's y direction
     map="",  # default maps/basket_<hand>.npz
-    w_joint_limits=1.0,
-    w_joint_range=1e4,
-    w_collision=1e4,
-    w_path=1e-3,
-    w_velocity=1e-3,
-    w_map=1e3,
+    w_joint_limits=1.0,  # weight of the joint-limit cost ∫H dt
+    w_joint_range=1e4,  # weight of the penalty near each joint's range ends
+    w_collision=1e4,  # weight of the swept-sphere collision penalty
+    w_path=1e-3,  # weight of the hand's path length
+    w_velocity=1e-3,  # weight of the hand's final velocity
+    w_map=1e3,  # weight of the pull toward the nearest map grasp
     map_seeds=256,  # map grasps whose straight reaches are scored for the start (1: the central one)
-    margin_m=0.03,
+    margin_m=0.03,  # collision margin d_B [m]: pairs closer than this are penalised
 )
 
 

@@ -17,27 +17,27 @@ from casadi_reachgrasp.task_map import maps_dir
 MAPS = maps_dir()
 
 DEFAULTS = dict(
-    robot="g1_with_hands",
+    robot="g1_with_hands",  # an example-robot-data robot with a RobotSpec: g1_with_hands or talos
     hand="right",  # the reaching hand: right or left (the scene is symmetric about y = 0)
-    goal="exact",
-    steps=100,
-    attractors=12,
+    goal="exact",  # exact: the stick's centre; map: the stick's learned task map
+    steps=100,  # T, controller steps of the 2 s motion
+    attractors=12,  # K, attractor points of the hand task
     stick_x=0.38,  # stick centre [m]; the table's front edge is 8 cm closer to the robot
-    stick_y=0.0,
+    stick_y=0.0,  # stick centre y [m]
     stick_z=0.52,  # 10 cm above the table top
     stick_yaw=0.0,  # [rad] about z; 0: the stick runs along y. Its blocks turn with it
     table_yaw=0.0,  # [rad] the table's own yaw: it stays square to the robot as the stick turns
     target_dx=0.0,  # exact target offset from the stick's centre along x [m]
     map="",  # task map file (goal=map); default maps/cylinder_<hand>.npz
-    w_joint_limits=1.0,
-    w_joint_range=1e4,
-    w_collision=1e4,
-    w_path=1e-3,
-    w_velocity=1e-3,
+    w_joint_limits=1.0,  # weight of the joint-limit cost ∫H dt
+    w_joint_range=1e4,  # weight of the penalty near each joint's range ends
+    w_collision=1e4,  # weight of the swept-sphere collision penalty
+    w_path=1e-3,  # weight of the hand's path length
+    w_velocity=1e-3,  # weight of the hand's final velocity
     w_target=1e5,  # exact target
     w_map=1e3,  # task map: the pull toward the nearest map grasp
     map_seeds=256,  # map grasps whose straight reaches are scored for the start (1: the central one)
-    margin_m=0.03,
+    margin_m=0.03,  # collision margin d_B [m]: pairs closer than this are penalised
 )
 
 

@@ -1,5 +1,7 @@
 """The reachgrasp command line: bad input gives a clear message and exit code 2."""
 
+from pathlib import Path
+
 import pytest
 
 from casadi_reachgrasp.cli import EXIT_BAD_INPUT, EXIT_FAILED, main
@@ -159,3 +161,34 @@ def test_check_takes_any_scene_and_skips_the_grasp_of_a_point_target(capsys, tmp
     assert "SKIP grasp: the goal is a point, not a grasp of an object" in out
     assert "PASS collisions: URDF meshes against the scene" in out and "bench" in out
     assert "PASS robot" in out
+
+
+def test_problems_lists_every_builtin_problem_with_its_keys_defaults_and_meanings(capsys):
+    from casadi_reachgrasp.problem_files import builtin_problems, load_problem_module
+
+    assert main(["problems"]) == 0
+    out = capsys.readouterr().out
+    blocks = {b.split(":", 1)[0]: b for b in out.strip().split("\n\n")}
+    assert sorted(blocks) == builtin_problems() == ["basket", "cylinder_table"]
+    for name, block in blocks.items():
+        defaults = load_problem_module(name).DEFAULTS
+        rows = [line.split() for line in block.splitlines()[1:]]
+        assert [r[1].split("=", 1)[0] for r in rows] == list(defaults)
+        assert all(len(r) > 2 for r in rows), f"a --set key of {name} has no meaning"
+    assert "--set steps=100" in blocks["basket"] and "--set stick_x=0.38" in blocks["cylinder_table"]
+
+
+def test_the_tests_import_the_installed_package():
+    """After the README's `pip install ".[test]"` the tests run the installed copy, not
+    the checkout's sources (an editable install is the checkout, by design)."""
+    import importlib.metadata
+    import json
+
+    import casadi_reachgrasp
+
+    dist = importlib.metadata.distribution("casadi-reachgrasp")
+    direct = json.loads(dist.read_text("direct_url.json") or "{}")
+    if direct.get("dir_info", {}).get("editable"):
+        pytest.skip("an editable install imports the checkout by design")
+    installed = Path(dist.locate_file("casadi_reachgrasp")).resolve()
+    assert Path(casadi_reachgrasp.__file__).resolve().parent == installed
