@@ -212,22 +212,20 @@ def _pair_function(kind: str) -> ca.Function:
                        ["a", "b", "r", "other", "margin"], ["d", "penalty"], {"cse": True})
 
 
-GATE_CHUNK = 8  # pairs behind one gate: fewer switch calls against more wasted full distances
-
-
 def _gated_penalties(kind: str, n: int) -> ca.Function:
     """``gated_<kind>: (A, B, r, other, margin) -> penalty``, the sum of
-    :func:`_pair_function`'s penalties over n pairs of ``kind`` (columns), with each
-    chunk of :data:`GATE_CHUNK` pairs evaluated only when a cheap lower bound on one
-    of its distances is below its margin: the distance from the capsule's midpoint
-    to the other core, less the capsule's half length and both radii.
+    :func:`_pair_function`'s penalties over n pairs of ``kind`` (columns), each
+    evaluated only when a cheap lower bound on its distance is below its margin: the
+    distance from the capsule's midpoint to the other core, less the capsule's half
+    length and both radii.
 
     Above the margin a penalty and all its derivatives are exactly zero, so skipping
-    the full distances (a segment against a rectangle is six distances) changes no
+    the full distance (a segment against a rectangle is six distances) changes no
     number, and most pairs are far at most steps. The bounds are one flat SX
-    function; each chunk is a switch between zero and its flat SX penalty sum, so a
-    far chunk costs one call, in the step and in every derivative of it. A
-    Sphere's full distance is as cheap as the bound, so it is not gated."""
+    function; each pair is a switch between zero and its penalty, so a far pair
+    costs one call in the step and in each derivative of it, and the code holds one
+    copy of the pair (gating chunks of pairs ran no faster and doubled the code to
+    compile). A Sphere's full distance is as cheap as the bound: it is not gated."""
     full = _pair_function(kind)
     cls = {"self": Capsule, "Capsule": Capsule, "Rss": Rss, "Sphere": Sphere}[kind]
     m = SSV_SIZES[cls]
@@ -237,15 +235,10 @@ def _gated_penalties(kind: str, n: int) -> ca.Function:
         return [Sym.sym("A", 3, k), Sym.sym("B", 3, k), Sym.sym("r", 1, k),
                 Sym.sym("other", m, k), Sym.sym("margin", 1, k)]
 
-    def total(k):  # the flat SX sum of k pairs' penalties
-        ins = symbols(ca.SX, k)
-        return ca.Function(f"penalty_{kind}_{k}", ins, [ca.sum2(full.map(k)(*ins)[1])], names,
-                           ["penalty"], {"cse": True})
-
+    syms = symbols(ca.MX, n)
     if cls is Sphere:
-        return total(n)
-    ins = symbols(ca.SX, n)
-    A, B, r, other, margin = ins
+        return ca.Function(f"gated_{kind}", syms, [ca.sum2(full.map(n)(*syms)[1])], names, ["penalty"])
+    A, B, r, other, margin = flat = symbols(ca.SX, n)
     near = []
     for i in range(n):
         mid, half = 0.5 * (A[:, i] + B[:, i]), 0.5 * ca.norm_2(B[:, i] - A[:, i])
@@ -254,25 +247,13 @@ def _gated_penalties(kind: str, n: int) -> ca.Function:
                 else point_rectangle_distance(mid, ssv))
         # The 1e-6 covers the ε inside the distances' square roots.
         near.append(core - half - r[i] - ssv.radius < margin[i] + 1e-6)
-    chunks = [near[j:j + GATE_CHUNK] for j in range(0, n, GATE_CHUNK)]
-    flags = ca.horzcat(*[sum(c[1:], c[0]) > 0 for c in chunks])
-    is_near = ca.Function(f"near_{kind}", ins, [flags], {"cse": True})
-
-    def gate(k):
-        zero = ca.Function(f"far_{kind}_{k}", symbols(ca.SX, k), [ca.SX(1, 1)])
-        return ca.Function.conditional(f"gate_{kind}_{k}", [zero], total(k))
-
-    syms = symbols(ca.MX, n)
-    flag = is_near(*syms)
-    whole, rest = divmod(n, GATE_CHUNK)
-    parts = []
-    if whole:
-        cols = slice(0, whole * GATE_CHUNK)
-        parts.append(ca.sum2(gate(GATE_CHUNK).map(whole)(flag[:, :whole], *(s[:, cols] for s in syms))))
-    if rest:
-        cols = slice(whole * GATE_CHUNK, n)
-        parts.append(gate(rest)(flag[:, whole], *(s[:, cols] for s in syms)))
-    return ca.Function(f"gated_{kind}", syms, [sum(parts[1:], parts[0])], names, ["penalty"])
+    is_near = ca.Function(f"near_{kind}", flat, [ca.horzcat(*near)], {"cse": True})
+    one = symbols(ca.SX, 1)
+    penalty = ca.Function(f"penalty_{kind}", one, [full(*one)[1]])
+    zero = ca.Function(f"far_{kind}", one, [ca.SX(1, 1)])
+    switch = ca.Function.conditional(f"gate_{kind}", [zero], penalty)
+    total = ca.sum2(switch.map(n)(is_near(*syms), *syms))
+    return ca.Function(f"gated_{kind}", syms, [total], names, ["penalty"])
 
 
 class CollisionModel:
