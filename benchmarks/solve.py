@@ -6,8 +6,9 @@
 For cylinder_table with its exact target, cylinder_table with its task map
 and the basket with its handle map (placement 1; `--all-placements` for 0-2),
 prints: the graph build time (first run: build + C compile into an empty
-cache; cached: build + loading the compiled library; a placement never seen
-before, and how many libraries it compiled), the time of one forward
+cache; cached on disk: build + loading the compiled libraries, as a new process
+does; a placement never seen before in the same process, which binds its
+numbers to the model already built, and how many libraries it compiled), the time of one forward
 evaluation and of one cost-and-gradient evaluation (and their ratio), per
 solver the median solve time over N runs, iterations, convergence and the
 final cost terms (and IPOPT's time over RPROP's), the warm start (RPROP from
@@ -32,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from casadi_reachgrasp import solve
+from casadi_reachgrasp.motion_model import clear_models
 from casadi_reachgrasp.problem_files import load_problem_module
 from casadi_reachgrasp.controller import ControllerConfig
 
@@ -54,6 +56,13 @@ def median_time(fn, repeats: int) -> float:
         fn()
         times.append(time.perf_counter() - t)
     return statistics.median(times)
+
+
+def graph_guess_s(graph) -> float:
+    """Seconds of the initial guess (scoring straight reaches) in a graph's build."""
+    t = time.perf_counter()
+    graph.initial_guess()
+    return time.perf_counter() - t
 
 
 def process_seconds(name: str, overrides: dict, compile_: bool, repeats: int) -> float:
@@ -94,20 +103,22 @@ def main() -> None:
             t = time.perf_counter()
             first = build(make_problem, overrides)
             first_s = time.perf_counter() - t
+            clear_models()  # as a new process would: the libraries from the disk cache
             t = time.perf_counter()
             graph = build(make_problem, overrides)
             cached_s = time.perf_counter() - t
             mode = "compiled C" if graph.compiled else "CasADi VM"
             print(f"{name} {overrides or ''} ({mode})")
             print(f"  build: first run {first_s:.1f} s (of which C compile {first.compile_s:.1f} s), "
-                  f"cached {cached_s:.2f} s")
+                  f"cached on disk {cached_s:.2f} s")
             before = set(Path(cache).glob("*.so"))
             moved = {**overrides, **NEW_PLACEMENT[name]}
             t = time.perf_counter()
-            build(make_problem, moved)
-            print(f"  build of a placement never seen before {NEW_PLACEMENT[name]}: "
-                  f"{time.perf_counter() - t:.2f} s, {len(set(Path(cache).glob('*.so')) - before)} "
-                  "libraries compiled")
+            rebound = build(make_problem, moved)
+            print(f"  build of a placement never seen before {NEW_PLACEMENT[name]}, in the same "
+                  f"process: {time.perf_counter() - t:.3f} s (model reused: "
+                  f"{rebound.model is graph.model}; initial guess {graph_guess_s(rebound):.3f} s of it), "
+                  f"{len(set(Path(cache).glob('*.so')) - before)} libraries compiled")
             forward_s = median_time(lambda: graph.cost(graph.x0), 20)
             gradient_s = median_time(lambda: graph.cost_grad(graph.x0), 20)
             print(f"  forward (rollout and cost) {1e3 * forward_s:.2f} ms; with the gradient "

@@ -24,7 +24,7 @@ from .exceptions import ProblemError, ReachGraspError
 from .kinematics import KinematicTree
 from .robot import Robot
 from .ssv import (SSV_SIZES, Capsule, Rss, Sphere, capsule_distance, point_rectangle_distance,
-                  point_segment_distance, proximity_penalty, segment_segment_distance, ssv_values,
+                  point_segment_distance, proximity_penalty, segment_segment_distance,
                   symbolic_ssv)
 
 
@@ -261,9 +261,9 @@ class CollisionModel:
 
     ``distances``: ``(q, env) -> d`` (one entry per pair, [m]); ``penalty``:
     ``(q, env) ->`` Σ_pairs penalty(d). ``env`` is the scene's SSVs as one vector
-    (:func:`ssv.ssv_values`, in the scene's order; :attr:`env_values` is this
-    scene's), so the functions depend on which kinds of SSV the scene has and which
-    pairs are checked, not on where the objects are.
+    (:func:`ssv.ssv_values`, in the scene's order, ``env_dim`` long), so the
+    functions depend on which kinds of SSV the scene has and which pairs are
+    checked, not on where the objects are.
 
     The pairs are slots of a few small functions, one per kind of pair (robot
     capsule against a robot capsule, a scene capsule, rectangle or sphere), each
@@ -275,7 +275,7 @@ class CollisionModel:
     def __init__(self, tree: KinematicTree, capsules: list[LinkCapsule],
                  scene_ssvs: dict[str, Capsule | Rss | Sphere], pairs: list[CollisionPair]) -> None:
         self.capsules = {c.name: c for c in capsules}
-        self.scene_ssvs = scene_ssvs
+        self.scene_names = list(scene_ssvs)  # structure only: the SSVs' numbers are an input
         self.pairs = pairs
         q = tree.q
         ends = []
@@ -284,9 +284,10 @@ class CollisionModel:
             ends += [p + R @ ca.DM(c.a), p + R @ ca.DM(c.b)]
         self.world_capsules = ca.Function("capsules_world", [q], [ca.horzcat(*ends)],
                                           ["q"], ["endpoints"], {"cse": True})
-        values = [ssv_values(s) for s in scene_ssvs.values()]
-        self.env_values = np.concatenate(values) if values else np.zeros(0)
-        offsets = np.cumsum([0] + [v.size for v in values])
+        # Only the sizes of the scene's SSVs are structure; their values are an input.
+        sizes = [SSV_SIZES[type(s)] for s in scene_ssvs.values()]
+        self.env_dim = int(sum(sizes))
+        offsets = np.cumsum([0] + sizes)
         scene_index = {name: i for i, name in enumerate(scene_ssvs)}
         index = {name: i for i, name in enumerate(self.capsules)}
 
@@ -304,7 +305,7 @@ class CollisionModel:
                                    f"{sorted(index) + sorted(scene_ssvs)}")
             groups.setdefault(kind, []).append(k)
 
-        q_m, env = ca.MX.sym("q", q.numel()), ca.MX.sym("env", self.env_values.size)
+        q_m, env = ca.MX.sym("q", q.numel()), ca.MX.sym("env", self.env_dim)
         E = self.world_capsules(q_m)
         radius = {name: c.radius for name, c in self.capsules.items()}
         d_parts, pen_parts, order = [], [], []

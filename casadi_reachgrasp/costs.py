@@ -11,6 +11,7 @@ terminal offset. Every term reports its unweighted value C_i.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import casadi as ca
 import numpy as np
@@ -37,14 +38,28 @@ class BuildContext:
     # the same structure. name -> (symbol, value).
     parameters: dict[str, tuple[ca.MX, np.ndarray]] = field(default_factory=dict)
 
-    def parameter(self, name: str, value) -> ca.MX:
-        """A graph input called ``name`` that takes ``value`` in this problem."""
-        value = np.atleast_1d(np.asarray(value, dtype=float)).ravel()
-        if name in self.parameters:
-            raise ProblemError(f'two cost terms ask for a parameter named "{name}"')
-        symbol = ca.MX.sym(name, value.size)
-        self.parameters[name] = (symbol, value)
+    def parameter(self, term: "CostTerm", name: str) -> ca.MX:
+        """A graph input that takes the value of ``term``'s field ``name`` (one of its
+        ``parameter_fields``) in this problem."""
+        if name not in term.parameter_fields:
+            raise ProblemError(f'{type(term).__name__}.{name} is used as a parameter but is not '
+                               f"in its parameter_fields {term.parameter_fields}")
+        key, value = parameter_value(term, name)
+        if key in self.parameters:
+            raise ProblemError(f'two cost terms ask for a parameter named "{key}"')
+        symbol = ca.MX.sym(key, value.size)
+        self.parameters[key] = (symbol, value)
         return symbol
+
+
+def parameter_value(term: "CostTerm", name: str) -> tuple[str, np.ndarray]:
+    """The graph input's name and value of ``term``'s parameter field ``name``."""
+    return f"{term.name}_{name}", np.atleast_1d(np.asarray(getattr(term, name), dtype=float)).ravel()
+
+
+def parameter_values(terms: list["CostTerm"]) -> dict[str, np.ndarray]:
+    """Every parameter of ``terms``, by graph input name (as BuildContext.parameter names them)."""
+    return dict(parameter_value(t, name) for t in terms for name in t.parameter_fields)
 
 
 @dataclass
@@ -53,6 +68,9 @@ class CostTerm:
 
     weight: float = 1.0
     name: str = ""
+    # Fields that enter the graph as inputs (BuildContext.parameter), not as constants:
+    # a problem that differs in them alone reuses the compiled model.
+    parameter_fields: ClassVar[tuple[str, ...]] = ()
 
     def stage(self, ctx: BuildContext, q: ca.MX) -> ca.MX | None:
         """g(q_t) for a stage term; None for a trajectory term."""
@@ -183,11 +201,11 @@ class ExactTarget(CostTerm):
         p = ctx.tree.position_task(ctx.tree.robot.hand_frame)(q_T)
         return p - position, ctx.hand_axis(q_T) - axis
 
+    parameter_fields: ClassVar[tuple[str, ...]] = ("position", "axis", "axis_weight")
+
     def trajectory(self, ctx, Q, X):
-        position = ctx.parameter(f"{self.name}_position", self.position)
-        axis = ctx.parameter(f"{self.name}_axis", self.axis)
-        dp, da = self.offsets(ctx, Q[:, -1], position, axis)
-        return ca.sumsqr(dp) + ctx.parameter(f"{self.name}_axis_weight", self.axis_weight) * ca.sumsqr(da)
+        dp, da = self.offsets(ctx, Q[:, -1], ctx.parameter(self, "position"), ctx.parameter(self, "axis"))
+        return ca.sumsqr(dp) + ctx.parameter(self, "axis_weight") * ca.sumsqr(da)
 
 
 @dataclass

@@ -19,32 +19,22 @@ Example::
 
 from __future__ import annotations
 
-import dataclasses
-import hashlib
-import json
 import time
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
-from .collision import CollisionModel, fit_robot_capsules
-from .controller import ControllerConfig, WholeBodyController
-from .costs import (
-    BuildContext,
-    Collision,
-    CostStack,
-    CostTerm,
-    ExactTarget,
-    default_collision_pairs,
-)
-from .exceptions import ProblemError, ReachGraspError, is_integer, is_number, require
+from .collision import CollisionModel
+from .controller import ControllerConfig
+from .costs import Collision, CostStack, CostTerm, ExactTarget, parameter_values
+from .exceptions import ProblemError, is_integer, is_number, require
 from .kinematics import KinematicTree
 from .map_cost import MapTarget, NearestGrasp, PlacedMap
+from .motion_model import MotionModel, cached_model, collision_layout, keep_model, model_key
 from .robot import Robot, load_robot
-from .rollout import AttractorConfig, Rollout
+from .rollout import AttractorConfig
 from .scene import Scene, SceneObject
-from .ssv import segment_segment_distance
 
 
 def with_overrides(defaults: dict, overrides: dict) -> dict:
@@ -158,19 +148,6 @@ class TermValues:
     total: float
 
 
-def _capsules_at(robot: Robot, capsules, q: np.ndarray) -> dict[str, tuple]:
-    """Each capsule's world endpoints and radius at configuration q (Pinocchio)."""
-    import pinocchio as pin
-
-    data = robot.model.createData()
-    pin.framesForwardKinematics(robot.model, data, robot.to_pinocchio(q))
-    out = {}
-    for c in capsules:
-        M = data.oMf[robot.model.getFrameId(c.frame)]
-        out[c.name] = (ca.DM(M.act(c.a)), ca.DM(M.act(c.b)), c.radius)
-    return out
-
-
 def farthest_points(points: np.ndarray, n: int) -> np.ndarray:
     """Indices of n points spread over ``points`` (greedy farthest-point sampling,
     starting at the point nearest the centroid)."""
@@ -189,7 +166,13 @@ ROLL_SEEDS = 8  # rolls about an exact target's grasp axis tried for the initial
 class ReachGraph:
     """The transcribed problem: C(x*), dC/dx* and the motion, as CasADi Functions.
 
+    One problem's numbers (the start posture, the scene, the weights, the terms'
+    parameters, the placed task map) bound to a :class:`~.motion_model.MotionModel`
+    of its structure. The model is built, or compiled, once per structure and
+    reused in-process: a new placement or new weights only bind new numbers.
+
     Attributes:
+        model: the structural model (shared by every graph of the same structure).
         rollout: the attractor rollout (one mapaccum).
         terms: ``attractors -> c`` (unweighted term values, in ``term_names`` order).
         cost: ``attractors -> C`` (weighted sum).
@@ -202,6 +185,8 @@ class ReachGraph:
             actual hand task values φ(q_t).
         distances: ``attractors -> D`` (pairs × (T+1)) signed SSV distances [m].
         x0: initial attractors (:meth:`initial_guess`).
+        build_s, compile_s: seconds to build (compiles and the initial guess
+            included) and to compile (0 when the model was reused).
     """
 
     def __init__(self, problem: ReachProblem, *, compile: bool = False, verbose: bool = False) -> None:
@@ -210,30 +195,35 @@ class ReachGraph:
         robot = problem.robot
         if not problem.costs.terms:
             raise ProblemError("the problem has no cost terms; add some with add_cost(...)")
-        self.tree = tree = KinematicTree(robot)
-        q = tree.q
-        axis = tree.frame_pose_expr(robot.hand_frame)[1] @ ca.DM(robot.grasp_axis)
-        hand_axis = ca.Function("hand_axis", [q], [axis], ["q"], ["a"])
-
-        self.collision = None
-        collision_terms = [t for t in problem.costs.terms if isinstance(t, Collision)]
-        if collision_terms or problem.scene.objects:
-            term = collision_terms[0] if collision_terms else Collision()
-            self.collision = self._collision_model(term.margin_m, term.hand_margin_m)
-        self.start_allowance_m = self._check_start_posture()
-        has_pairs = self.collision is not None and bool(self.collision.pairs)
-        avoidance = self.collision.penalty if has_pairs else None
-        self.controller = controller = WholeBodyController(tree, problem.controller_config, avoidance)
-        # The scene enters the graph as one input vector (empty without pairs). Stage
-        # terms are MX expressions of q, so the collision pairs stay small functions.
-        self.env_values = self.collision.env_values if has_pairs else np.zeros(0)
-        env = ca.MX.sym("env", self.env_values.size)
-        ctx = BuildContext(tree, controller, self.collision, problem.dt, hand_axis, env=env)
-        self.context = ctx
+        layout = collision_layout(problem)
+        key = model_key(problem, layout)
+        model = cached_model(key, compile)
+        if model is None:
+            tree = KinematicTree(robot)
+            collision = CollisionModel(tree, list(layout.capsules), layout.scene,
+                                       list(layout.pairs)) if layout else None
+            self.collision = collision
+            self.env_values = layout.env_values() if layout and layout.pairs else np.zeros(0)
+            self.start_allowance_m = self._check_start_posture()  # before any compile
+            model = MotionModel(problem, layout, collision, tree, compile=compile, verbose=verbose)
+            keep_model(model, compile)
+            self.compile_s = model.compile_s
+        else:
+            self.collision = model.collision
+            self.env_values = layout.env_values() if layout and layout.pairs else np.zeros(0)
+            self.start_allowance_m = self._check_start_posture()
+            self.compile_s = 0.0
+        self.model = model
+        self.tree, self.controller, self.rollout = model.tree, model.controller, model.rollout
+        self.context, self.compiled, self.term_names = model.context, model.compiled, model.term_names
+        self.weights = np.array([t.weight for t in problem.costs.terms])
+        values = parameter_values(problem.costs.terms)
+        if list(values) != model.parameter_names:
+            raise ProblemError(f"the cost terms' parameters {list(values)} are not the graph's "
+                               f"inputs {model.parameter_names}: check the terms' parameter_fields")
+        self.parameter_values = list(values.values())
         self.placed_map = self.map_term = None
         map_terms = [t for t in problem.costs.terms if isinstance(t, MapTarget)]
-        if len(map_terms) > 1:
-            raise ProblemError("a problem takes one MapTarget term")
         if map_terms:
             term = self.map_term = map_terms[0]
             task_map = term.load(f"{robot.name}_{robot.active_hand}")
@@ -241,115 +231,28 @@ class ReachGraph:
             roll = problem.controller_config.hand_roll
             self.placed_map = PlacedMap(task_map, obj.p, obj.R, robot.grasp_axis, term.axis_weight,
                                         robot.approach_axis if roll else None)
-            R_hand = tree.frame_pose_expr(robot.hand_frame)[1]
-            parts = [tree.position_task(robot.hand_frame)(q), np.sqrt(term.axis_weight) * hand_axis(q)]
-            if roll:
-                parts.append(np.sqrt(term.axis_weight) * R_hand @ ca.DM(robot.approach_axis))
-            ctx.hand_embedding = ca.Function("hand_embedding", [q], [ca.vertcat(*parts)], ["q"], ["e"])
-            ctx.map_target = ca.MX.sym("map_target", self.placed_map.dim)
-
-        terms = problem.costs.terms
-        q_m = ca.MX.sym("q", robot.nq)
-        stage_exprs = [(i, t.stage(ctx, q_m)) for i, t in enumerate(terms)]
-        stage_exprs = [(i, e) for i, e in stage_exprs if e is not None]
-        self._stage_terms = [terms[i] for i, _ in stage_exprs]
-        stage = ca.Function("stage_terms", [q_m, env], [ca.vertcat(*[e for _, e in stage_exprs])
-                                                        if stage_exprs else ca.MX.zeros(0, 1)],
-                            ["q", "env"], ["terms"])
-        self.build_s = 0.0
-        self.compile_s = 0.0
-        self.compiled = False
-        compile_with, compile_steps = self._compiler(verbose) if compile else (None, None)
-        self.rollout = Rollout(controller, problem.attractor_config, stage=stage,
-                               compile_with=compile_steps)
-
-        # Every term is a function of the rolled-out trajectories (Q, X, S).
-        T, K = problem.attractor_config.steps, problem.attractor_config.attractors
-        Q_s = ca.MX.sym("Q", robot.nq, T + 1)
-        X_s = ca.MX.sym("X", controller.TASK_DIM, T + 1)
-        S_s = ca.MX.sym("S", len(stage_exprs), T + 1)
-        values: list[ca.MX | None] = [None] * len(terms)
-        for row, (i, _) in enumerate(stage_exprs):
-            values[i] = problem.dt * ca.sum2(S_s[row, :])
-        for i, t in enumerate(terms):
-            if values[i] is None:
-                values[i] = t.trajectory(ctx, Q_s, X_s)
-                if values[i] is None:
-                    raise ProblemError(f'cost term "{t.name}" defines neither stage() nor trajectory()')
-        self.term_names = [t.name for t in terms]
-        self.weights = np.array([t.weight for t in terms])
-        W_s = ca.MX.sym("weights", len(terms))
-        c_traj = ca.vertcat(*values)
-        # The final hand pose: position, grasp axis and approach direction (world).
-        R_hand = tree.frame_pose_expr(robot.hand_frame)[1]
-        hand_pose = ca.Function("hand_pose", [q], [ca.vertcat(
-            tree.position_task(robot.hand_frame)(q), hand_axis(q), R_hand @ ca.DM(robot.approach_axis))])
-        hand_T = hand_pose(Q_s[:, -1])
-        # Inputs, not constants: the weights, the terms' parameters (a target pose) and
-        # the map target, looked up between the forward and the backward pass.
-        self.parameter_values = [v for _, v in ctx.parameters.values()]
-        params = [W_s, *(sym for sym, _ in ctx.parameters.values())]
-        if ctx.map_target is not None:
-            params.append(ctx.map_target)
-        trajectory_cost = ca.Function(
-            "trajectory_cost", [Q_s, X_s, S_s, *params], [ca.dot(W_s, c_traj), c_traj, hand_T],
-            ["Q", "X", "S"] + [p.name() for p in params], ["C", "c", "hand_T"])
-
-        # The forward rollout, the trajectory's cost and the backward sweep depend on the
-        # problem's structure alone; its numbers (q0, the scene, the weights, the
-        # targets) are bound to them in _wrap.
-        self._forward = self.rollout.function
-        self._trajectory_cost = compile_with([trajectory_cost])[0] if compile_with else trajectory_cost
-        self._adjoint = self.rollout.adjoint(trajectory_cost, "adjoint")
-        A = ca.MX.sym("attractors", controller.TASK_DIM, K)
-        Q, X, _ = self._forward(ca.DM(problem.q0), A, ca.DM(self.env_values))
-        self.final_hand = ca.Function("final_hand", [A], [hand_pose(Q[:, -1])],
-                                      ["attractors"], ["hand_T"])
+            if self.placed_map.dim != model.map_dim:
+                raise ProblemError(f"the map's grasps have {self.placed_map.dim} coordinates, but "
+                                   f"the hand's embedding has {model.map_dim}")
         self._wrap()
-        hand = controller.hand_task.map(Q.size2())(Q)
+        A = ca.MX.sym("attractors", self.controller.TASK_DIM, problem.attractor_config.attractors)
+        Q, X, _ = model.forward(ca.DM(problem.q0), A, ca.DM(self.env_values))
+        self.final_hand = ca.Function("final_hand", [A], [model.hand_pose(Q[:, -1])],
+                                      ["attractors"], ["hand_T"])
+        hand = self.controller.hand_task.map(Q.size2())(Q)
         self.motion = ca.Function("motion", [A], [Q, X, hand], ["attractors"], ["Q", "X", "hand"])
-        if has_pairs:
+        if self.collision is not None and self.collision.pairs:
             D = self.collision.distances.map(Q.size2())(Q, ca.repmat(ca.DM(self.env_values), 1, Q.size2()))
         else:
             D = ca.MX.zeros(0, Q.size2())
         self.distances = ca.Function("ssv_distances_traj", [A], [D], ["attractors"], ["D"])
-        self.build_s = time.perf_counter() - t_start - self.compile_s
-        t_seed = time.perf_counter()
         self.seed_costs: dict[int, float] = {}
-        self.x0 = self.initial_guess()
-        self.build_s += time.perf_counter() - t_seed  # scoring the map's seeds is part of the build
+        self.x0 = self.initial_guess()  # scoring the map's seeds is part of the build
+        self.build_s = time.perf_counter() - t_start - self.compile_s
 
-    def _collision_model(self, margin_m: float, hand_margin_m: float) -> CollisionModel:
-        problem, robot = self.problem, self.problem.robot
-        capsules = fit_robot_capsules(robot)
-        names = [c.name for c in capsules]
-        if not capsules:
-            raise ProblemError(f"robot {robot.name} has no collision capsules, so nothing keeps "
-                               "it off the scene: give RobotSpec.capsules, or drop the scene "
-                               "objects and the Collision term")
-        scene = problem.scene.ssvs()
-        # Roles from the kinematic tree: the reaching arm and hand against the body.
-        roles = robot.segment_roles({c.name: c.frame for c in capsules})
-        hand = tuple(n for n in names if roles[n] == "hand")
-        arm = tuple(n for n in names if roles[n] == "arm")
-        body = tuple(n for n in names if roles[n] == "body")
-        if not hand:
-            raise ProblemError(f"no collision capsule covers the {robot.active_hand} hand of "
-                               f"{robot.name}: a reach with it would not see obstacles; give "
-                               "RobotSpec.capsules a segment of the hand's links")
-        target = problem.target_object
-        target_ssvs = set(problem.scene[target].ssvs()) if target else set()
-        pairs = default_collision_pairs(names, list(scene), hand_capsules=hand, arm_capsules=arm,
-                                        body_capsules=body, target_ssvs=target_ssvs,
-                                        margin_m=margin_m, hand_margin_m=hand_margin_m)
-        # Self pairs already within their margin in the start posture are neighbours (the
-        # upper arm at the torso's shoulder): always that close, never a collision, and
-        # their penalty would only push the arm away from its own shoulder.
-        start = _capsules_at(robot, capsules, problem.q0)
-        pairs = [p for p in pairs if p.other not in start or
-                 segment_segment_distance(*start[p.robot_capsule][:2], *start[p.other][:2])
-                 - start[p.robot_capsule][2] - start[p.other][2] > p.margin_m]
-        return CollisionModel(self.tree, capsules, scene, pairs)
+    def structure_key(self) -> str:
+        """The key of the compiled step (:func:`motion_model.structure_key`)."""
+        return self.model.structure_key()
 
     def _check_start_posture(self) -> np.ndarray:
         """Refuse a scene that cuts the robot's start posture; return, per SSV pair, how
@@ -366,7 +269,7 @@ class ReachGraph:
         if self.collision is None or not self.collision.pairs:
             return np.zeros(0)
         problem = self.problem
-        d0 = np.array(self.collision.distances(problem.q0, self.collision.env_values)).ravel()
+        d0 = np.array(self.collision.distances(problem.q0, self.env_values)).ravel()
         if d0.min() >= 0 or not problem.scene.objects:
             return np.minimum(d0, 0.0)
         meshes = MeshScene(problem.robot, list(problem.scene.objects.values()),
@@ -383,19 +286,20 @@ class ReachGraph:
         to the structural functions; one forward rollout, then the map target, if any
         (the nearest map grasp to the final hand pose, looked up by the NearestGrasp
         Callback), then the cost and the backward sweep."""
-        A = ca.MX.sym("attractors", *self._forward.sparsity_in(1).shape)
+        model = self.model
+        A = ca.MX.sym("attractors", *model.forward.sparsity_in(1).shape)
         q0, env = ca.DM(self.problem.q0), ca.DM(self.env_values)
         fixed = [ca.DM(self.weights), *(ca.DM(v) for v in self.parameter_values)]
-        Q, X, S = self._forward(q0, A, env)
+        Q, X, S = model.forward(q0, A, env)
         P = [ca.MX.sym(p.name(), p.sparsity()) for p in
              ([self.context.map_target] if self.placed_map is not None else [])]
         # With the map target as an input: the initial guess scores seeds with it.
-        self._cost_p = ca.Function("cost_p", [A, *P], [self._trajectory_cost(Q, X, S, *fixed, *P)[0]])
+        self._cost_p = ca.Function("cost_p", [A, *P], [model.trajectory_cost(Q, X, S, *fixed, *P)[0]])
         params = []
         if self.placed_map is not None:
             self.nearest = NearestGrasp(self.placed_map)
             params = [self.nearest(self.context.hand_embedding(Q[:, -1]))]
-        C, c, _ = self._trajectory_cost(Q, X, S, *fixed, *params)
+        C, c, _ = model.trajectory_cost(Q, X, S, *fixed, *params)
         self.cost = ca.Function("cost", [A], [C], ["attractors"], ["C"])
         self.terms = ca.Function("cost_terms", [A], [c], ["attractors"], ["c"])
         self.final_embedding = None
@@ -403,70 +307,8 @@ class ReachGraph:
             self.final_embedding = ca.Function("final_embedding", [A],
                                                [self.context.hand_embedding(Q[:, -1])])
         self.cost_grad = ca.Function("cost_grad", [A],
-                                     self._adjoint.call([A, Q, X, S, q0, env, *fixed, *params]),
+                                     model.adjoint.call([A, Q, X, S, q0, env, *fixed, *params]),
                                      ["attractors"], ["C", "dC_dx", "c", "hand_T"])
-
-    def structure_key(self) -> str:
-        """Everything the controller step and its adjoint depend on: the package's code,
-        the robot's files and spec, the hand, the controller and attractor settings,
-        the stage terms (weights aside: they apply outside the step), the capsules,
-        the collision pairs with their margins and the kinds of the scene's SSVs.
-        Not the placement, the start posture, targets or weights: those are inputs."""
-        from .codegen import code_fingerprint
-
-        problem, robot = self.problem, self.problem.robot
-
-        def described(term: CostTerm) -> str:
-            try:
-                return repr(dataclasses.replace(term, weight=0.0))
-            except TypeError:  # not a dataclass: its repr may hold its id, a safe miss
-                return repr(term)
-
-        collision = None
-        if self.collision is not None:
-            collision = ([(c.name, c.frame, c.a.tolist(), c.b.tolist(), c.radius)
-                          for c in self.collision.capsules.values()],
-                         [(p.robot_capsule, p.other, p.margin_m) for p in self.collision.pairs],
-                         [(name, type(ssv).__name__) for name, ssv in self.collision.scene_ssvs.items()])
-        parts = [code_fingerprint(), robot.content_hash(), robot.name, robot.active_hand,
-                 repr(robot.spec), repr(problem.controller_config), problem.attractor_config.stiffness,
-                 problem.dt, [described(t) for t in self._stage_terms], collision]
-        return hashlib.sha256(json.dumps(parts, default=repr).encode()).hexdigest()
-
-    def _compiler(self, verbose: bool):
-        """Two compilers, timed in ``compile_s``: functions -> the same compiled to C
-        (cached by their serialisation), and a builder of the step functions -> them
-        compiled (cached by :meth:`structure_key`, so that a known structure skips
-        building them). Without a C compiler both are None; if a compile fails the
-        functions run uncompiled, and ``compiled`` is False."""
-        from .codegen import compile_functions, compiled_by_structure, compiler
-
-        if compiler() is None:
-            if verbose:
-                print("no C compiler found: running uncompiled (set $CC to compile)")
-            return None, None
-        self.compiled = True
-
-        def timed(compile_, fallback):
-            t = time.perf_counter()
-            try:
-                return compile_()
-            except ReachGraspError as err:
-                if verbose:
-                    print(f"running uncompiled: {err}")
-                self.compiled = False
-                return fallback()
-            finally:
-                self.compile_s += time.perf_counter() - t
-
-        def compile_all(fns: list[ca.Function]) -> list[ca.Function]:
-            return timed(lambda: compile_functions(fns, verbose=verbose), lambda: fns)
-
-        def compile_steps(build):
-            return timed(lambda: compiled_by_structure(self.structure_key(), build, verbose=verbose),
-                         lambda: (build(), False))
-
-        return compile_all, compile_steps
 
     def initial_guess(self) -> np.ndarray:
         """The initial attractors: a straight line to the goal point.

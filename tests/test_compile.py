@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from casadi_reachgrasp.codegen import compiler
+from casadi_reachgrasp.motion_model import clear_models
 from casadi_reachgrasp.problem_files import load_problem_module
 
 pytestmark = pytest.mark.skipif(compiler() is None, reason="no C compiler on this machine")
@@ -28,13 +29,17 @@ def test_a_new_placement_reuses_the_compiled_step_and_matches_the_virtual_machin
     assert any(name.startswith("attractor_step_adjoint_") for name in compiled_once)
 
     moved = dict(stick_x=0.42, stick_y=-0.08, stick_yaw=0.4, w_path=0.01)
+    in_process = build(module, True, **moved)
+    assert in_process.model is first.model and in_process.compile_s == 0  # numbers bound, no more
+    clear_models()  # as in a new process: the libraries come from the disk cache
     second = build(module, True, **moved)
+    assert second.model is not first.model
     assert second.compiled and second.rollout.steps_from_cache  # not even built again
     assert libraries(tmp_path) == compiled_once  # nothing compiled for the new placement
     assert second.structure_key() == first.structure_key()
     assert build(module, False, margin_m=0.04).structure_key() != first.structure_key()
 
-    for graph, overrides in ((first, {}), (second, moved)):
+    for graph, overrides in ((first, {}), (second, moved), (in_process, moved)):
         reference = build(module, False, **overrides)
         assert not reference.compiled
         rng = np.random.default_rng(3)

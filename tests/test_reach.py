@@ -198,3 +198,27 @@ def test_a_stick_turned_on_a_square_table_is_reached(cylinder_problem_module):
     assert yaws == {"table": 0.0, "block0": 0.5, "block1": 0.5, "stick": 0.5}
     solution = solve(problem.build(), "rprop")
     assert solution.converged, solution.reason
+
+
+def test_a_graph_bound_to_a_reused_model_equals_a_fresh_build(cylinder_problem_module):
+    """A new placement and new weights reuse the structural model in-process, and the
+    bound graph gives the very numbers of a graph built from nothing."""
+    from casadi_reachgrasp.motion_model import clear_models
+
+    small = dict(steps=30, attractors=6)
+    first = cylinder_problem_module.make_problem(**small).build()
+    moved = dict(small, stick_x=0.42, stick_y=-0.06, w_path=0.01, target_dx=0.03)
+    reused = cylinder_problem_module.make_problem(**moved).build()
+    assert reused.model is first.model
+    clear_models()
+    fresh = cylinder_problem_module.make_problem(**moved).build()
+    assert fresh.model is not first.model
+    np.testing.assert_array_equal(reused.x0, fresh.x0)
+    x = fresh.x0 + np.random.default_rng(5).normal(0, 0.01, fresh.x0.shape)
+    for a, b in zip(reused.cost_grad(x), fresh.cost_grad(x)):
+        np.testing.assert_array_equal(np.array(a), np.array(b))
+    np.testing.assert_array_equal(np.array(reused.distances(x)), np.array(fresh.distances(x)))
+    # ... and they are not the first problem's numbers.
+    assert abs(float(first.cost(first.x0)) - float(reused.cost(first.x0))) > 1e-6
+    # Another structure (a wider margin changes the pairs' margins) builds its own model.
+    assert cylinder_problem_module.make_problem(**small, margin_m=0.04).build().model is not first.model
