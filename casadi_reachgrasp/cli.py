@@ -33,6 +33,7 @@ from .problem_files import (builtin_problems, describe_problems, load_problem_mo
                             parse_overrides)
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, as a shell reports a pipe whose reader left
 DEFAULT_PROBLEM = "cylinder_table"
 
 
@@ -237,15 +238,23 @@ def cmd_map_info(args: argparse.Namespace) -> int:
 
     task_map = load_map(args.path)
     meta = task_map.meta
-    print(f"{args.path}: {len(task_map)} grasps of {meta['object']} by {meta['hand']} "
-          f"({meta['method']}, seed {meta['seed']}, {meta['evaluations']} evaluations, {meta['date']})")
+    print(f"{args.path}: {len(task_map)} grasps of {meta['object']} by {meta['hand']}")
+    print(f"learned by {meta['method']}, seed {meta['seed']}, {meta['evaluations']} evaluations, "
+          f"{meta['date']}")
     q = task_map.quality
     print(f"quality: min {q.min():.3f}, mean {q.mean():.3f}, max {q.max():.3f}")
     lo, hi = task_map.positions.min(axis=0), task_map.positions.max(axis=0)
-    print(f"grasp positions span x [{lo[0]:.3f}, {hi[0]:.3f}], y [{lo[1]:.3f}, {hi[1]:.3f}], "
-          f"z [{lo[2]:.3f}, {hi[2]:.3f}] m in the object frame ({meta.get('hand_frame', '?')})")
+    print(f"grasp centres ({meta.get('hand_frame', '?')}) in the object frame [m]:")
+    for k, axis in enumerate("xyz"):
+        print(f"  {axis} from {lo[k]:.3f} to {hi[k]:.3f}")
     roots = int(np.sum(task_map.parent < 0))
-    print(f"tree: {roots} root(s); evaluator: {json.dumps(meta.get('evaluator', {}))}")
+    print(f"tree: {roots} root(s)")
+    evaluator = meta.get("evaluator", {})
+    if evaluator:
+        print("evaluator settings:")
+        for key, value in evaluator.items():
+            shown = f"{value:.6g}" if isinstance(value, float) else json.dumps(value)
+            print(f"  {key}: {shown}")
     return EXIT_OK
 
 
@@ -416,6 +425,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted: stopped, and nothing of this run was written", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        # The reader stopped reading (`| head`): no error message into a closed pipe, and
+        # none at exit either; the exit status is the shell's for SIGPIPE.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
     except ReachGraspError as err:
         if args.debug:
             traceback.print_exc()

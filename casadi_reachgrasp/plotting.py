@@ -32,21 +32,33 @@ def _save(fig, path: str | os.PathLike) -> None:
 
 def plot_cost_history(runs: Sequence[tuple[str, list[dict[str, float]]]], path: str | os.PathLike,
                       *, title: str = "") -> None:
-    """``runs``: (label, solution.history) pairs, drawn in the same axes."""
-    fig, (ax_h, ax_t) = plt.subplots(1, 2, figsize=(11, 4))
-    for label, history in runs:
+    """``runs``: (label, solution.history) pairs, drawn in the same axes: ∫H dt on the
+    left; on the right every other term (a colour each, a line style per run) on a
+    log scale, where a term that is zero is not drawn but named in the legend."""
+    fig, (ax_h, ax_t) = plt.subplots(1, 2, figsize=(13, 4.2))
+    styles = ["-", "--", ":", "-."]
+    names = list(dict.fromkeys(k for _, history in runs for h in history[:1] for k in h
+                               if k != "joint_limits"))
+    colours = {name: plt.cm.tab10(i % 10) for i, name in enumerate(names)}
+    zero: list[str] = []
+    for r, (label, history) in enumerate(runs):
         it = np.arange(1, len(history) + 1)
-        line, = ax_h.plot(it, [h.get("joint_limits", np.nan) for h in history], lw=2, label=label)
-        names = [k for k in history[0] if k not in ("joint_limits",)] if history else []
-        styles = ["-", "--", ":", "-.", (0, (1, 4)), (0, (5, 1))]
-        for k, name in enumerate(names):
-            values = np.array([h[name] for h in history])
-            ax_t.semilogy(it, np.maximum(values, 1e-12), ls=styles[k % len(styles)],
-                          color=line.get_color(), label=f"{label}: {name}")
+        style = styles[r % len(styles)]
+        ax_h.plot(it, [h.get("joint_limits", np.nan) for h in history], lw=2, ls=style, label=label)
+        for name in names:
+            values = np.array([h.get(name, np.nan) for h in history], dtype=float)
+            shown = np.where(values > 0, values, np.nan)  # log axis: zeros are not drawn
+            if np.isnan(shown).all():
+                zero.append(f"{label}: {name}" if len(runs) > 1 else name)
+                continue
+            ax_t.semilogy(it, shown, ls=style, color=colours[name], lw=1.6,
+                          label=f"{label}: {name}" if len(runs) > 1 else name)
     ax_h.set(xlabel="iteration", ylabel="joint-limit integral ∫H dt", title="joint limits")
     ax_t.set(xlabel="iteration", ylabel="term value (unweighted)", title="other terms and total")
-    ax_h.legend()
-    ax_t.legend(fontsize=7, ncol=2)
+    ax_h.legend(fontsize=8)
+    if zero:  # an empty entry that names the terms that stayed zero
+        ax_t.plot([], [], " ", label="zero throughout: " + ", ".join(zero))
+    ax_t.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0)
     for ax in (ax_h, ax_t):
         ax.grid(alpha=0.3)
     if title:
@@ -97,7 +109,13 @@ def draw_posture(ax, graph, solution, label: str, *, view: tuple[float, float] =
         draw_ssv(ax, Capsule(E[:, 2 * j], E[:, 2 * j + 1], cap.radius), "tab:blue")
     for name, ssv in graph.problem.scene.ssvs().items():
         draw_ssv(ax, ssv, "tab:orange" if name == graph.problem.target_object else "tab:brown")
-    ax.plot(*solution.hand[:3], color="k", lw=1.5, label="hand path")
+    # Drawn last and above the surfaces (computed_zorder off), thick, with its ends marked.
+    ax.computed_zorder = False
+    hand = np.asarray(solution.hand[:3])
+    ax.plot(*hand, color="magenta", lw=3, zorder=10, label="hand path")
+    ax.scatter(*hand[:, 0], color="magenta", s=30, marker="o", zorder=11, depthshade=False)
+    ax.scatter(*hand[:, -1], color="magenta", edgecolor="k", s=60, marker="s", zorder=11,
+               depthshade=False)
     if graph.placed_map is not None and solution.grasp:
         pm = graph.placed_map
         ax.scatter(*pm.positions.T, color="0.5", s=3, alpha=0.5, label="map grasps")
@@ -214,7 +232,9 @@ def plot_task_map(task_map, path: str | os.PathLike) -> None:
                 if j >= 0:
                     ax.plot(*np.stack([P[j], P[i]], axis=1), color="0.4", lw=0.6)
             sc = ax.scatter(*P.T, c=task_map.quality, cmap="viridis", s=8, vmin=0, vmax=1)
-            ax.scatter(*P[task_map.parent < 0].T, color="red", s=40, label="root")
+            ax.computed_zorder = False
+            ax.scatter(*P[task_map.parent < 0].T, marker="*", s=260, color="red", edgecolor="k",
+                       depthshade=False, zorder=10, label="root (the known valid grasp)")
             ax.set(xlabel="x [m]", ylabel="y [m]", zlabel="z [m]")
             centre = 0.5 * (P.min(axis=0) + P.max(axis=0))
             half = 0.5 * np.ptp(P, axis=0).max() + 0.03
@@ -222,6 +242,12 @@ def plot_task_map(task_map, path: str | os.PathLike) -> None:
                 setter(c - half, c + half)
             ax.set_box_aspect((1, 1, 1))
             ax.view_init(elev=elev, azim=azim)
+            if azim == 0:  # looking along x: its ticks would pile up on one spot
+                ax.set_xticks([])
+                ax.set_xlabel("")
+                ax.set_title("side view, along x", fontsize=10)
+            else:
+                ax.set_title("3-D view", fontsize=10)
         fig.colorbar(sc, ax=fig.axes, shrink=0.6, label="grasp quality")
         fig.suptitle(f"RRT task map of the {meta['object']}: {len(task_map)} valid pregrasp "
                      f"positions (grasp centre, object frame) from {meta['evaluations']} evaluations")

@@ -74,7 +74,9 @@ def test_learn_map_info_and_plot(capsys, tmp_path):
     code, stdout, _ = run(capsys, "learn-map", "cylinder", "--budget", "6", "--quiet", "--out", str(out))
     assert code == 0 and "valid grasps in 6 evaluations" in stdout and out.is_file()
     code, stdout, _ = run(capsys, "map-info", str(out))
-    assert code == 0 and "grasps of cylinder by g1_with_hands_right (rrt" in stdout
+    assert code == 0 and "grasps of cylinder by g1_with_hands_right" in stdout
+    assert "learned by rrt, seed 0, 6 evaluations" in stdout
+    assert max(len(line) for line in stdout.splitlines()) <= 100 + len(str(out))  # no long JSON line
     png = tmp_path / "cyl.png"
     code, _, _ = run(capsys, "plot-map", str(out), "--out", str(png))
     assert code == 0 and png.stat().st_size > 10_000
