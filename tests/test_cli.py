@@ -194,3 +194,21 @@ def test_the_tests_import_the_installed_package():
         pytest.skip("an editable install imports the checkout by design")
     installed = Path(dist.locate_file("casadi_reachgrasp")).resolve()
     assert Path(casadi_reachgrasp.__file__).resolve().parent == installed
+
+
+@pytest.mark.parametrize("umask, mode", [(0o022, 0o644), (0o077, 0o600), (0o002, 0o664)])
+def test_outputs_get_the_mode_the_umask_gives(tmp_path, umask, mode):
+    """Every output goes through atomic_write (CSV, sidecar, PNG, map, caches): written to
+    a temporary file and renamed, it still gets 0666 less the umask, not 0600."""
+    import os
+
+    from casadi_reachgrasp.export import atomic_write
+
+    old = os.umask(umask)
+    try:
+        atomic_write(tmp_path / "out.csv", "t,q\n")
+        atomic_write(tmp_path / "out.png", b"\x89PNG")
+    finally:
+        os.umask(old)
+    for name in ("out.csv", "out.png"):
+        assert (tmp_path / name).stat().st_mode & 0o777 == mode
