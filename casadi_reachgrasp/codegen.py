@@ -21,6 +21,7 @@ from pathlib import Path
 import casadi as ca
 
 from .exceptions import ReachGraspError
+from .progress import progress_bar
 
 DEFAULT_FLAGS = ("-O2", "-march=native")
 
@@ -71,6 +72,7 @@ def compile_functions(fns: list[ca.Function], *, flags: tuple[str, ...] = DEFAUL
             what = ", ".join(fn.name() for fn, _ in todo)
             print(f"compiling {what} to C with {' '.join(flags)}: once for this structure, cached in "
                   f"{directory} ...", file=sys.stderr, flush=True)
+        bar = progress_bar(len(todo), "compiling", quiet=not verbose, unit="library")
         with tempfile.TemporaryDirectory(dir=directory) as tmp:
             running = []
             for fn, lib in todo:
@@ -80,19 +82,29 @@ def compile_functions(fns: list[ca.Function], *, flags: tuple[str, ...] = DEFAUL
                 gen.generate(tmp + os.sep)
                 tmp_lib = Path(tmp, lib.name)
                 cmd = [cc, *flags, "-fPIC", "-shared", str(Path(tmp, c_file)), "-o", str(tmp_lib), "-lm"]
-                running.append((fn, lib, tmp_lib, subprocess.Popen(
-                    cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)))
+                # The compiler's messages go to a file, not a pipe that could fill while
+                # the bar below polls.
+                err = open(Path(tmp, f"{fn.name()}.err"), "w+")
+                running.append((fn, lib, tmp_lib, err, subprocess.Popen(
+                    cmd, stdout=subprocess.DEVNULL, stderr=err, text=True)))
             try:
-                for fn, lib, tmp_lib, proc in running:
-                    _, err = proc.communicate()
+                while bar is not None and any(proc.poll() is None for *_, proc in running):
+                    bar.update(sum(proc.poll() is not None for *_, proc in running) - bar.n)
+                    time.sleep(0.25)  # the bar's clock shows the compile's time so far
+                for fn, lib, tmp_lib, err, proc in running:
+                    proc.wait()
                     if proc.returncode != 0:
-                        raise ReachGraspError(f"compiling {fn.name()} failed:\n{err[-2000:]}")
+                        err.seek(0)
+                        raise ReachGraspError(f"compiling {fn.name()} failed:\n{err.read()[-2000:]}")
                     os.replace(tmp_lib, lib)  # atomic: a concurrent run sees all of it or nothing
             finally:
-                for *_, proc in running:
+                if bar is not None:
+                    bar.close()
+                for *_, err, proc in running:
                     if proc.poll() is None:  # an error or Ctrl-C: no compiler left behind
                         proc.kill()
                         proc.wait()
+                    err.close()
         if verbose:
             print(f"compiled in {time.perf_counter() - t:.1f} s", file=sys.stderr, flush=True)
     return [ca.external(fn.name(), str(lib)) for fn, lib in zip(fns, libs)]

@@ -36,6 +36,7 @@ from scipy.spatial.transform import Rotation
 
 from .exceptions import UnknownNameError, is_integer, is_number, require
 from .grasp_eval import EvaluatorConfig, GraspEvaluator, HandModel, load_hand
+from .progress import progress_bar
 from .scene import Arrangement, Basket, arrangement
 from .task_map import MapError, TaskMap
 
@@ -239,14 +240,23 @@ class Evaluations:
 
 
 class Progress:
-    """One line per report: evaluations done, valid grasps found, rate."""
+    """Progress of map learning: a bar on a terminal; elsewhere one line every few
+    seconds (evaluations done, valid grasps found, rate); the last line always;
+    nothing when quiet."""
 
     def __init__(self, total: int, quiet: bool, every_s: float = 2.0) -> None:
         self.total, self.quiet, self.every_s = total, quiet, every_s
         self.start = self.last = time.perf_counter()
+        self.bar = progress_bar(total, "grasp evaluations", quiet=quiet, unit="eval")
 
     def __call__(self, done: int, valid: int, final: bool = False) -> None:
         now = time.perf_counter()
+        if self.bar is not None:
+            self.bar.update(done - self.bar.n)
+            self.bar.set_postfix_str(f"{valid} valid grasps")
+            if not final:
+                return
+            self.bar.close()
         if self.quiet or (not final and now - self.last < self.every_s):
             return
         self.last = now

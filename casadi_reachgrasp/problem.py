@@ -32,6 +32,7 @@ from .exceptions import ProblemError, is_integer, is_number, require
 from .kinematics import KinematicTree
 from .map_cost import MapTarget, NearestGrasp, PlacedMap
 from .motion_model import MotionModel, cached_model, collision_layout, keep_model, model_key
+from .progress import progress_bar
 from .robot import Robot, load_robot
 from .rollout import AttractorConfig
 from .scene import Scene, SceneObject
@@ -192,6 +193,7 @@ class ReachGraph:
     def __init__(self, problem: ReachProblem, *, compile: bool = False, verbose: bool = False) -> None:
         t_start = time.perf_counter()
         self.problem = problem
+        self._verbose = verbose
         robot = problem.robot
         if not problem.costs.terms:
             raise ProblemError("the problem has no cost terms; add some with add_cost(...)")
@@ -338,8 +340,18 @@ class ReachGraph:
         pm = self.placed_map
         seeds = farthest_points(pm.points, self.map_term.seeds)
         X = [self.rollout.initial_attractors(q0, self.map_task_point(i)) for i in seeds]
-        batch = self._cost_p.map(len(seeds), "thread", 2)
-        costs = np.array(batch(np.hstack(X), pm.points[seeds].T)).ravel()
+        bar = progress_bar(len(seeds), "scoring map seeds", quiet=not self._verbose, unit="reach")
+        chunk = len(seeds) if bar is None else 32  # one batched call, unless a bar shows progress
+        costs = []
+        for start in range(0, len(seeds), chunk):
+            part = seeds[start:start + chunk]
+            batch = self._cost_p.map(len(part), "thread", 2)
+            costs += np.array(batch(np.hstack(X[start:start + chunk]), pm.points[part].T)).ravel().tolist()
+            if bar is not None:
+                bar.update(len(part))
+        if bar is not None:
+            bar.close()
+        costs = np.array(costs)
         self.seed_costs = dict(zip(seeds.tolist(), costs.tolist()))
         return X[int(np.argmin(costs))]
 

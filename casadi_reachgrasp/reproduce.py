@@ -33,6 +33,7 @@ import numpy as np
 from .check import Verdict, check_solution
 from .export import atomic_write, write_solution
 from .problem import ReachGraph
+from .progress import progress_bar
 from .solvers import Solution, solve
 
 MIN_GRASP_SEPARATION_M = 0.03  # basket: the three grasps pairwise at least this far apart
@@ -75,17 +76,28 @@ def run_cases(solvers: Sequence[str], csv_dir: Path, *, compile: bool = False,
     from .problem_files import load_problem_module
 
     cylinder, basket = [], []
-    for problem, cases, runs in (
-            ("cylinder_table", [("exact", {"goal": "exact"}), ("map", {"goal": "map"})], cylinder),
-            ("basket", [(f"placement{p}", {"placement": p}) for p in (0, 1, 2)], basket)):
-        make_problem = load_problem_module(problem).make_problem
-        for name, overrides in cases:
-            t = time.perf_counter()
-            graph = make_problem(**overrides).build(compile=compile)
-            log(f"{problem} {name}: graph built in {time.perf_counter() - t:.1f} s")
-            for solver in solvers:
-                runs.append(_solve_and_check(f"{problem}_{name}_{solver}", problem, overrides,
-                                             graph, solver, csv_dir, log))
+    scenarios = (
+        ("cylinder_table", [("exact", {"goal": "exact"}), ("map", {"goal": "map"})], cylinder),
+        ("basket", [(f"placement{p}", {"placement": p}) for p in (0, 1, 2)], basket))
+    bar = progress_bar(sum(len(cases) for _, cases, _ in scenarios) * len(solvers), "reproducing",
+                       unit="solve")
+    if bar is not None:  # lines above the bar, not through it
+        log = bar.write
+    try:
+        for problem, cases, runs in scenarios:
+            make_problem = load_problem_module(problem).make_problem
+            for name, overrides in cases:
+                t = time.perf_counter()
+                graph = make_problem(**overrides).build(compile=compile, verbose=bar is not None)
+                log(f"{problem} {name}: graph built in {time.perf_counter() - t:.1f} s")
+                for solver in solvers:
+                    runs.append(_solve_and_check(f"{problem}_{name}_{solver}", problem, overrides,
+                                                 graph, solver, csv_dir, log))
+                    if bar is not None:
+                        bar.update()
+    finally:
+        if bar is not None:
+            bar.close()
     return cylinder, basket
 
 

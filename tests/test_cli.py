@@ -212,3 +212,58 @@ def test_outputs_get_the_mode_the_umask_gives(tmp_path, umask, mode):
         os.umask(old)
     for name in ("out.csv", "out.png"):
         assert (tmp_path / name).stat().st_mode & 0o777 == mode
+
+
+SMALL_SET = ["--set", "steps=20", "--set", "attractors=4"]  # builds in about a second
+
+
+def run_on_a_terminal(argv: list[str]) -> tuple[int, str]:
+    """Run the CLI with stdout and stderr on a pseudo-terminal: its exit code and all it wrote."""
+    import os
+    import pty
+    import subprocess
+    import sys
+    import threading
+
+    master, slave = pty.openpty()
+    chunks: list[bytes] = []
+
+    def read():
+        while True:
+            try:
+                data = os.read(master, 4096)
+            except OSError:  # the terminal closed: the command ended
+                return
+            if not data:
+                return
+            chunks.append(data)
+
+    reader = threading.Thread(target=read)
+    reader.start()
+    code = "import sys; from casadi_reachgrasp.cli import main; sys.exit(main(sys.argv[1:]))"
+    proc = subprocess.run([sys.executable, "-c", code, *argv], stdin=subprocess.DEVNULL,
+                          stdout=slave, stderr=slave, timeout=300)
+    os.close(slave)
+    reader.join(timeout=30)
+    os.close(master)
+    return proc.returncode, b"".join(chunks).decode(errors="replace")
+
+
+def test_progress_bars_show_on_a_terminal_and_stay_out_of_a_log(tmp_path):
+    import subprocess
+    import sys
+
+    out = tmp_path / "m.npz"
+    learn = ["learn-map", "cylinder", "--budget", "6", "--out", str(out)]
+    code, shown = run_on_a_terminal(learn)
+    assert code == 0 and "grasp evaluations" in shown and "%|" in shown, shown  # tqdm's bar
+    assert "6/6 evaluations" in shown  # and the closing line
+    solve = ["solve", "--no-compile", "--max-iter", "2", "--set", "goal=map", *SMALL_SET]
+    code, quiet = run_on_a_terminal([*solve, "--quiet"])
+    assert code in (0, 1) and "%|" not in quiet, quiet  # --quiet: no bar
+    code, seeds = run_on_a_terminal(solve)
+    assert code in (0, 1) and "scoring map seeds" in seeds and "%|" in seeds, seeds
+    code = "import sys; from casadi_reachgrasp.cli import main; sys.exit(main(sys.argv[1:]))"
+    logged = subprocess.run([sys.executable, "-c", code, *learn], capture_output=True, text=True)
+    assert logged.returncode == 0 and "6/6 evaluations" in logged.stderr
+    assert "%|" not in logged.stderr + logged.stdout  # in a log: plain lines only
