@@ -223,12 +223,13 @@ def check_robot(robot, Q: np.ndarray, dt: float, *, feet_tol_m: float = 1e-3,
     return Verdict("robot", not problems, detail + ("; " + "; ".join(problems) if problems else ""))
 
 
-def check_solution(csv_path: str | Path) -> list[Verdict]:
-    """All three checks of an exported trajectory and its JSON sidecar.
+def read_exported(csv_path: str | Path) -> tuple[dict, object, np.ndarray, float]:
+    """An exported trajectory and its JSON sidecar, validated: (sidecar, robot, Q (nq ×
+    rows), dt [s]).
 
-    Both files are validated first (TrajectoryFileError names the defect):
-    the sidecar must be JSON naming the robot and the time step, the CSV's
-    columns must be the robot's joints and every value a finite number.
+    The sidecar must be JSON naming the robot and the time step, the CSV's
+    columns must be the robot's joints and every value a finite number;
+    TrajectoryFileError names the defect.
     """
     if not Path(csv_path).is_file():
         raise TrajectoryFileError(f"{csv_path} does not exist; export a solution with "
@@ -248,7 +249,12 @@ def check_solution(csv_path: str | Path) -> list[Verdict]:
         raise TrajectoryFileError(
             f"{csv_path}: the columns after t must be the {robot.nq} joints of {meta['robot']} in "
             f"order; missing {missing[:5]}, unexpected {extra[:5]}")
-    Q = data[:, 1:1 + robot.nq].T
-    dt = float(meta["dt_s"])
+    return meta, robot, data[:, 1:1 + robot.nq].T, float(meta["dt_s"])
+
+
+def check_solution(csv_path: str | Path) -> list[Verdict]:
+    """All three checks of an exported trajectory and its JSON sidecar (validated
+    first, :func:`read_exported`)."""
+    meta, robot, Q, dt = read_exported(csv_path)
     return [check_grasp(robot, Q[:, -1], meta), check_collisions(robot, Q, meta, dt),
             check_robot(robot, Q, dt)]

@@ -303,6 +303,14 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return EXIT_OK if all(ok for _, ok in checks) else EXIT_FAILED
 
 
+def cmd_animate(args: argparse.Namespace) -> int:
+    from .animation import animate
+
+    frames = animate(args.trajectory, args.out, frames=args.frames, fps=args.fps)
+    print(f"wrote {args.out} ({frames} frames, {args.fps:g} per second)")
+    return EXIT_OK
+
+
 def cmd_problems(args: argparse.Namespace) -> int:
     print(describe_problems())
     return EXIT_OK
@@ -355,6 +363,20 @@ def build_parser() -> argparse.ArgumentParser:
                     "step, (c) joint limits and feet / centre-of-mass drift. Exits 1 if one fails.")
     p.add_argument("trajectory", help="a CSV written by `reachgrasp solve --csv` (with its .json)")
     p.set_defaults(func=cmd_check)
+
+    p = sub.add_parser(
+        "animate", help="render an exported motion as an animated GIF of the robot's meshes",
+        parents=[common],
+        description="Render the robot's URDF visual meshes over the motion of an exported CSV "
+                    "(with its .json sidecar), the scene and the hand path, as an animated GIF. "
+                    "Offline: no display, no browser.")
+    p.add_argument("trajectory", help="a CSV written by `reachgrasp solve --csv` (with its .json)")
+    p.add_argument("--out", required=True, metavar="GIF", help="the animation to write (.gif)")
+    p.add_argument("--frames", type=_bounded(int, 2, 400), default=30,
+                   help="frames, evenly spaced over the motion, 2 to 400 (default 30)")
+    p.add_argument("--fps", type=_bounded(float, 0.0, low_open=True), default=10.0,
+                   help="frames per second of the GIF, > 0 (default 10)")
+    p.set_defaults(func=cmd_animate)
 
     p = sub.add_parser(
         "learn-map", help="learn a task map of valid grasps in Bullet", parents=[common],
