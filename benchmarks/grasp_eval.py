@@ -1,9 +1,11 @@
 """Grasp-evaluation benchmark: Bullet evaluation speed and RRT against the grid.
 
     python benchmarks/grasp_eval.py [--object cylinder] [--budget 600] [--grid 9 8 4 8]
+                                    [--executor local ray]
 
-Prints evaluations per second with 1 and 2 worker processes (the same RRT
-run, measured in this one run), then for the RRT map and the exhaustive grid
+Prints evaluations per second with 1 and 2 workers under each executor (local
+processes; Ray actors on a local Ray instance, its start-up included; the same
+RRT run, measured in this one run), then for the RRT map and the exhaustive grid
 over the same grasp-parameter box: evaluations per valid grasp, and the share
 of the grid's valid grasps that lie within ε of some RRT node.
 """
@@ -25,14 +27,17 @@ def main() -> None:
     parser.add_argument("--step", type=float, default=0.08, help="RRT step ε (normalised box)")
     parser.add_argument("--grid", type=int, nargs=4, default=(9, 8, 4, 8), metavar=("NU", "NPSI", "ND", "NBETA"))
     parser.add_argument("--speed-budget", type=int, default=80, help="evaluations for the speed test")
+    parser.add_argument("--executor", nargs="+", default=["local", "ray"], choices=["local", "ray"])
     args = parser.parse_args()
 
-    speed = {}
-    for workers in (1, 2):
-        r = learn_rrt(args.object, budget=args.speed_budget, step=args.step, workers=workers, quiet=True)
-        speed[workers] = r.evaluations / r.seconds
-    print(f"{args.object}: {speed[1]:.1f} evaluations/s with 1 worker, {speed[2]:.1f} with 2 "
-          f"(speed-up {speed[2] / speed[1]:.2f}x)")
+    for executor in args.executor:
+        speed = {}
+        for workers in (1, 2):
+            r = learn_rrt(args.object, budget=args.speed_budget, step=args.step, workers=workers,
+                          quiet=True, executor=executor)
+            speed[workers] = r.evaluations / r.seconds
+        print(f"{args.object}, {executor} executor: {speed[1]:.1f} evaluations/s with 1 worker, "
+              f"{speed[2]:.1f} with 2 (speed-up {speed[2] / speed[1]:.2f}x)")
 
     rrt = learn_rrt(args.object, budget=args.budget, step=args.step, workers=2, quiet=True)
     grid = learn_grid(args.object, counts=tuple(args.grid), workers=2, quiet=True)

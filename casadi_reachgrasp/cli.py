@@ -209,19 +209,20 @@ def cmd_learn_map(args: argparse.Namespace) -> int:
     else:
         counts = tuple(args.grid) if args.grid else (11, 8, 5, 8)
         tasks = min(len(grid_points(grasp_family(arr), counts)), args.budget or np.inf)
-    workers = worker_count(args.workers, tasks)
-    if workers < args.workers:
+    # On a Ray cluster the workers are the cluster's; locally at most one per CPU.
+    workers = min(args.workers, tasks) if args.address else worker_count(args.workers, tasks)
+    if workers < args.workers and not args.address:
         print(f"asked for {args.workers} workers; using {workers}: at most one per CPU "
               f"({available_cpus()}) and one per evaluation ({tasks})", file=sys.stderr, flush=True)
+    where = f" on Ray{f' at {args.address}' if args.address else ''}" if args.executor == "ray" else ""
     print(f"learning a task map of {args.object} for the {args.hand} hand by {args.method} with "
-          f"{workers} worker(s)",
-          flush=True)
+          f"{workers} worker(s){where}", flush=True)
+    run = dict(workers=workers, quiet=args.quiet, hand=args.hand, executor=args.executor,
+               address=args.address)
     if args.method == "rrt":
-        result = learn_rrt(args.object, budget=tasks, step=args.step, seed=args.seed,
-                           workers=workers, quiet=args.quiet, hand=args.hand)
+        result = learn_rrt(args.object, budget=tasks, step=args.step, seed=args.seed, **run)
     else:
-        result = learn_grid(args.object, workers=workers, quiet=args.quiet, budget=args.budget,
-                            counts=counts, hand=args.hand)
+        result = learn_grid(args.object, budget=args.budget, counts=counts, **run)
     if not result.valid:
         print(f"no valid grasp in {result.evaluations} evaluations; nothing written. Raise --budget "
               "or widen the grid")
@@ -397,6 +398,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="worker processes, each with its own Bullet (at most the CPU count and "
                         "the number of evaluations; default 1)")
     p.add_argument("--seed", type=_bounded(int, 0), default=0, help="random seed, ≥ 0 (default 0)")
+    p.add_argument("--executor", default="local", choices=["local", "ray"],
+                   help="local: worker processes on this machine (default); ray: Ray actors, on "
+                        "a local Ray instance or the cluster at --address. The same seed learns "
+                        "the same map on either")
+    p.add_argument("--address", metavar="HOST:PORT",
+                   help="with --executor ray: the Ray cluster to join (what `ray start --head` "
+                        "prints); --workers then counts the cluster's CPUs to use")
     p.add_argument("--out", metavar="PATH", help="map file (default maps/<object>_<hand>.npz)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=cmd_learn_map)

@@ -239,6 +239,79 @@ class Evaluations:
         self.pool.shutdown(wait=True, cancel_futures=True)
 
 
+class _RayWorker:
+    """A Ray actor's state: its own Bullet client and hand, as a local worker has."""
+
+    def __init__(self, object_name: str, config: EvaluatorConfig, side: str) -> None:
+        _init_worker(object_name, config, side)
+
+    def evaluate(self, thetas: list[np.ndarray]) -> list[float]:
+        return [_evaluate(t) for t in thetas]
+
+
+class RayEvaluations:
+    """Evaluates batches of θ on Ray: one actor per worker, each with its own Bullet.
+
+    ``address`` joins a running cluster (``HOST:PORT``, as ``ray start --head``
+    prints); without it a local Ray instance with ``workers`` CPUs is started on
+    127.0.0.1 and stopped on exit. Each batch is split in order over the actors,
+    so the results, and a map learned from them, are those of the local executor.
+    """
+
+    def __init__(self, object_name: str, workers: int, config: EvaluatorConfig,
+                 tasks: int | None = None, side: str = "right", address: str | None = None) -> None:
+        try:
+            import ray
+        except ImportError:
+            raise MapError("--executor ray needs Ray: pip install 'casadi-reachgrasp[ray]'") from None
+        self.ray, self.count, self.started = ray, 0, False
+        self.workers = max(1, min(int(workers), int(tasks)) if tasks is not None else int(workers))
+        if not ray.is_initialized():
+            options = dict(include_dashboard=False, log_to_driver=False, logging_level="ERROR")
+            try:
+                if address:
+                    ray.init(address=address, **options)
+                else:
+                    ray.init(num_cpus=self.workers, _node_ip_address="127.0.0.1", **options)
+            except (ConnectionError, RuntimeError, ValueError) as err:
+                raise MapError(f"cannot start or reach Ray{f' at {address}' if address else ''}: "
+                               f"{err}") from None
+            self.started = True
+        actor = ray.remote(num_cpus=1)(_RayWorker)
+        self.actors = [actor.remote(object_name, config, side) for _ in range(self.workers)]
+
+    def __call__(self, thetas: list[np.ndarray]) -> list[float]:
+        self.count += len(thetas)
+        parts = np.array_split(np.arange(len(thetas)), len(self.actors))
+        futures = [a.evaluate.remote([thetas[i] for i in part])
+                   for a, part in zip(self.actors, parts) if len(part)]
+        return [q for chunk in self.ray.get(futures) for q in chunk]
+
+    def __enter__(self) -> "RayEvaluations":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        for a in self.actors:
+            self.ray.kill(a)
+        if self.started:
+            self.ray.shutdown()
+
+
+EXECUTORS = ("local", "ray")
+
+
+def evaluations(object_name: str, workers: int, config: EvaluatorConfig, *, tasks: int,
+                side: str, executor: str = "local", address: str | None = None):
+    """The executor of grasp evaluations: local processes (default) or Ray actors."""
+    if executor not in EXECUTORS:
+        raise UnknownNameError("executor", executor, list(EXECUTORS))
+    if executor == "ray":
+        return RayEvaluations(object_name, workers, config, tasks=tasks, side=side, address=address)
+    if address:
+        raise MapError("--address is for --executor ray")
+    return Evaluations(object_name, workers, config, tasks=tasks, side=side)
+
+
 class Progress:
     """Progress of map learning: a bar on a terminal; elsewhere one line every few
     seconds (evaluations done, valid grasps found, rate); the last line always;
@@ -292,12 +365,15 @@ def _meta(fam, hand: HandModel, method, seed, evaluations, config, extra) -> dic
 
 def learn_rrt(object_name: str, *, budget: int = 400, step: float = 0.08, accept: float = 0.0,
               seed: int = 0, workers: int = 1, batch: int = 8, quiet: bool = False,
-              config: EvaluatorConfig | None = None, hand: str = "right") -> LearnResult:
+              config: EvaluatorConfig | None = None, hand: str = "right",
+              executor: str = "local", address: str | None = None) -> LearnResult:
     """RRT exploration of the valid-grasp region, from the family's root grasp.
 
     ``step`` is ε in the box normalised to unit edges; ``accept`` is θ, the
     quality a grasp must exceed; ``budget`` counts evaluations; ``hand`` is the
-    G1's hand that grasps (``right`` or ``left``).
+    G1's hand that grasps (``right`` or ``left``). ``executor`` runs the
+    evaluations in local processes (``"local"``) or on Ray (``"ray"``, on the
+    cluster at ``address`` if given): the same seed learns the same map.
     """
     require(is_integer(budget) and budget >= 1, f"budget must be an integer ≥ 1; got {budget!r}")
     require(is_number(step) and 0 < step <= 1, f"step ε must lie in (0, 1]; got {step!r}")
@@ -309,7 +385,8 @@ def learn_rrt(object_name: str, *, budget: int = 400, step: float = 0.08, accept
     progress = Progress(budget, quiet)
     t0 = time.perf_counter()
     hand_model = load_hand(side=hand)
-    with Evaluations(object_name, workers, config, tasks=budget, side=hand) as evaluate:
+    with evaluations(object_name, workers, config, tasks=budget, side=hand, executor=executor,
+                     address=address) as evaluate:
         root_q = evaluate([fam.root])[0]
         if root_q <= accept:
             raise MapError(f"the RRT's root grasp {fam.root.tolist()} of {object_name} fails "
@@ -352,7 +429,8 @@ def grid_points(fam: GraspFamily, counts: tuple[int, int, int, int]) -> np.ndarr
 def learn_grid(object_name: str, *, counts: tuple[int, int, int, int] = (11, 8, 5, 8),
                accept: float = 0.0, workers: int = 1, quiet: bool = False,
                config: EvaluatorConfig | None = None, budget: int | None = None,
-               hand: str = "right") -> LearnResult:
+               hand: str = "right", executor: str = "local",
+               address: str | None = None) -> LearnResult:
     """Exhaustive grid over the same box: the baseline. ``budget`` truncates it."""
     require(len(counts) == 4 and all(is_integer(n) and n >= 1 for n in counts),
             f"counts must be 4 integers ≥ 1 (u, ψ, d, β); got {counts!r}")
@@ -368,7 +446,8 @@ def learn_grid(object_name: str, *, counts: tuple[int, int, int, int] = (11, 8, 
     t0 = time.perf_counter()
     results: list[float] = []
     hand_model = load_hand(side=hand)
-    with Evaluations(object_name, workers, config, tasks=len(points), side=hand) as evaluate:
+    with evaluations(object_name, workers, config, tasks=len(points), side=hand, executor=executor,
+                     address=address) as evaluate:
         for start in range(0, len(points), 32):
             results += evaluate(list(points[start:start + 32]))
             progress(len(results), int(np.sum(np.array(results) > accept)))

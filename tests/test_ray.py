@@ -1,0 +1,32 @@
+"""Map learning on Ray: a local Ray instance with 2 CPUs learns the map that the local
+executor learns for the same seed."""
+
+import numpy as np
+import pytest
+
+from casadi_reachgrasp.cli import EXIT_BAD_INPUT, main
+from casadi_reachgrasp.map_learning import learn_rrt
+from casadi_reachgrasp.task_map import load_map
+
+pytest.importorskip("ray")
+
+
+def test_ray_learns_the_same_map_as_the_local_executor():
+    local = learn_rrt("cylinder", budget=12, seed=3, workers=1, quiet=True)
+    on_ray = learn_rrt("cylinder", budget=12, seed=3, workers=2, quiet=True, executor="ray")
+    assert on_ray.evaluations == local.evaluations == 12 and on_ray.valid == local.valid > 1
+    np.testing.assert_array_equal(on_ray.thetas, local.thetas)
+    np.testing.assert_array_equal(on_ray.qualities, local.qualities)
+    for field in ("positions", "quaternions", "quality", "parent"):
+        np.testing.assert_array_equal(getattr(on_ray.task_map, field), getattr(local.task_map, field))
+
+
+def test_learn_map_on_ray_from_the_command_line(tmp_path, capsys):
+    out = tmp_path / "cyl.npz"
+    code = main(["learn-map", "cylinder", "--executor", "ray", "--workers", "2", "--budget", "4",
+                 "--quiet", "--out", str(out)])
+    assert code == 0 and "on Ray" in capsys.readouterr().out
+    assert len(load_map(out)) >= 1
+    code = main(["learn-map", "cylinder", "--address", "127.0.0.1:1", "--budget", "2",
+                 "--out", str(tmp_path / "x.npz")])
+    assert code == EXIT_BAD_INPUT and "--executor ray" in capsys.readouterr().err
