@@ -7,6 +7,7 @@ changed graph recompiles and an unchanged one loads in milliseconds.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -110,9 +111,11 @@ def compile_functions(fns: list[ca.Function], *, flags: tuple[str, ...] = DEFAUL
     return [ca.external(fn.name(), str(lib)) for fn, lib in zip(fns, libs)]
 
 
+@functools.lru_cache(maxsize=1)
 def code_fingerprint() -> str:
     """Hash of this package's source: a structure key includes it, so a changed
-    controller or cost never loads a library built from the old code."""
+    controller or cost never loads a library built from the old code (read once
+    per process)."""
     h = hashlib.sha256(ca.__version__.encode())
     for path in sorted(Path(__file__).parent.glob("*.py")):
         h.update(path.name.encode() + path.read_bytes())

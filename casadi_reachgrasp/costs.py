@@ -181,6 +181,7 @@ class ExactTarget(CostTerm):
     tolerance_m: float = 0.01
     name: str = "target"
     weight: float = 1000.0
+    parameter_fields: ClassVar[tuple[str, ...]] = ("position", "axis", "axis_weight")
 
     def __post_init__(self) -> None:
         require_positive(self, "tolerance_m")
@@ -200,8 +201,6 @@ class ExactTarget(CostTerm):
         axis = ca.DM(self.axis) if axis is None else axis
         p = ctx.tree.position_task(ctx.tree.robot.hand_frame)(q_T)
         return p - position, ctx.hand_axis(q_T) - axis
-
-    parameter_fields: ClassVar[tuple[str, ...]] = ("position", "axis", "axis_weight")
 
     def trajectory(self, ctx, Q, X):
         dp, da = self.offsets(ctx, Q[:, -1], ctx.parameter(self, "position"), ctx.parameter(self, "axis"))

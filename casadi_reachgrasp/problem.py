@@ -202,19 +202,17 @@ class ReachGraph:
         model = cached_model(key, compile)
         if model is None:
             tree = KinematicTree(robot)
-            collision = CollisionModel(tree, list(layout.capsules), layout.scene,
-                                       list(layout.pairs)) if layout else None
-            self.collision = collision
-            self.env_values = layout.env_values() if layout and layout.pairs else np.zeros(0)
-            self.start_allowance_m = self._check_start_posture()  # before any compile
-            model = MotionModel(problem, layout, collision, tree, compile=compile, verbose=verbose)
-            keep_model(model, compile)
-            self.compile_s = model.compile_s
+            self.collision = CollisionModel(tree, list(layout.capsules), layout.scene,
+                                            list(layout.pairs)) if layout else None
         else:
             self.collision = model.collision
-            self.env_values = layout.env_values() if layout and layout.pairs else np.zeros(0)
-            self.start_allowance_m = self._check_start_posture()
-            self.compile_s = 0.0
+        self.env_values = layout.env_values() if layout and layout.pairs else np.zeros(0)
+        self.start_allowance_m = self._check_start_posture()  # before any compile
+        self.compile_s = 0.0
+        if model is None:
+            model = MotionModel(problem, layout, self.collision, tree, compile=compile, verbose=verbose)
+            keep_model(model, compile)
+            self.compile_s = model.compile_s
         self.model = model
         self.tree, self.controller, self.rollout = model.tree, model.controller, model.rollout
         self.context, self.compiled, self.term_names = model.context, model.compiled, model.term_names
