@@ -312,6 +312,21 @@ def cmd_animate(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_view(args: argparse.Namespace) -> int:
+    from .viewer import serve, write_page
+
+    if args.html:
+        size = write_page(args.trajectory, args.html)
+        print(f"wrote {args.html} ({size / 1e6:.1f} MB, self-contained: open it in any browser, offline)")
+        return EXIT_OK
+    try:
+        serve(args.trajectory, host=args.host, port=args.port)
+    except OSError as err:
+        raise OutputPathError(f"cannot listen on {args.host}:{args.port}: {err.strerror or err}; "
+                              "choose another --port") from err
+    return EXIT_OK
+
+
 def cmd_problems(args: argparse.Namespace) -> int:
     print(describe_problems())
     return EXIT_OK
@@ -327,6 +342,9 @@ def build_parser() -> argparse.ArgumentParser:
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--debug", action="store_true",
                         help="on an error, print the full traceback too")
+    exported = argparse.ArgumentParser(add_help=False, parents=[common])  # commands on a CSV
+    exported.add_argument("trajectory",
+                          help="a CSV written by `reachgrasp solve --csv` (with its .json)")
     p = sub.add_parser(
         "solve", help="optimise a reaching motion", parents=[common],
         description="Optimise the attractors of a reaching motion and report the result. "
@@ -358,20 +376,32 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser(
         "check", help="check an exported solution in Bullet and against the URDF meshes",
-        parents=[common],
+        parents=[exported],
         description="Independent checks of a trajectory: (a) the final grasp replayed in the "
                     "Bullet evaluator, (b) the URDF collision meshes against the scene at every "
                     "step, (c) joint limits and feet / centre-of-mass drift. Exits 1 if one fails.")
-    p.add_argument("trajectory", help="a CSV written by `reachgrasp solve --csv` (with its .json)")
     p.set_defaults(func=cmd_check)
 
     p = sub.add_parser(
+        "view", help="view an exported motion in the browser (the robot's meshes, animated)",
+        parents=[exported],
+        description="An interactive 3-D view of an exported motion in the browser: the robot's "
+                    "URDF meshes animated over the motion (play, pause, a time slider; drag to "
+                    "turn, wheel to zoom), the scene, the hand path and the chosen grasp. "
+                    "With --html, one self-contained page that works offline; otherwise the "
+                    "page is served on 127.0.0.1 until Ctrl-C.")
+    p.add_argument("--html", metavar="FILE", help="write the page to FILE instead of serving it")
+    p.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1)")
+    p.add_argument("--port", type=_bounded(int, 0, 65535), default=8765,
+                   help="port to serve on (default 8765; 0: any free port)")
+    p.set_defaults(func=cmd_view)
+
+    p = sub.add_parser(
         "animate", help="render an exported motion as an animated GIF of the robot's meshes",
-        parents=[common],
+        parents=[exported],
         description="Render the robot's URDF visual meshes over the motion of an exported CSV "
                     "(with its .json sidecar), the scene and the hand path, as an animated GIF. "
                     "Offline: no display, no browser.")
-    p.add_argument("trajectory", help="a CSV written by `reachgrasp solve --csv` (with its .json)")
     p.add_argument("--out", required=True, metavar="GIF", help="the animation to write (.gif)")
     p.add_argument("--frames", type=_bounded(int, 2, 400), default=30,
                    help="frames, evenly spaced over the motion, 2 to 400 (default 30)")
