@@ -126,6 +126,9 @@ def write_solution(path: str | os.PathLike, solution, graph, problem_name: str) 
         "min_ssv_distance_m": solution.min_distance_m,
         "solver_stats": solution.solver_stats,
         "grasp": solution.grasp,
+        # The task map's grasp centres in the object's frame, for the viewer.
+        "map_grasps_in_object": (None if graph.placed_map is None else
+                                 np.round(graph.placed_map.task_map.positions, 4).tolist()),
         "scene": problem.arrangement,
         "objects": [describe(obj) for obj in problem.scene.objects.values()],
         "target_object": problem.target_object,

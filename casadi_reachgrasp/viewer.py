@@ -2,8 +2,9 @@
 
 ``reachgrasp view TRAJ.csv [--html FILE]``: the robot's URDF visual meshes
 (decimated, :class:`animation.RobotMeshes`) animated over the motion, the
-scene's objects, the hand path and the chosen grasp, with play, pause, a time
-slider and a camera turned by dragging (zoom with the wheel). The page carries
+scene's objects, the task map's grasps (grey), the chosen one (red) and the
+hand path, with play, pause, a time slider and a camera turned by dragging
+(zoom with the wheel). The page carries
 its data (base64 float32 arrays) and its renderer (a small painter's-algorithm
 renderer on a 2-D canvas, so it needs neither WebGL nor a download); without
 ``--html`` it is served on 127.0.0.1 until Ctrl-C.
@@ -77,10 +78,15 @@ def viewer_data(csv_path: str | os.PathLike, *, max_frames: int = 101) -> dict:
     scene = _scene_from_meta(meta)
     target = scene.target.name if scene.target is not None else None
     grasp = (meta.get("grasp") or {}).get("map_grasp_position_in_object")
-    if grasp is not None and scene.target is not None:  # the chosen map grasp, in the world
-        grasp = (scene.target.p + scene.target.R @ np.asarray(grasp, float)).round(5).tolist()
-    else:
-        grasp = None
+    grasps = meta.get("map_grasps_in_object")
+    if scene.target is None:
+        grasp = grasps = None
+    else:  # the map's grasps and the chosen one, in the world
+        def world(points):
+            return (np.asarray(points, float) @ scene.target.R.T + scene.target.p).round(5).tolist()
+
+        grasp = world(grasp) if grasp is not None else None
+        grasps = world(grasps) if grasps else None
     return {
         "title": f"{meta.get('problem', 'reach')} ({meta.get('robot', '')}, {meta.get('solver', '')})",
         "dt": float(dt) * (rows[1] - rows[0] if len(rows) > 1 else 1),
@@ -91,6 +97,7 @@ def viewer_data(csv_path: str | os.PathLike, *, max_frames: int = 101) -> dict:
         "target": _b64(_scene_triangles([o for o in scene.objects if o.name == target]), np.float32),
         "hand": np.asarray(hand).round(5).tolist(),
         "grasp": grasp,
+        "grasps": grasps,
     }
 
 
@@ -170,6 +177,8 @@ function draw() {
   D.hand.slice(0, frame + 1).forEach((q, i) => { const s = project(q);
     i ? ctx.lineTo(s[0], s[1]) : ctx.moveTo(s[0], s[1]); });
   ctx.stroke(); ctx.lineWidth = 1;
+  ctx.fillStyle = "rgba(60, 60, 60, 0.6)";
+  for (const q of D.grasps || []) { const s = project(q); ctx.fillRect(s[0] - 1.5, s[1] - 1.5, 3, 3); }
   if (D.grasp) { const g = project(D.grasp); ctx.fillStyle = "red";
     ctx.beginPath(); ctx.arc(g[0], g[1], 5, 0, 2 * Math.PI); ctx.fill(); }
   slider.value = frame; label.textContent = "t = " + D.times[frame].toFixed(2) + " s";

@@ -65,3 +65,18 @@ def test_view_serves_the_page_on_localhost(exported):
     finally:
         proc.terminate()
         proc.wait(timeout=10)
+
+
+def test_the_page_carries_the_task_maps_grasps_and_the_chosen_one(tmp_path):
+    from casadi_reachgrasp.task_map import load_map, maps_dir
+    from casadi_reachgrasp.viewer import viewer_data
+
+    csv = tmp_path / "map.csv"
+    assert main(["solve", "--quiet", "--no-compile", "--csv", str(csv), "--set", "goal=map",
+                 "--set", "map_seeds=4", *SMALL]) in (0, 1)
+    data = viewer_data(csv)
+    grasps = np.array(data["grasps"])
+    assert len(grasps) == len(load_map(maps_dir() / "cylinder_g1_with_hands_right.npz"))
+    # the chosen grasp is one of the map's, all of them around the stick (world frame)
+    assert np.min(np.linalg.norm(grasps - np.array(data["grasp"]), axis=1)) < 1e-4
+    assert np.all(np.abs(grasps[:, 0] - 0.38) < 0.15) and np.all(np.abs(grasps[:, 2] - 0.52) < 0.15)
