@@ -1,0 +1,414 @@
+"""KOMO side by side with casadi_reachgrasp on `cylinder_table` (issue 10's peer benchmark).
+
+    pip install -e ".[peer]"            # robotic, Marc Toussaint's KOMO (needs liblapack3)
+    python benchmarks/komo_peer.py [--rounds 5] [--slices 20]
+
+It rebuilds the built-in scene in KOMO from the project's own objects: the robot's
+kinematic tree joint by joint from its Pinocchio model (so that the kinematics are
+the same by construction, and checked against Pinocchio at four configurations),
+the fitted capsules and the collision pairs with their margins, the scene's SSVs,
+the held feet and centre of mass, the start posture and the target. Then it runs,
+one process each and interleaved round by round (so that other load on the machine
+hits both alike):
+
+- ``reachgrasp solve cylinder_table --quiet`` against KOMO reaching the stick's centre;
+- ``reachgrasp solve cylinder_table --set goal=map --quiet`` against KOMO reaching
+  anywhere on the stick's middle 20 cm, KOMO's analogue of a goal set.
+
+It prints the medians of each side's own solve time and of the whole process's
+wall time (imports included), and the project/KOMO ratios of both.
+
+The two are not the same problem: KOMO optimises the whole path (slices × 36
+variables) under hard equality and inequality constraints, with squared
+accelerations as the objective; the project optimises 72 attractor coordinates
+through its controller, with soft penalties and ∫H dt plus path length. Both must
+end at the target with every pair outside its margin, which the script checks.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+GOAL_SET_HALF_M = 0.10  # KOMO's goal set: the stick's axis within ±10 cm of its centre
+
+
+# --- the project's side: the scene, exported as plain data -------------------------------
+
+def export_scene(variant: str) -> dict:
+    """``cylinder_table`` (goal exact or map) as plain data for the KOMO process."""
+    import pinocchio as pin
+
+    from casadi_reachgrasp.costs import ExactTarget
+    from casadi_reachgrasp.map_cost import MapTarget
+    from casadi_reachgrasp.motion_model import collision_layout
+    from casadi_reachgrasp.problem_files import load_problem_module, make_problem
+    from casadi_reachgrasp.ssv import Capsule, Rss, Sphere
+
+    problem = make_problem(load_problem_module("cylinder_table"),
+                           {"goal": "exact" if variant == "exact" else "map"})
+    robot, model = problem.robot, problem.robot.model
+    layout = collision_layout(problem)
+
+    def pose(M) -> dict:
+        return {"p": M.translation.tolist(), "R": M.rotation.tolist()}
+
+    joints = []
+    for j in range(2, model.njoints):  # 1 is the floating base
+        kind = model.joints[j].shortname()
+        if kind not in ("JointModelRX", "JointModelRY", "JointModelRZ"):
+            raise SystemExit(f"joint {model.names[j]} is a {kind}: only axis-aligned hinges map onto rai")
+        joints.append({"name": model.names[j], "parent": model.names[model.parents[j]],
+                       "axis": kind[-1], "lower": float(model.lowerPositionLimit[model.joints[j].idx_q]),
+                       "upper": float(model.upperPositionLimit[model.joints[j].idx_q]),
+                       **pose(model.jointPlacements[j])})
+    masses = [{"joint": model.names[j], "mass": float(model.inertias[j].mass),
+               "com": model.inertias[j].lever.tolist()}
+              for j in range(1, model.njoints) if model.inertias[j].mass > 0]
+
+    def frame(name: str) -> dict:
+        f = model.frames[model.getFrameId(name)]
+        return {"joint": model.names[f.parentJoint], **pose(f.placement)}
+
+    frames = {name: frame(name) for name in {robot.hand_frame, *robot.feet_frames,
+                                               *(c.frame for c in layout.capsules)}}
+    capsules = [{"name": c.name, "frame": c.frame, "a": c.a.tolist(), "b": c.b.tolist(),
+                 "radius": float(c.radius)} for c in layout.capsules]
+    scene = {}
+    for name, s in layout.scene.items():
+        if isinstance(s, Capsule):
+            scene[name] = {"kind": "capsule", "a": np.asarray(s.a).tolist(),
+                           "b": np.asarray(s.b).tolist(), "radius": s.radius}
+        elif isinstance(s, Rss):
+            scene[name] = {"kind": "rss", "center": np.asarray(s.center).tolist(),
+                           "u": np.asarray(s.u).tolist(), "v": np.asarray(s.v).tolist(),
+                           "half_u": s.half_u, "half_v": s.half_v, "radius": s.radius}
+        elif isinstance(s, Sphere):
+            scene[name] = {"kind": "sphere", "center": np.asarray(s.center).tolist(),
+                           "radius": s.radius}
+
+    # Pinocchio's numbers at the start and three random postures, for the KOMO side's check.
+    data = model.createData()
+    rng = np.random.default_rng(0)
+    checks = []
+    for k in range(4):
+        q = robot.to_pinocchio(problem.q0).copy()
+        if k:
+            lo, hi = model.lowerPositionLimit[7:], model.upperPositionLimit[7:]
+            q[7:] = rng.uniform(lo, hi)
+            q[:3] += rng.normal(0, 0.1, 3)
+            quat = rng.normal(size=4)
+            q[3:7] = quat / np.linalg.norm(quat)
+        pin.framesForwardKinematics(model, data, q)
+        checks.append({"q": q.tolist(), "com": pin.centerOfMass(model, data, q).tolist(),
+                       "frames": {n: pose(data.oMf[model.getFrameId(n)]) for n in frames}})
+
+    target = [t for t in problem.costs.terms if isinstance(t, (ExactTarget, MapTarget))][0]
+    if isinstance(target, ExactTarget):
+        goal = {"kind": "exact", "center": list(target.position), "axis": list(target.axis)}
+    else:
+        stick = problem.scene[target.scene_object]
+        goal = {"kind": "set", "center": stick.p.tolist(), "axis": stick.axis.tolist(),
+                "half_m": GOAL_SET_HALF_M}
+    return {"joints": joints, "masses": masses, "frames": frames, "capsules": capsules,
+            "scene": scene, "hand": robot.hand_frame, "feet": list(robot.feet_frames),
+            "pairs": [[p.robot_capsule, p.other, p.margin_m] for p in layout.pairs],
+            "q0": checks[0]["q"], "fk_checks": checks, "goal": goal,
+            "lower": model.lowerPositionLimit[7:].tolist(), "upper": model.upperPositionLimit[7:].tolist(),
+            "duration_s": problem.dt * problem.attractor_config.steps,
+            "steps": problem.attractor_config.steps}
+
+
+# --- the KOMO side ----------------------------------------------------------------------
+
+def _quat_wxyz(R) -> list[float]:
+    from scipy.spatial.transform import Rotation
+
+    x, y, z, w = Rotation.from_matrix(np.asarray(R)).as_quat()
+    return [w, x, y, z]
+
+
+def _rel(entry: dict) -> list[float]:
+    return list(entry["p"]) + _quat_wxyz(entry["R"])
+
+
+def komo_config(S: dict):
+    """A rai Config of the exported robot and scene, at the start posture."""
+    import robotic as ry
+
+    C = ry.Config()
+    C.addFrame("world")
+    C.addFrame("root_joint", "world").setJoint(ry.JT.free)
+    for j in S["joints"]:  # rai: the joint's placement is a parent frame, the joint frame moves
+        C.addFrame(j["name"] + "_origin", j["parent"]).setRelativePose(_rel(j))
+        C.addFrame(j["name"], j["name"] + "_origin").setJoint(
+            getattr(ry.JT, "hinge" + j["axis"]), [j["lower"], j["upper"]])
+    for name, f in S["frames"].items():
+        C.addFrame(name, f["joint"]).setRelativePose(_rel(f))
+    for m in S["masses"]:
+        C.addFrame("mass_" + m["joint"], m["joint"]).setRelativePosition(m["com"]).setMass(
+            m["mass"], np.eye(3) * 1e-3)
+    for c in S["capsules"]:  # rai capsule: [core length, radius] along its frame's z
+        a, b = np.array(c["a"]), np.array(c["b"])
+        f = C.addFrame("cap_" + c["name"], c["frame"]).setRelativePosition(0.5 * (a + b))
+        length = float(np.linalg.norm(b - a))
+        if length < 1e-9:
+            f.setShape(ry.ST.sphere, [c["radius"]])
+        else:
+            f.setRelativeQuaternion(_z_to(b - a)).setShape(ry.ST.capsule, [length, c["radius"]])
+        f.setContact(0)  # the pairs are listed explicitly
+    for name, s in S["scene"].items():
+        f = C.addFrame(name, "world")
+        if s["kind"] == "capsule":
+            a, b = np.array(s["a"]), np.array(s["b"])
+            f.setPosition(0.5 * (a + b)).setQuaternion(_z_to(b - a))
+            f.setShape(ry.ST.capsule, [float(np.linalg.norm(b - a)), s["radius"]])
+        elif s["kind"] == "rss":  # a rectangle-swept sphere is rai's ssBox, whose core needs a
+            u, v = np.array(s["u"]), np.array(s["v"])  # thickness: 10 µm taken off the radius
+            f.setPosition(s["center"]).setQuaternion(_quat_wxyz(np.column_stack([u, v, np.cross(u, v)])))
+            r = s["radius"]
+            f.setShape(ry.ST.ssBox, [2 * (s["half_u"] + r), 2 * (s["half_v"] + r), 2 * r, r - 1e-5])
+        else:
+            f.setPosition(s["center"]).setShape(ry.ST.sphere, [s["radius"]])
+        f.setContact(0)
+    set_state(C, S["q0"])
+    for foot in S["feet"]:
+        src = C.getFrame(foot)
+        C.addFrame("ref_" + foot, "world").setPosition(src.getPosition()).setQuaternion(src.getQuaternion())
+    C.addFrame("ref_com", "world").setPosition(S["fk_checks"][0]["com"])
+    C.addFrame("goal", "world").setPosition(S["goal"]["center"])
+    return C
+
+
+def _z_to(v) -> list[float]:
+    """w x y z of the shortest rotation taking +z to v."""
+    v = np.asarray(v, float) / np.linalg.norm(v)
+    c = float(v[2])
+    if c < -1 + 1e-12:
+        return [0.0, 1.0, 0.0, 0.0]
+    q = np.array([1 + c, -v[1], v[0], 0.0])  # (1 + z·v, z × v)
+    return (q / np.linalg.norm(q)).tolist()
+
+
+def set_state(C, q_pin) -> None:
+    """Pinocchio's q (base xyz, quaternion xyzw, joints) as rai's (xyz, wxyz, joints)."""
+    q = np.asarray(q_pin, float)
+    C.setJointState(np.r_[q[:3], q[6], q[3:6], q[7:]])
+
+
+def _mass_frames(S: dict) -> list[str]:
+    return ["mass_" + m["joint"] for m in S["masses"]]
+
+
+def centre_of_mass(C, S: dict) -> np.ndarray:
+    m = np.array([C.getFrame(n).getMass() for n in _mass_frames(S)])
+    p = np.array([C.getFrame(n).getPosition() for n in _mass_frames(S)])
+    return (m[:, None] * p).sum(0) / m.sum()
+
+
+def check_kinematics(C, S: dict) -> float:
+    """The largest difference [m, or rotation-matrix entries] of rai's frames and centre of
+    mass from Pinocchio's, over the exported configurations."""
+    err = 0.0
+    for case in S["fk_checks"]:
+        set_state(C, case["q"])
+        for name, pose in case["frames"].items():
+            f = C.getFrame(name)
+            err = max(err, float(np.abs(f.getPosition() - pose["p"]).max()),
+                      float(np.abs(f.getRotationMatrix() - np.array(pose["R"])).max()))
+        err = max(err, float(np.abs(centre_of_mass(C, S) - case["com"]).max()))
+    set_state(C, S["q0"])
+    return err
+
+
+def _pair_frames(S: dict) -> list[tuple[str, str, float]]:
+    capsules = {c["name"] for c in S["capsules"]}
+    return [("cap_" + a, ("cap_" + b) if b in capsules else b, m) for a, b, m in S["pairs"]]
+
+
+def komo_problem(C, S: dict, slices: int):
+    """KOMO's path problem: feet and the centre of mass's x, y held, every pair outside its
+    margin and every joint within its limits at every slice; the target at the end, at rest;
+    squared accelerations."""
+    import robotic as ry
+
+    komo = ry.KOMO(C, 1.0, slices, 2, False)  # the pairs are explicit features: no broadphase
+    komo.addControlObjective([], 2, 1.0)
+    komo.addQuaternionNorms()
+    komo.addObjective([], ry.FS.jointLimits, [], ry.OT.ineq)
+    for foot in S["feet"]:
+        komo.addObjective([], ry.FS.poseDiff, [foot, "ref_" + foot], ry.OT.eq, [1e1])
+    komo.addObjective([], ry.FS.EqCenterOfMass, ["ref_com"] + _mass_frames(S), ry.OT.eq,
+                      np.array([[1.0, 0, 0], [0, 1.0, 0]]) * 1e1)
+    for a, b, margin in _pair_frames(S):
+        komo.addObjective([], ry.FS.negDistance, [a, b], ry.OT.ineq, [1e1], [-margin])
+    goal, axis = S["goal"], np.array(S["goal"]["axis"])
+    hand = S["hand"]
+    if goal["kind"] == "exact":
+        komo.addObjective([1.0], ry.FS.positionDiff, [hand, "goal"], ry.OT.eq, [1e1])
+    else:  # on the axis (the two directions across it), within ±half_m along it
+        across = np.linalg.svd(axis[None, :])[2][1:]
+        komo.addObjective([1.0], ry.FS.positionDiff, [hand, "goal"], ry.OT.eq, across * 1e1)
+        for sign in (1.0, -1.0):
+            komo.addObjective([1.0], ry.FS.positionDiff, [hand, "goal"], ry.OT.ineq,
+                              sign * axis[None, :] * 1e1, sign * goal["half_m"] * axis)
+    komo.addObjective([1.0], ry.FS.vectorZ, [hand], ry.OT.eq, [1e1], axis)  # hand z: grasp axis
+    komo.addObjective([1.0], ry.FS.qItself, [], ry.OT.eq, [1e1], [], 1)  # at rest
+    return komo
+
+
+def komo_quality(C, S: dict, komo) -> dict:
+    """What KOMO's path does, re-evaluated on the Config: the goal error, the smallest pair
+    distance less its margin, the feet's and the centre of mass's drift, the joint limits."""
+    import robotic as ry
+
+    path = komo.getPath()
+    feet0 = {f: C.getFrame("ref_" + f).getPosition() for f in S["feet"]}
+    com0 = np.array(S["fk_checks"][0]["com"])
+    lo, hi = np.array(S["lower"]), np.array(S["upper"])
+    d_min, feet, com, limit = np.inf, 0.0, 0.0, -np.inf
+    for q in path:
+        C.setJointState(q)
+        for a, b, margin in _pair_frames(S):
+            d_min = min(d_min, -C.eval(ry.FS.negDistance, [a, b])[0][0] - margin)
+        feet = max(feet, *(float(np.linalg.norm(C.getFrame(f).getPosition() - feet0[f])) for f in S["feet"]))
+        com = max(com, float(np.linalg.norm((centre_of_mass(C, S) - com0)[:2])))
+        limit = max(limit, float(np.max(np.r_[lo - q[7:], q[7:] - hi])))
+    hand = C.getFrame(S["hand"])
+    offset = hand.getPosition() - np.array(S["goal"]["center"])
+    axis = np.array(S["goal"]["axis"])
+    along = float(offset @ axis)
+    if S["goal"]["kind"] == "exact":
+        goal_m = float(np.linalg.norm(offset))
+    else:
+        goal_m = float(np.linalg.norm(offset - along * axis)) + max(0.0, abs(along) - S["goal"]["half_m"])
+    axis_deg = float(np.degrees(np.arccos(np.clip(hand.getRotationMatrix()[:, 2] @ axis, -1, 1))))
+    set_state(C, S["q0"])
+    return {"goal_error_m": goal_m, "along_axis_m": along, "axis_error_deg": axis_deg,
+            "min_distance_less_margin_m": float(d_min), "feet_drift_m": feet,
+            "com_drift_m": com, "joint_limit_excess": limit}
+
+
+def run_komo(scene_file: Path, slices: int) -> dict:
+    """One KOMO build and solve (the process's job under ``--komo``)."""
+    import robotic as ry
+
+    ry.params_add({"KOMO/verbose": 0})
+    S = json.loads(scene_file.read_text())
+    t0 = time.perf_counter()
+    C = komo_config(S)
+    komo = komo_problem(C, S, slices)
+    t1 = time.perf_counter()
+    solver = ry.NLP_Solver()
+    solver.setProblem(komo.nlp())
+    solver.setOptions(damping=1e-1, verbose=0, stopTolerance=1e-3, lambdaMax=100.0,
+                      stopInners=20, stopEvals=500)
+    result = solver.solve()
+    t2 = time.perf_counter()
+    return {"build_s": t1 - t0, "solve_s": t2 - t1, "feasible": bool(result.feasible),
+            "eq": float(result.eq), "ineq": float(result.ineq), "evals": int(result.evals),
+            "variables": int(komo.nlp().getDimension()), **komo_quality(C, S, komo)}
+
+
+# --- the interleaved run ----------------------------------------------------------------
+
+def _timed(cmd: list[str], cwd: Path) -> tuple[float, subprocess.CompletedProcess]:
+    t = time.perf_counter()
+    done = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True)
+    return time.perf_counter() - t, done
+
+
+def project_run(variant: str, cwd: Path) -> dict:
+    cmd = [shutil.which("reachgrasp") or "reachgrasp", "solve", "cylinder_table", "--quiet"]
+    if variant == "map":
+        cmd += ["--set", "goal=map"]
+    wall, done = _timed(cmd, cwd)
+    solve = re.search(r"solve time ([0-9.]+) s \(build ([0-9.]+) s\)", done.stdout)
+    if done.returncode != 0 or solve is None:
+        raise SystemExit(f"{' '.join(cmd)} failed (exit {done.returncode}):\n{done.stdout}{done.stderr}")
+    return {"wall_s": wall, "solve_s": float(solve.group(1)), "build_s": float(solve.group(2)),
+            "converged": done.stdout.startswith("converged")}
+
+
+def komo_run(scene_file: Path, slices: int, cwd: Path) -> dict:
+    wall, done = _timed([sys.executable, __file__, "--komo", str(scene_file), "--slices", str(slices)], cwd)
+    if done.returncode != 0:
+        raise SystemExit(f"the KOMO process failed (exit {done.returncode}):\n{done.stderr[-2000:]}")
+    return {"wall_s": wall, **json.loads(done.stdout.strip().splitlines()[-1])}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--rounds", type=int, default=5, help="interleaved rounds (default 5)")
+    parser.add_argument("--slices", type=int, default=20, help="KOMO's time slices (default 20)")
+    parser.add_argument("--komo", type=Path, metavar="SCENE.json", help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.komo:  # the KOMO process: one build and solve, a JSON line
+        print(json.dumps(run_komo(args.komo, args.slices)))
+        return 0
+    try:
+        import robotic  # noqa: F401
+    except ImportError:
+        print('error: KOMO is not installed: pip install -e ".[peer]" (and apt-get install liblapack3)',
+              file=sys.stderr)
+        return 2
+    work = Path(tempfile.mkdtemp(prefix="komo_peer_"))  # rai writes its log into the cwd
+    try:
+        scenes = {}
+        for variant in ("exact", "map"):
+            scenes[variant] = work / f"cylinder_table_{variant}.json"
+            scenes[variant].write_text(json.dumps(export_scene(variant)))
+        from robotic import Config  # noqa: F401  (the check runs in this process, once)
+        S = json.loads(scenes["exact"].read_text())
+        fk = check_kinematics(komo_config(S), S)
+        print(f"rai's kinematics against Pinocchio's (4 postures, {len(S['fk_checks'][0]['frames'])} "
+              f"frames and the centre of mass): largest difference {fk:.1e}")
+        if fk > 1e-9:
+            print("error: the KOMO robot does not match the project's", file=sys.stderr)
+            return 1
+        root = HERE.parent
+        print("warming the project's cache (compiles on the first run) ...", flush=True)
+        for variant in ("exact", "map"):
+            project_run(variant, root)
+        runs: dict[str, list[dict]] = {k: [] for k in ("project exact", "KOMO exact", "project map", "KOMO set")}
+        for r in range(1, args.rounds + 1):
+            for variant, komo_name in (("exact", "KOMO exact"), ("map", "KOMO set")):
+                runs[komo_name].append(komo_run(scenes[variant], args.slices, work))
+                runs[f"project {variant}"].append(project_run(variant, root))
+            print(f"round {r}/{args.rounds}: " + ", ".join(
+                f"{k} {v[-1]['solve_s']:.3f}/{v[-1]['wall_s']:.2f} s" for k, v in runs.items()), flush=True)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+    med = {k: {m: statistics.median(r[m] for r in v) for m in ("solve_s", "build_s", "wall_s")}
+           for k, v in runs.items()}
+    print(f"\nmedians of {args.rounds} interleaved rounds [s]      solve    build  process")
+    for k, m in med.items():
+        print(f"  {k:38s} {m['solve_s']:8.3f} {m['build_s']:8.3f} {m['wall_s']:8.2f}")
+    for k in ("KOMO exact", "KOMO set"):
+        q = runs[k][-1]
+        print(f"  {k}: feasible {q['feasible']}, {q['variables']} variables, {q['evals']} evaluations, "
+              f"goal error {1000 * q['goal_error_m']:.2f} mm, axis {q['axis_error_deg']:.2f}°, "
+              f"smallest distance less margin {1000 * q['min_distance_less_margin_m']:+.1f} mm, "
+              f"feet {1000 * q['feet_drift_m']:.2f} mm, centre of mass {1000 * q['com_drift_m']:.2f} mm")
+    for k in ("project exact", "project map"):
+        print(f"  {k}: converged in {sum(r['converged'] for r in runs[k])} of {args.rounds} runs")
+    for project, komo in (("project exact", "KOMO exact"), ("project map", "KOMO set")):
+        print(f"project/KOMO, {project.split()[1]}: solve {med[project]['solve_s'] / med[komo]['solve_s']:.2f}, "
+              f"whole process {med[project]['wall_s'] / med[komo]['wall_s']:.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
