@@ -11,8 +11,9 @@ does; a placement never seen before in the same process, which binds its
 numbers to the model already built, and how many libraries it compiled), the time of one forward
 evaluation and of one cost-and-gradient evaluation (and their ratio), per
 solver the median solve time over N runs, iterations, convergence and the
-final cost terms (and IPOPT's time over RPROP's), the warm start (RPROP from
-the previous solution's attractors after the object moved 5 cm), for map problems the time of
+final cost terms (and IPOPT's time over RPROP's), the warm start after the object moved 5 cm
+(`solve_warm`: the previous solution's attractors shifted with the goal,
+against the same attractors unshifted and a cold start), for map problems the time of
 one nearest-grasp Callback call and the chosen grasp, and the median wall time
 of `reachgrasp solve` as a whole process with the cache warm, for the problem
 and for a placement never seen before. The map problems' build includes
@@ -32,7 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
-from casadi_reachgrasp import solve
+from casadi_reachgrasp import solve, solve_warm
+from casadi_reachgrasp.solvers import WARM_START_OPTIONS
 from casadi_reachgrasp.motion_model import clear_models
 from casadi_reachgrasp.problem_files import load_problem_module
 from casadi_reachgrasp.controller import ControllerConfig
@@ -150,13 +152,16 @@ def main() -> None:
             print(f"  IPOPT / RPROP solve time: {medians['ipopt'] / medians['rprop']:.1f}×")
             previous = solve(graph, "rprop")
             moved_graph = build(make_problem, {**overrides, **WARM_MOVE[name]})
-            runs = [solve(moved_graph, "rprop", x0=previous.attractors) for _ in range(args.repeats)]
+            unshifted = solve(moved_graph, "rprop", x0=previous.attractors)
+            runs = [solve_warm(moved_graph, previous, graph) for _ in range(args.repeats)]
             cold = solve(moved_graph, "rprop")
-            print(f"  warm start after the object moved 5 cm {WARM_MOVE[name]}: RPROP from the previous "
-                  f"attractors, median {statistics.median(r.timings['solve_s'] for r in runs):.3f} s, "
-                  f"{runs[0].iterations} iterations, cost {runs[0].cost:.5g}, converged={runs[0].converged} "
-                  f"(from the problem's own start: {cold.timings['solve_s']:.3f} s, {cold.iterations} "
-                  f"iterations, cost {cold.cost:.5g})")
+            print(f"  warm start after the object moved 5 cm {WARM_MOVE[name]}: solve_warm (the previous "
+                  f"attractors shifted with the goal, {WARM_START_OPTIONS}) median "
+                  f"{statistics.median(r.timings['solve_s'] for r in runs):.3f} s, {runs[0].iterations} "
+                  f"iterations, cost {runs[0].cost:.5g}, converged={runs[0].converged}; RPROP from the "
+                  f"unshifted attractors {unshifted.timings['solve_s']:.3f} s, {unshifted.iterations} "
+                  f"iterations, cost {unshifted.cost:.5g}; from the problem's own start "
+                  f"{cold.timings['solve_s']:.3f} s, {cold.iterations} iterations, cost {cold.cost:.5g}")
             if not args.no_process:
                 whole = process_seconds(name, overrides, compile_, args.repeats)
                 fresh = process_seconds(name, {**overrides, **FRESH_PLACEMENT[name]}, compile_, 1)

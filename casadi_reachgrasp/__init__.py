@@ -14,12 +14,12 @@ from .problem import ReachGraph, ReachProblem
 from .robot import Robot, RobotSpec, load_robot
 from .rollout import AttractorConfig, Rollout
 from .scene import Cylinder, Scene, Table
-from .solvers import Solution, solve
+from .solvers import Solution, solve, solve_warm
 
 __all__ = [
     "AttractorConfig", "Collision", "ControllerConfig", "CostTerm", "Cylinder", "ExactTarget",
     "FinalHandVelocity", "JointLimits", "JointRange", "KinematicTree", "OutputPathError", "PathLength",
     "ProblemError", "ReachGraph", "ReachGraspError", "ReachProblem", "Robot", "RobotSpec",
     "Rollout", "Scene", "ShapeError", "Solution", "Table", "UnknownNameError",
-    "WholeBodyController", "load_robot", "solve",
+    "WholeBodyController", "load_robot", "solve", "solve_warm",
 ]

@@ -353,6 +353,34 @@ class ReachGraph:
         self.seed_costs = dict(zip(seeds.tolist(), costs.tolist()))
         return X[int(np.argmin(costs))]
 
+    def goal_position(self) -> np.ndarray | None:
+        """Where the reach goes [m, world]: the exact target, else the grasped object's
+        (or the map's object's) origin; None without either."""
+        targets = [t for t in self.problem.costs.terms if isinstance(t, ExactTarget)]
+        if targets:
+            return np.asarray(targets[0].position, float)
+        name = self.map_term.scene_object if self.map_term is not None else self.problem.target_object
+        return None if name is None else np.asarray(self.problem.scene[name].p, float)
+
+    def shifted_attractors(self, attractors: np.ndarray, previous: "ReachGraph") -> np.ndarray:
+        """A warm start: ``attractors`` solved for ``previous``, moved with the goal.
+
+        Attractor k of K moves by (k+1)/K of the goal's displacement from
+        ``previous`` to this graph, so the last one follows the object and the
+        first barely moves off the start. After a 5 cm move this lands within
+        0.3 % of a cold solve's cost (``benchmarks/solve.py``); unshifted, the old
+        attractors miss an exact target by the whole move.
+        """
+        x = np.array(attractors, dtype=float)
+        require(x.shape == self.x0.shape, f"attractors must be {self.x0.shape[0]} × "
+                f"{self.x0.shape[1]}; got {x.shape}")
+        new, old = self.goal_position(), previous.goal_position()
+        if new is None or old is None:
+            return x
+        K = x.shape[1]
+        x[:3] += (new - old)[:, None] * (np.arange(1, K + 1) / K)[None, :]
+        return x
+
     def goal_task_point(self) -> np.ndarray:
         """Where the initial attractors lead: the exact target, else the grasped object."""
         targets = [t for t in self.problem.costs.terms if isinstance(t, ExactTarget)]

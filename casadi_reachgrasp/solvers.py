@@ -604,3 +604,17 @@ def solve(graph: ReachGraph, solver: str = "rprop", **options) -> Solution:
     if solver not in SOLVERS:
         raise UnknownNameError("solver", solver, SOLVERS)
     return SOLVERS[solver](graph, **options)
+
+
+# RPROP from a warm start: small first steps (the shifted attractors are close) and a
+# short stall window, so that a replan near the previous optimum ends in 3 evaluations.
+WARM_START_OPTIONS = {"initial_step": 1e-3, "window": 2}
+
+
+def solve_warm(graph: ReachGraph, previous: Solution, previous_graph: ReachGraph,
+               **options) -> Solution:
+    """Replan after the goal moved: RPROP from ``previous``'s attractors, shifted with
+    the goal (:meth:`ReachGraph.shifted_attractors`), with :data:`WARM_START_OPTIONS`
+    unless ``options`` say otherwise. The verdict is checked as for any solve."""
+    x0 = graph.shifted_attractors(previous.attractors, previous_graph)
+    return solve_rprop(graph, **{**WARM_START_OPTIONS, **options, "x0": x0})

@@ -222,3 +222,22 @@ def test_a_graph_bound_to_a_reused_model_equals_a_fresh_build(cylinder_problem_m
     assert abs(float(first.cost(first.x0)) - float(reused.cost(first.x0))) > 1e-6
     # Another structure (a wider margin changes the pairs' margins) builds its own model.
     assert cylinder_problem_module.make_problem(**small, margin_m=0.04).build().model is not first.model
+
+
+def test_a_warm_start_follows_the_moved_stick(cylinder_problem_module, cylinder_graph, cylinder_solutions):
+    """After the stick moved 5 cm the previous attractors, shifted with it, start near a
+    new optimum: far cheaper than unshifted (which miss the exact target by 5 cm), and
+    the warm solve converges in a few evaluations to a motion that passes acceptance."""
+    from casadi_reachgrasp import solve_warm
+
+    previous = cylinder_solutions["rprop"]
+    moved = cylinder_problem_module.make_problem(stick_x=0.43).build()
+    shifted = moved.shifted_attractors(previous.attractors, cylinder_graph)
+    np.testing.assert_allclose(shifted[:3, -1] - previous.attractors[:3, -1], [0.05, 0, 0], atol=1e-12)
+    np.testing.assert_array_equal(shifted[3:], previous.attractors[3:])
+    assert float(moved.cost(shifted)) < 0.01 * float(moved.cost(previous.attractors))
+    warm = solve_warm(moved, previous, cylinder_graph)
+    assert warm.converged, warm.reason
+    assert warm.iterations <= 5
+    cold = solve(moved, "rprop")
+    assert warm.cost < 1.05 * cold.cost
