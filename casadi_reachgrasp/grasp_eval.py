@@ -208,6 +208,8 @@ class GraspEvaluator:
         self.pb = pybullet
         self.client = pybullet.connect(pybullet.DIRECT)
         self.obj = self.arrangement.obj
+        self.world_state = None  # built by the first evaluation (_build_world)
+        self._base_orn: dict[bytes, list[float]] = {}
 
     def close(self) -> None:
         if self.client is not None and self.pb.isConnected(self.client):
@@ -247,7 +249,9 @@ class GraspEvaluator:
             return pb.GEOM_CAPSULE, prim.size[0], prim.size[1], [0.0, 0.0, 0.0]
         raise ProblemError(f"primitive kind {prim.kind} has no Bullet shape")
 
-    def _reset(self, palm_pos: np.ndarray, palm_R: np.ndarray) -> None:
+    def _build_world(self) -> None:
+        """The world, built once per client and saved: loading the hand's URDF (its
+        collision meshes) takes 0.12 s, three times the simulation of a whole grasp."""
         pb, c = self.pb, self.client
         pb.resetSimulation(physicsClientId=c)
         pb.setGravity(0, 0, -9.81, physicsClientId=c)
@@ -267,21 +271,40 @@ class GraspEvaluator:
             pb.changeDynamics(self.hand_id, j, lateralFriction=self.config.friction, physicsClientId=c)
         for name, value in self.hand.preshape.items():
             pb.resetJointState(self.hand_id, self.joints[name][0], value, physicsClientId=c)
-        self._hold(list(self.joints), {n: self.hand.preshape.get(n, 0.0) for n in self.joints})
         inertial = pb.getDynamicsInfo(self.hand_id, -1, physicsClientId=c)
         self.inertial_pos, self.inertial_orn = np.array(inertial[3]), np.array(inertial[4])
+        self.constraint = pb.createConstraint(self.hand_id, -1, -1, -1, pb.JOINT_FIXED, [0, 0, 0],
+                                              [0, 0, 0], [0, 0, 0], physicsClientId=c)
+        self.world_state = pb.saveState(physicsClientId=c)
+
+    def _reset(self, palm_pos: np.ndarray, palm_R: np.ndarray) -> None:
+        """The saved world, with the open hand at the palm pose. Bullet's restored
+        state keeps the collision pairs of the last evaluation, and with them a
+        compound object's cached contacts, so the hand and the object are first
+        moved apart and out of reach, which drops every pair they were in: each
+        evaluation then starts exactly as the first one did."""
+        pb, c = self.pb, self.client
+        if self.world_state is None:
+            self._build_world()
+        else:
+            for k, body in enumerate((self.object_id, self.hand_id)):
+                pb.resetBasePositionAndOrientation(body, [0, 100.0 * (k + 1), 100.0], [0, 0, 0, 1],
+                                                   physicsClientId=c)
+            pb.performCollisionDetection(physicsClientId=c)
+            pb.restoreState(self.world_state, physicsClientId=c)
+        self._hold(list(self.joints), {n: self.hand.preshape.get(n, 0.0) for n in self.joints})
         base_pos, base_orn = self._base_from_palm(palm_pos, palm_R)
         pb.resetBasePositionAndOrientation(self.hand_id, base_pos, base_orn, physicsClientId=c)
-        self.constraint = pb.createConstraint(self.hand_id, -1, -1, -1, pb.JOINT_FIXED, [0, 0, 0],
-                                              [0, 0, 0], base_pos, childFrameOrientation=base_orn,
-                                              physicsClientId=c)
         pb.changeConstraint(self.constraint, base_pos, base_orn, maxForce=500, physicsClientId=c)
 
     def _base_from_palm(self, palm_pos, palm_R):
         """Bullet's base frame is the link's inertial frame: palm · inertial offset."""
         pos = palm_pos + palm_R @ self.inertial_pos
-        R = palm_R @ _matrix_from_quat(self.inertial_orn)
-        return list(pos), list(_quat_from_matrix(R))
+        key = palm_R.tobytes()  # the palm keeps its orientation for most steps: convert once
+        if key not in self._base_orn:
+            R = palm_R @ _matrix_from_quat(self.inertial_orn)
+            self._base_orn = {key: list(_quat_from_matrix(R))}
+        return list(pos), self._base_orn[key]
 
     def _hold(self, names, targets: dict[str, float]) -> None:
         pb = self.pb
