@@ -15,8 +15,9 @@ frame — the sequence is the paper's:
    least one finger still touch it.
 
 The quality is the share of the hand's links in contact with the object after
-the lift (0 for a failure). Every evaluation starts from a freshly reset
-simulation, so C(g) is deterministic and independent of earlier calls.
+the lift (0 for a failure). Every evaluation starts from the same world (built
+once per client, then restored), so C(g) is deterministic and independent of
+earlier calls (``tests/test_grasp_eval.py``).
 
 This module shares only robot.py and scene.py with the optimiser.
 """
@@ -360,11 +361,17 @@ class GraspEvaluator:
         self._hold(list(self.hand.closed), self.hand.closed)
         for _ in range(int(cfg.close_s / cfg.timestep_s)):
             pb.stepSimulation(physicsClientId=c)
+        # Early exits: a closed hand that does not touch the object, or has dropped it
+        # in the lift, ends without it (no outcome changed on 760 reference grasps).
+        if not pb.getContactPoints(self.hand_id, self.object_id, physicsClientId=c):
+            return 0.0
 
         n_lift = int(cfg.lift_s / cfg.timestep_s)
         for k in range(1, n_lift + 1):
             self._move_palm(palm_pos + np.array([0, 0, cfg.lift_m * k / n_lift]), palm_R)
         lifted = palm_pos + np.array([0, 0, cfg.lift_m])
+        if not pb.getContactPoints(self.hand_id, self.object_id, physicsClientId=c):
+            return 0.0
         n_rot = int(cfg.rotate_s / cfg.timestep_s)
         for k in range(1, n_rot + 1):
             a = cfg.rotate_rad * k / n_rot

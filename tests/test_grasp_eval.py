@@ -43,6 +43,29 @@ def test_same_grasp_gives_the_same_quality_twice(stick_evaluator):
     assert other == 0.0
 
 
+def test_a_grasp_scores_alike_first_or_after_others_on_a_compound_object():
+    """The evaluator restores one saved world for every grasp. The basket is a compound
+    body, whose cached contacts Bullet's restored state would keep: each quality must
+    still equal that of a fresh evaluator's first evaluation."""
+    from casadi_reachgrasp.maps import __file__ as maps_init
+    from pathlib import Path
+
+    task_map = load_map(Path(maps_init).parent / "basket_g1_with_hands_right.npz")
+    picks = np.random.default_rng(1).choice(len(task_map), 16, replace=False)
+    grasps = [(task_map.positions[i], task_map.quaternions[i]) for i in picks]
+    hand = load_hand()
+    one = GraspEvaluator(arrangement("basket"), hand)
+    in_turn = [one.evaluate(p, q) for p, q in grasps]
+    one.close()
+    first = []
+    for p, q in grasps:
+        fresh = GraspEvaluator(arrangement("basket"), hand)
+        first.append(fresh.evaluate(p, q))
+        fresh.close()
+    assert in_turn == first
+    assert sum(q > 0 for q in first) >= 12  # map grasps: most hold
+
+
 def test_start_inside_object_or_table_scores_zero(stick_evaluator):
     p, q = top_grasp((0.0, 0.0, -0.04))  # the palm inside the stick
     assert stick_evaluator.evaluate(p, q) == 0.0
