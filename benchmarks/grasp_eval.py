@@ -3,20 +3,25 @@
     python benchmarks/grasp_eval.py [--object cylinder] [--budget 600] [--grid 9 8 4 8]
                                     [--executor local ray]
 
-Prints evaluations per second with 1 and 2 workers under each executor (local
-processes; Ray actors on a local Ray instance, its start-up included; the same
-RRT run, measured in this one run), then for the RRT map and the exhaustive grid
-over the same grasp-parameter box: evaluations per valid grasp, and the share
-of the grid's valid grasps that lie within ε of some RRT node.
+Prints the evaluator's rate: evaluations per second of one fixed batch (the
+grasps an RRT run tried, about half of them valid) on workers that are already
+up, with 1 and 2 workers under each executor (local processes; Ray actors on
+a local Ray instance), and the rate of a whole RRT run, start-up included. Then
+for the RRT map and the exhaustive grid over the same grasp-parameter box:
+evaluations per valid grasp, and the share of the grid's valid grasps that lie
+within ε of some RRT node.
 """
 
 from __future__ import annotations
 
 import argparse
+import time
 
 import numpy as np
 
-from casadi_reachgrasp.map_learning import coverage, grasp_family, learn_grid, learn_rrt
+from casadi_reachgrasp.grasp_eval import EvaluatorConfig
+from casadi_reachgrasp.map_learning import (coverage, evaluations, grasp_family, learn_grid,
+                                          learn_rrt)
 from casadi_reachgrasp.scene import arrangement
 
 
@@ -26,18 +31,28 @@ def main() -> None:
     parser.add_argument("--budget", type=int, default=600, help="RRT evaluations")
     parser.add_argument("--step", type=float, default=0.08, help="RRT step ε (normalised box)")
     parser.add_argument("--grid", type=int, nargs=4, default=(9, 8, 4, 8), metavar=("NU", "NPSI", "ND", "NBETA"))
-    parser.add_argument("--speed-budget", type=int, default=80, help="evaluations for the speed test")
+    parser.add_argument("--speed-budget", type=int, default=200, help="evaluations for the speed test")
     parser.add_argument("--executor", nargs="+", default=["local", "ray"], choices=["local", "ray"])
     args = parser.parse_args()
 
+    config = EvaluatorConfig()
+    batch = list(learn_rrt(args.object, budget=args.speed_budget, step=args.step, workers=2,
+                           quiet=True).thetas)
     for executor in args.executor:
-        speed = {}
+        speed, whole = {}, {}
         for workers in (1, 2):
+            with evaluations(args.object, workers, config, tasks=len(batch), side="right",
+                             executor=executor) as evaluate:
+                evaluate(batch[:workers])  # every worker up, its world built
+                t = time.perf_counter()
+                evaluate(batch)
+                speed[workers] = len(batch) / (time.perf_counter() - t)
             r = learn_rrt(args.object, budget=args.speed_budget, step=args.step, workers=workers,
                           quiet=True, executor=executor)
-            speed[workers] = r.evaluations / r.seconds
-        print(f"{args.object}, {executor} executor: {speed[1]:.1f} evaluations/s with 1 worker, "
-              f"{speed[2]:.1f} with 2 (speed-up {speed[2] / speed[1]:.2f}x)")
+            whole[workers] = r.evaluations / r.seconds
+        print(f"{args.object}, {executor} executor, {len(batch)} grasps: {speed[1]:.1f} evaluations/s "
+              f"with 1 worker, {speed[2]:.1f} with 2 (speed-up {speed[2] / speed[1]:.2f}x); a whole "
+              f"RRT run of {args.speed_budget}, start-up included: {whole[1]:.1f} and {whole[2]:.1f}")
 
     rrt = learn_rrt(args.object, budget=args.budget, step=args.step, workers=2, quiet=True)
     grid = learn_grid(args.object, counts=tuple(args.grid), workers=2, quiet=True)

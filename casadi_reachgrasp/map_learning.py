@@ -219,7 +219,8 @@ class Evaluations:
         self.count += len(thetas)
         if self.pool is None:
             return [_evaluate(t) for t in thetas]
-        return list(self.pool.map(_evaluate, thetas, chunksize=max(1, len(thetas) // (4 * self.workers))))
+        # One θ per task: evaluations take 5–60 ms, so a dynamic share keeps both busy.
+        return list(self.pool.map(_evaluate, thetas, chunksize=1))
 
     def __enter__(self) -> "Evaluations":
         return self
