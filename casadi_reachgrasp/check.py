@@ -4,7 +4,8 @@ They use neither the optimiser's model nor its costs:
 
 - **grasp**: the final hand pose relative to the object to grasp is replayed
   in the Bullet grasp evaluator, which must succeed (skipped for a point
-  target on no object, or a hand without an evaluator);
+  target on no object, or a hand without an evaluator), and so are 8 copies
+  of it moved by up to 2 mm and 2°: the share that holds is reported;
 - **collisions**: the robot's real collision meshes from the URDF (Pinocchio's
   geometry model, with the locked fingers at their preshape) against the
   scene's primitives, at every step: minimum distance, and any contact with
@@ -89,7 +90,7 @@ def check_grasp(robot, q_T: np.ndarray, meta: dict) -> Verdict:
     stood. Skipped when the goal is no object's grasp, or the hand has no evaluator."""
     from scipy.spatial.transform import Rotation
 
-    from .grasp_eval import GraspEvaluator, load_hand
+    from .grasp_eval import GraspEvaluator, Perturbations, load_hand
     from .scene import arrangement_around
 
     scene = _scene_from_meta(meta)
@@ -107,14 +108,19 @@ def check_grasp(robot, q_T: np.ndarray, meta: dict) -> Verdict:
     p = obj.R.T @ (hand.translation - obj.p)
     quat = Rotation.from_matrix(obj.R.T @ hand.rotation).as_quat()
     evaluator = GraspEvaluator(arrangement_around(obj, scene.others), hand_model)
+    shake = Perturbations()
     try:
         quality = evaluator.evaluate(p, quat)
+        robustness = evaluator.robustness(p, quat, shake)
     finally:
         evaluator.close()
     where = ", ".join(f"{v:+.3f}" for v in p)
+    held = round(robustness * shake.samples)
     return Verdict("grasp", quality > 0,
                    f"Bullet replay of the final hand pose (at ({where}) m in the {obj.name}'s frame): "
-                   f"quality {quality:.3f}" + ("" if quality > 0 else " (the grasp fails)"))
+                   f"quality {quality:.3f}" + ("" if quality > 0 else " (the grasp fails)")
+                   + f"; {held} of {shake.samples} replays moved up to {1000 * shake.position_m:g} mm "
+                   f"and turned up to {shake.angle_deg:g}° hold (robustness {robustness:.2f})")
 
 
 class MeshScene:

@@ -195,8 +195,9 @@ def cmd_solve(args: argparse.Namespace) -> int:
 def cmd_learn_map(args: argparse.Namespace) -> int:
     from .export import check_writable
     from .grasp_eval import load_hand
+    from .grasp_eval import Perturbations
     from .map_learning import (available_cpus, grasp_family, grid_points, learn_grid, learn_rrt,
-                               worker_count)
+                               score_robustness, worker_count)
     from .scene import arrangement
 
     arr = arrangement(args.object)  # an unknown object fails here, listing the valid ones
@@ -227,10 +228,21 @@ def cmd_learn_map(args: argparse.Namespace) -> int:
         print(f"no valid grasp in {result.evaluations} evaluations; nothing written. Raise --budget "
               "or widen the grid")
         return EXIT_FAILED
-    result.task_map.save(out)
     per_valid = result.evaluations / result.valid
     print(f"{result.valid} valid grasps in {result.evaluations} evaluations "
-          f"({per_valid:.2f} evaluations per valid grasp) in {result.seconds:.1f} s; wrote {out}")
+          f"({per_valid:.2f} evaluations per valid grasp) in {result.seconds:.1f} s", flush=True)
+    task_map = result.task_map
+    if args.robustness:
+        shake = Perturbations(samples=args.robustness)
+        print(f"scoring robustness: {shake.samples} replays of each grasp, moved up to "
+              f"{1000 * shake.position_m:g} mm and turned up to {shake.angle_deg:g}°", flush=True)
+        task_map = score_robustness(task_map, args.object, perturbations=shake, **run)
+        r = task_map.robustness
+        print(f"robustness: {np.mean(r == 1):.0%} of the grasps held in every replay, "
+              f"{np.mean(r >= 0.75):.0%} in at least 3 of 4 "
+              f"({task_map.meta['robustness']['seconds']:.1f} s)")
+    task_map.save(out)
+    print(f"wrote {out}")
     return EXIT_OK
 
 
@@ -250,6 +262,14 @@ def cmd_map_info(args: argparse.Namespace) -> int:
         print(f"  {axis} from {lo[k]:.3f} to {hi[k]:.3f}")
     roots = int(np.sum(task_map.parent < 0))
     print(f"tree: {roots} root(s)")
+    r = task_map.robustness
+    if r.size:
+        how = meta.get("robustness", {})
+        print(f"robustness ({how.get('samples', '?')} replays, up to {1000 * how.get('position_m', np.nan):g} mm "
+              f"and {how.get('angle_deg', '?')}°): {np.mean(r == 1):.0%} held in every replay, "
+              f"{np.mean(r >= 0.75):.0%} in at least 3 of 4, mean {r.mean():.2f}")
+    else:
+        print("robustness: not scored (learn-map --robustness N scores it)")
     evaluator = meta.get("evaluator", {})
     if evaluator:
         print("evaluator settings:")
@@ -428,6 +448,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="worker processes, each with its own Bullet (at most the CPU count and "
                         "the number of evaluations; default 1)")
     p.add_argument("--seed", type=_bounded(int, 0), default=0, help="random seed, ≥ 0 (default 0)")
+    p.add_argument("--robustness", type=_bounded(int, 0), default=8, metavar="N",
+                   help="then replay each valid grasp N times, moved up to 2 mm and turned up to "
+                        "2°, and store the share that holds (default 8; 0: skip). The map cost "
+                        "uses the grasps that hold in at least 3 of 4")
     p.add_argument("--executor", default="local", choices=["local", "ray"],
                    help="local: worker processes on this machine (default); ray: Ray actors, on "
                         "a local Ray instance or the cluster at --address. The same seed learns "

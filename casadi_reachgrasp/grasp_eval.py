@@ -167,6 +167,35 @@ def _matrix_from_quat(q: np.ndarray) -> np.ndarray:
     return Rotation.from_quat(q).as_matrix()
 
 
+@dataclass(frozen=True)
+class Perturbations:
+    """How a grasp's robustness is measured: ``samples`` replays of it, each moved by
+    up to ``position_m`` along every axis and turned by up to ``angle_deg`` about a
+    random axis, both in the hand frame. The offsets are drawn once from ``seed``,
+    so every grasp meets the same ones and its robustness depends on it alone."""
+
+    samples: int = 8
+    position_m: float = 0.002
+    angle_deg: float = 2.0
+    seed: int = 0
+
+    def as_dict(self) -> dict:
+        return dict(self.__dict__)
+
+    def poses(self, g_pos: np.ndarray, g_quat: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The perturbed copies of the hand pose g (position, quaternion x y z w)."""
+        from scipy.spatial.transform import Rotation
+
+        rng = np.random.default_rng(self.seed)
+        shifts = rng.uniform(-self.position_m, self.position_m, (self.samples, 3))
+        axes = rng.normal(size=(self.samples, 3))
+        axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+        angles = np.radians(rng.uniform(-self.angle_deg, self.angle_deg, self.samples))
+        R = Rotation.from_quat(g_quat)
+        return [(np.asarray(g_pos, float) + R.apply(dp), (R * Rotation.from_rotvec(a * w)).as_quat())
+                for dp, a, w in zip(shifts, axes, angles)]
+
+
 def import_pybullet():
     """pybullet, imported without the "pybullet build time" line its C code prints
     (once per process: every check and every learn-map worker)."""
@@ -333,6 +362,12 @@ class GraspEvaluator:
         return p_world - R_world @ self.hand.grasp_center, R_world
 
     # -- C(g) ------------------------------------------------------------------
+    def robustness(self, g_pos: np.ndarray, g_quat: np.ndarray,
+                   perturbations: Perturbations = Perturbations()) -> float:
+        """The share of the perturbed replays of g that succeed (quality > 0)."""
+        poses = perturbations.poses(g_pos, g_quat)
+        return sum(self.evaluate(p, q) > 0 for p, q in poses) / len(poses)
+
     def evaluate(self, g_pos: np.ndarray, g_quat: np.ndarray) -> float:
         """Quality ≥ 0 of the grasp whose pregrasp pose in the object frame is g (0: failure)."""
         g_pos, g_quat = np.asarray(g_pos, float), np.asarray(g_quat, float)

@@ -30,9 +30,18 @@ class PlacedMap:
 
     def __init__(self, task_map: TaskMap, p_obj: np.ndarray, R_obj: np.ndarray,
                  grasp_axis: np.ndarray, axis_weight: float,
-                 approach_axis: np.ndarray | None = None) -> None:
+                 approach_axis: np.ndarray | None = None, min_robustness: float = 0.0) -> None:
         if len(task_map) == 0:
             raise MapError("the task map is empty; learn it with a larger budget")
+        # The grasps the cost may pull to: all of them, or those that held in at least
+        # min_robustness of their perturbed replays (when the map was scored).
+        if task_map.robustness.size and min_robustness > 0:
+            self.usable = np.flatnonzero(task_map.robustness >= min_robustness)
+            if not self.usable.size:
+                raise MapError(f"no grasp of the map held in {min_robustness:.0%} of its perturbed "
+                               "replays; lower the term's min_robustness or re-learn the map")
+        else:
+            self.usable = np.arange(len(task_map))
         self.task_map = task_map
         self.axis_weight = axis_weight
         self.positions = p_obj + task_map.positions @ R_obj.T
@@ -47,12 +56,12 @@ class PlacedMap:
         self.dim = self.points.shape[1]
         from scipy.spatial import cKDTree  # here: scipy.spatial takes 0.1–0.3 s to import
 
-        self.tree = cKDTree(self.points)
+        self.tree = cKDTree(self.points[self.usable])
 
     def nearest(self, e: np.ndarray) -> tuple[float, int]:
-        """(distance, index) of the map grasp nearest to the embedded pose e."""
+        """(distance, index in the map) of the usable grasp nearest to the embedded pose e."""
         d, i = self.tree.query(np.asarray(e, float).ravel())
-        return float(d), int(i)
+        return float(d), int(self.usable[i])
 
 
 class NearestGrasp(ca.Callback):
@@ -98,7 +107,9 @@ class MapTarget(CostTerm):
     (its meta must say so), ``scene_object`` the problem's object it is placed
     on. ``tolerance_m``: the largest embedded distance to the map that still
     counts as "on the map". ``seeds``: how many map grasps the initial guess
-    compares (1: the grasp nearest the map's centroid).
+    compares (1: the grasp nearest the map's centroid). ``min_robustness``: with a
+    map scored for robustness, only grasps that held in at least this share of
+    their perturbed replays count (0: all).
     """
 
     map_path: str = ""
@@ -107,6 +118,7 @@ class MapTarget(CostTerm):
     axis_weight: float = 0.01  # w_a [m²]
     tolerance_m: float = 0.01
     seeds: int = 256  # map grasps scored for the initial guess (ReachGraph.initial_guess)
+    min_robustness: float = 0.75
     name: str = "task_map"
     weight: float = 1e5
 
@@ -116,6 +128,8 @@ class MapTarget(CostTerm):
                 f"{self.name}: axis_weight must be a number ≥ 0; got {self.axis_weight!r}")
         require(is_integer(self.seeds) and self.seeds >= 1,
                 f"{self.name}: seeds must be an integer ≥ 1; got {self.seeds!r}")
+        require(is_number(self.min_robustness) and 0 <= self.min_robustness <= 1,
+                f"{self.name}: min_robustness must lie in [0, 1]; got {self.min_robustness!r}")
         require(bool(self.map_path) and bool(self.map_object) and bool(self.scene_object),
                 f"{self.name}: map_path, map_object and scene_object are all needed")
 

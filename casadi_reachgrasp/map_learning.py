@@ -19,6 +19,7 @@ any number of workers.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import signal
@@ -35,7 +36,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from .exceptions import UnknownNameError, is_integer, is_number, require
-from .grasp_eval import EvaluatorConfig, GraspEvaluator, HandModel, load_hand
+from .grasp_eval import EvaluatorConfig, GraspEvaluator, HandModel, Perturbations, load_hand
 from .progress import progress_bar
 from .scene import Arrangement, Basket, arrangement
 from .task_map import MapError, TaskMap
@@ -165,6 +166,10 @@ def _evaluate(theta: np.ndarray) -> float:
     return evaluator.evaluate(p, fam.quaternion(theta, evaluator.hand.approach_axis))
 
 
+def _evaluate_pose(pose: tuple[np.ndarray, np.ndarray]) -> float:
+    return _worker["evaluator"].evaluate(*pose)
+
+
 def available_cpus() -> int:
     try:
         return len(os.sched_getaffinity(0))
@@ -222,6 +227,13 @@ class Evaluations:
         # One θ per task: evaluations take 5–60 ms, so a dynamic share keeps both busy.
         return list(self.pool.map(_evaluate, thetas, chunksize=1))
 
+    def poses(self, poses: list[tuple[np.ndarray, np.ndarray]]) -> list[float]:
+        """C(g) of hand poses g = (position, quaternion) in the object frame."""
+        self.count += len(poses)
+        if self.pool is None:
+            return [_evaluate_pose(g) for g in poses]
+        return list(self.pool.map(_evaluate_pose, poses, chunksize=1))
+
     def __enter__(self) -> "Evaluations":
         return self
 
@@ -248,6 +260,9 @@ class _RayWorker:
 
     def evaluate(self, thetas: list[np.ndarray]) -> list[float]:
         return [_evaluate(t) for t in thetas]
+
+    def evaluate_poses(self, poses: list[tuple[np.ndarray, np.ndarray]]) -> list[float]:
+        return [_evaluate_pose(g) for g in poses]
 
 
 class RayEvaluations:
@@ -288,6 +303,13 @@ class RayEvaluations:
                    for a, part in zip(self.actors, parts) if len(part)]
         return [q for chunk in self.ray.get(futures) for q in chunk]
 
+    def poses(self, poses: list[tuple[np.ndarray, np.ndarray]]) -> list[float]:
+        self.count += len(poses)
+        parts = np.array_split(np.arange(len(poses)), len(self.actors))
+        futures = [a.evaluate_poses.remote([poses[i] for i in part])
+                   for a, part in zip(self.actors, parts) if len(part)]
+        return [q for chunk in self.ray.get(futures) for q in chunk]
+
     def __enter__(self) -> "RayEvaluations":
         return self
 
@@ -318,16 +340,18 @@ class Progress:
     seconds (evaluations done, valid grasps found, rate); the last line always;
     nothing when quiet."""
 
-    def __init__(self, total: int, quiet: bool, every_s: float = 2.0) -> None:
+    def __init__(self, total: int, quiet: bool, every_s: float = 2.0,
+                 what: str = "grasp evaluations", found: str = "valid grasps") -> None:
         self.total, self.quiet, self.every_s = total, quiet, every_s
+        self.what, self.found = what, found
         self.start = self.last = time.perf_counter()
-        self.bar = progress_bar(total, "grasp evaluations", quiet=quiet, unit="eval")
+        self.bar = progress_bar(total, what, quiet=quiet, unit="eval")
 
     def __call__(self, done: int, valid: int, final: bool = False) -> None:
         now = time.perf_counter()
         if self.bar is not None:
             self.bar.update(done - self.bar.n)
-            self.bar.set_postfix_str(f"{valid} valid grasps")
+            self.bar.set_postfix_str(f"{valid} {self.found}")
             if not final:
                 return
             self.bar.close()
@@ -335,7 +359,7 @@ class Progress:
             return
         self.last = now
         rate = done / max(now - self.start, 1e-9)
-        print(f"  {done:6d}/{self.total} evaluations, {valid:5d} valid grasps, {rate:6.1f} eval/s",
+        print(f"  {done:6d}/{self.total} {self.what}, {valid:5d} {self.found}, {rate:6.1f} eval/s",
               file=sys.stderr, flush=True)
 
 
@@ -415,6 +439,32 @@ def learn_rrt(object_name: str, *, budget: int = 400, step: float = 0.08, accept
     task_map = _build_map(fam, hand_model, nodes, quality, parent, meta)
     return LearnResult(task_map, evaluate.count, len(nodes), time.perf_counter() - t0,
                        np.array(tried), np.array(tried_q))
+
+
+def score_robustness(task_map: TaskMap, object_name: str, *,
+                     perturbations: Perturbations = Perturbations(), workers: int = 1,
+                     quiet: bool = False, config: EvaluatorConfig | None = None,
+                     hand: str = "right", executor: str = "local",
+                     address: str | None = None) -> TaskMap:
+    """The map with each grasp's robustness: the share of its ``perturbations``
+    (Bullet replays, each moved a little) that succeed. ``meta["robustness"]``
+    records the perturbations and the evaluations they took."""
+    config = config or EvaluatorConfig()
+    poses = [g for i in range(len(task_map))
+             for g in perturbations.poses(task_map.positions[i], task_map.quaternions[i])]
+    progress = Progress(len(poses), quiet, what="robustness replays", found="held")
+    results: list[float] = []
+    t0 = time.perf_counter()
+    with evaluations(object_name, workers, config, tasks=len(poses), side=hand, executor=executor,
+                     address=address) as evaluate:
+        for start in range(0, len(poses), 64):
+            results += evaluate.poses(poses[start:start + 64])
+            progress(len(results), int(np.sum(np.array(results) > 0)))
+        progress(len(results), int(np.sum(np.array(results) > 0)), final=True)
+    held = (np.array(results) > 0).reshape(len(task_map), perturbations.samples)
+    meta = {**task_map.meta, "robustness": {**perturbations.as_dict(), "evaluations": len(poses),
+                                            "seconds": round(time.perf_counter() - t0, 1)}}
+    return dataclasses.replace(task_map, robustness=held.mean(axis=1), meta=meta)
 
 
 def grid_points(fam: GraspFamily, counts: tuple[int, int, int, int]) -> np.ndarray:

@@ -230,7 +230,7 @@ class ReachGraph:
             obj = problem.scene[term.scene_object]
             roll = problem.controller_config.hand_roll
             self.placed_map = PlacedMap(task_map, obj.p, obj.R, robot.grasp_axis, term.axis_weight,
-                                        robot.approach_axis if roll else None)
+                                        robot.approach_axis if roll else None, term.min_robustness)
             if self.placed_map.dim != model.map_dim:
                 raise ProblemError(f"the map's grasps have {self.placed_map.dim} coordinates, but "
                                    f"the hand's embedding has {model.map_dim}")
@@ -336,7 +336,7 @@ class ReachGraph:
             costs = np.array(self._cost_p.map(len(X), "thread", 2)(np.hstack(X))).ravel()
             return X[int(np.argmin(costs))]
         pm = self.placed_map
-        seeds = farthest_points(pm.points, self.map_term.seeds)
+        seeds = pm.usable[farthest_points(pm.points[pm.usable], self.map_term.seeds)]
         X = [self.rollout.initial_attractors(q0, self.map_task_point(i)) for i in seeds]
         bar = progress_bar(len(seeds), "scoring map seeds", quiet=not self._verbose, unit="reach")
         chunk = len(seeds) if bar is None else 32  # one batched call, unless a bar shows progress
@@ -388,8 +388,8 @@ class ReachGraph:
             return self.task_point(np.asarray(targets[0].position), np.asarray(targets[0].axis))
         if self.placed_map is not None:  # the map grasp nearest to the map's centroid
             pm = self.placed_map
-            i = int(np.argmin(np.linalg.norm(pm.positions - pm.positions.mean(axis=0), axis=1)))
-            return self.map_task_point(i)
+            P = pm.positions[pm.usable]
+            return self.map_task_point(int(pm.usable[np.argmin(np.linalg.norm(P - P.mean(axis=0), axis=1))]))
         if self.problem.target_object is not None:
             obj = self.problem.scene[self.problem.target_object]
             return self.task_point(obj.p, getattr(obj, "axis", obj.R[:, 1]))

@@ -7,6 +7,8 @@ A map file ``maps/<object>_<hand>.npz`` holds, for N grasps:
 - ``quality`` (N): C(g) > 0 from the grasp evaluator;
 - ``parent`` (N, int): RRT parent index, −1 for a root (and for every grid point);
 - ``params`` (N × P): the grasp parameters the learner sampled (see ``meta["parameters"]``);
+- ``robustness`` (N, optional): the share of perturbed replays of each grasp that
+  succeed (``meta["robustness"]`` says how many, and how far they are perturbed);
 - ``meta``: a JSON string: object, hand, hand_frame, evaluator parameters,
   method, seed, evaluations, date, parameter names and bounds.
 
@@ -52,9 +54,11 @@ class TaskMap:
     parent: np.ndarray
     meta: dict
     params: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    robustness: np.ndarray = field(default_factory=lambda: np.zeros(0))  # empty: not scored
 
     def __post_init__(self) -> None:
         validate(self.positions, self.quaternions, self.quality, self.parent, self.meta, "map")
+        validate_robustness(self.robustness, len(self.quality), "map")
 
     def __len__(self) -> int:
         return len(self.quality)
@@ -72,7 +76,7 @@ class TaskMap:
         buf = io.BytesIO()
         np.savez_compressed(buf, positions=self.positions, quaternions=self.quaternions,
                             quality=self.quality, parent=self.parent, params=self.params,
-                            meta=np.array(json.dumps(self.meta)))
+                            robustness=self.robustness, meta=np.array(json.dumps(self.meta)))
         atomic_write(path, buf.getvalue())
         return Path(path)
 
@@ -112,6 +116,19 @@ def validate(positions, quaternions, quality, parent, meta, where: str) -> None:
             raise MapError(f"{where}: meta[{key!r}] must be {kind.__name__}; got {meta[key]!r}")
 
 
+def validate_robustness(robustness, n: int, where: str) -> None:
+    """Robustness is absent (empty) or one share in [0, 1] per grasp."""
+    r = np.asarray(robustness)
+    if r.size == 0:
+        return
+    if r.shape != (n,) or r.dtype.kind not in "biuf":
+        raise MapError(f"{where}: robustness must hold one number per grasp ({n}); got shape "
+                       f"{r.shape}, dtype {r.dtype}")
+    if not (np.isfinite(r.astype(float)).all() and (r >= 0).all() and (r <= 1).all()):
+        raise MapError(f"{where}: robustness must be shares in [0, 1]; re-score the map with "
+                       "`reachgrasp learn-map`")
+
+
 def load_map(path: str | os.PathLike) -> TaskMap:
     """Load and validate a map file, with a clear error for each kind of defect."""
     path = Path(path)
@@ -139,6 +156,8 @@ def load_map(path: str | os.PathLike) -> TaskMap:
                         or len(params) != len(arrays["quality"]) or not np.isfinite(params).all()):
         raise MapError(f"{path}: params must be a finite number array with one row per grasp; "
                        f"got shape {params.shape}, dtype {params.dtype}")
+    robustness = arrays.get("robustness", np.zeros(0))
+    validate_robustness(robustness, len(arrays["quality"]), str(path))
     return TaskMap(arrays["positions"].astype(float), arrays["quaternions"].astype(float),
                    arrays["quality"].astype(float), arrays["parent"].astype(int), meta,
-                   params.astype(float))
+                   params.astype(float), robustness.astype(float))

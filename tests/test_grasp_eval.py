@@ -66,6 +66,46 @@ def test_a_grasp_scores_alike_first_or_after_others_on_a_compound_object():
     assert sum(q > 0 for q in first) >= 12  # map grasps: most hold
 
 
+def test_perturbations_stay_within_their_bounds_in_the_hand_frame():
+    from scipy.spatial.transform import Rotation
+
+    from casadi_reachgrasp.grasp_eval import Perturbations
+
+    shake = Perturbations(samples=16)
+    p, q = top_grasp()
+    poses = shake.poses(p, q)
+    assert len(poses) == 16
+    R = Rotation.from_quat(q)
+    for p_k, q_k in poses:
+        assert np.abs(R.inv().apply(p_k - p)).max() <= shake.position_m + 1e-15
+        assert np.degrees((R.inv() * Rotation.from_quat(q_k)).magnitude()) <= shake.angle_deg + 1e-9
+    # The same offsets for every call: robustness is a function of the grasp.
+    np.testing.assert_array_equal(poses[3][0], shake.poses(p, q)[3][0])
+    assert np.abs(np.array([pk for pk, _ in poses]) - p).max() > 0.5 * shake.position_m
+
+
+def test_robustness_of_a_firm_and_of_a_failing_grasp(stick_evaluator):
+    from casadi_reachgrasp.grasp_eval import Perturbations
+
+    shake = Perturbations(samples=4)
+    assert stick_evaluator.robustness(*top_grasp((0.0, 0.05, 0.012)), shake) == 1.0
+    assert stick_evaluator.robustness(*top_grasp((0.0, 0.0, 0.15)), shake) == 0.0  # 15 cm above
+
+
+def test_scoring_a_map_stores_each_grasps_share_and_how(tmp_path):
+    from casadi_reachgrasp.grasp_eval import Perturbations
+    from casadi_reachgrasp.map_learning import score_robustness
+
+    learned = learn_rrt("cylinder", budget=6, workers=1, seed=5, quiet=True).task_map
+    scored = score_robustness(learned, "cylinder", perturbations=Perturbations(samples=2), quiet=True)
+    assert scored.robustness.shape == (len(learned),)
+    assert set(scored.robustness) <= {0.0, 0.5, 1.0}
+    assert scored.meta["robustness"]["samples"] == 2
+    assert scored.meta["robustness"]["evaluations"] == 2 * len(learned)
+    loaded = load_map(scored.save(tmp_path / "m.npz"))
+    np.testing.assert_array_equal(loaded.robustness, scored.robustness)
+
+
 def test_start_inside_object_or_table_scores_zero(stick_evaluator):
     p, q = top_grasp((0.0, 0.0, -0.04))  # the palm inside the stick
     assert stick_evaluator.evaluate(p, q) == 0.0
@@ -148,6 +188,8 @@ def write_raw(path, **arrays):
     ("quaternion", "not 1"),
     ("meta", "lacks ['meta']"),
     ("meta_keys", "meta lacks"),
+    ("robustness", "robustness must be shares in [0, 1]"),
+    ("robustness_shape", "robustness must hold one number per grasp"),
 ])
 def test_bad_map_files_give_clear_errors(tmp_path, defect, message):
     m = small_map()
@@ -164,6 +206,10 @@ def test_bad_map_files_give_clear_errors(tmp_path, defect, message):
         del arrays["meta"]
     elif defect == "meta_keys":
         arrays["meta"] = np.array(json.dumps({"object": "cylinder"}))
+    elif defect == "robustness":
+        arrays["robustness"] = np.array([1.0, np.nan, 0.5, 0.0])
+    elif defect == "robustness_shape":
+        arrays["robustness"] = np.ones(3)
     path = write_raw(tmp_path / "bad.npz", **arrays)
     with pytest.raises(MapError) as err:
         load_map(path)

@@ -47,6 +47,31 @@ def test_callback_returns_the_true_nearest_neighbour_under_the_metric(with_appro
         np.testing.assert_allclose(np.array(nearest(e)).ravel(), placed.points[i], atol=1e-15)
 
 
+def test_the_cost_pulls_only_to_grasps_robust_enough():
+    """With a map scored for robustness, the nearest grasp is the nearest of those that
+    held in at least min_robustness of their replays (brute force), by its map index."""
+    import dataclasses
+
+    m = random_map(200)
+    robustness = np.random.default_rng(3).choice([0.25, 0.5, 0.75, 1.0], len(m))
+    m = dataclasses.replace(m, robustness=robustness)
+    placed = PlacedMap(m, np.zeros(3), np.eye(3), np.array([0.0, 0.0, 1.0]), 0.01, None, 0.75)
+    assert set(robustness[placed.usable]) == {0.75, 1.0}
+    rng = np.random.default_rng(4)
+    for _ in range(30):
+        e = np.concatenate([rng.uniform(-0.2, 0.2, 3), 0.1 * unit(rng)])
+        d2 = np.sum((placed.points - e) ** 2, axis=1)
+        d2[robustness < 0.75] = np.inf
+        assert placed.nearest(e)[1] == int(np.argmin(d2))
+        np.testing.assert_allclose(np.array(NearestGrasp(placed)(e)).ravel(),
+                                   placed.points[int(np.argmin(d2))])
+    everything = PlacedMap(m, np.zeros(3), np.eye(3), np.array([0.0, 0.0, 1.0]), 0.01, None, 0.0)
+    assert len(everything.usable) == len(m)
+    with pytest.raises(MapError, match="min_robustness"):
+        PlacedMap(dataclasses.replace(m, robustness=np.full(len(m), 0.5)), np.zeros(3), np.eye(3),
+                  np.array([0.0, 0.0, 1.0]), 0.01, None, 0.75)
+
+
 def test_farthest_points_spread_greedily_from_the_centroid():
     points = np.random.default_rng(2).uniform(-1, 1, (200, 3))
     chosen = farthest_points(points, 12)
