@@ -341,9 +341,10 @@ class Progress:
     nothing when quiet."""
 
     def __init__(self, total: int, quiet: bool, every_s: float = 2.0,
-                 what: str = "grasp evaluations", found: str = "valid grasps") -> None:
+                 what: str = "grasp evaluations", unit: str = "evaluations",
+                 found: str = "valid grasps") -> None:
         self.total, self.quiet, self.every_s = total, quiet, every_s
-        self.what, self.found = what, found
+        self.unit, self.found = unit, found
         self.start = self.last = time.perf_counter()
         self.bar = progress_bar(total, what, quiet=quiet, unit="eval")
 
@@ -359,7 +360,7 @@ class Progress:
             return
         self.last = now
         rate = done / max(now - self.start, 1e-9)
-        print(f"  {done:6d}/{self.total} {self.what}, {valid:5d} {self.found}, {rate:6.1f} eval/s",
+        print(f"  {done:6d}/{self.total} {self.unit}, {valid:5d} {self.found}, {rate:6.1f} eval/s",
               file=sys.stderr, flush=True)
 
 
@@ -452,7 +453,7 @@ def score_robustness(task_map: TaskMap, object_name: str, *,
     config = config or EvaluatorConfig()
     poses = [g for i in range(len(task_map))
              for g in perturbations.poses(task_map.positions[i], task_map.quaternions[i])]
-    progress = Progress(len(poses), quiet, what="robustness replays", found="held")
+    progress = Progress(len(poses), quiet, what="robustness replays", unit="replays", found="held")
     results: list[float] = []
     t0 = time.perf_counter()
     with evaluations(object_name, workers, config, tasks=len(poses), side=hand, executor=executor,
