@@ -152,16 +152,19 @@ def plot_postures(runs: Sequence[tuple[str, object, object]], path: str | os.Pat
 
 def plot_exact_vs_map(runs: Sequence[tuple[str, object, object]],
                       postures: Sequence[tuple[str, object, object]],
-                      path: str | os.PathLike, *, title: str = "") -> None:
+                      path: str | os.PathLike, *, title: str = "",
+                      standing: float | None = None) -> None:
     """Paper Fig. 7: the joint-limit integral against iteration for every (label,
-    graph, solution) in ``runs``, in one axis, and the final posture of each of
-    ``postures`` beside it."""
+    graph, solution) in ``runs``, in one axis (``standing``: standing still's, as a
+    dotted line), and the final posture of each of ``postures`` beside it."""
     fig = plt.figure(figsize=(6 + 5 * len(postures), 5))
     ax = fig.add_subplot(1, 1 + len(postures), 1)
     for label, _, solution in runs:
         jl = [h["joint_limits"] for h in solution.history]
         ax.plot(np.arange(1, len(jl) + 1), jl, lw=2, ls="--" if "ipopt" in label else "-",
                 label=f"{label}: {jl[-1]:.4f} → best {solution.terms['joint_limits']:.4f}")
+    if standing is not None:
+        ax.axhline(standing, color="grey", ls=":", lw=1.5, label=f"standing still: {standing:.4f}")
     ax.set(xlabel="iteration", ylabel="joint-limit integral ∫H dt", title="joint-limit cost")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)

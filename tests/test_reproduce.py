@@ -14,6 +14,6 @@ def test_reproduce_meets_every_claim_and_writes_figures_and_table(tmp_path, caps
         assert (out / name).stat().st_size > 10_000
     results = (out / "RESULTS.md").read_text()
     assert results.count("| basket placement=") == 3 and results.count("| cylinder_table goal=") == 2
-    assert "- [ ]" not in results and results.count("- [x]") == 10
+    assert "- [ ]" not in results and results.count("- [x]") == 11
     # Every run's trajectory is kept, with its sidecar, for `reachgrasp check`.
     assert len(list(csv_dir.glob("*.csv"))) == 5 and len(list(csv_dir.glob("*.json"))) == 5
