@@ -7,9 +7,11 @@ Prints the evaluator's rate: evaluations per second of one fixed batch (the
 grasps an RRT run tried, about half of them valid) on workers that are already
 up, with 1 and 2 workers under each executor (local processes; Ray actors on
 a local Ray instance), and the rate of a whole RRT run, start-up included. Then
-for the RRT map and the exhaustive grid over the same grasp-parameter box:
-evaluations per valid grasp, and the share of the grid's valid grasps that lie
-within ε of some RRT node.
+for the exhaustive grid over the grasp-parameter box, the RRT (budget 600) and
+the frontier explorer (at the grid's number of evaluations): evaluations per
+valid grasp, and the share of the grid's valid grasps that lie within ε of a
+node (within each one's step ε). The last line gives the frontier explorer's figures (the "rrt" of the
+line is RRT-style exploration).
 """
 
 from __future__ import annotations
@@ -20,8 +22,8 @@ import time
 import numpy as np
 
 from casadi_reachgrasp.grasp_eval import EvaluatorConfig
-from casadi_reachgrasp.map_learning import (coverage, evaluations, grasp_family, learn_grid,
-                                          learn_rrt)
+from casadi_reachgrasp.map_learning import (coverage, evaluations, grasp_family, learn_frontier,
+                                          learn_grid, learn_rrt)
 from casadi_reachgrasp.scene import arrangement
 
 
@@ -30,6 +32,7 @@ def main() -> None:
     parser.add_argument("--object", default="cylinder")
     parser.add_argument("--budget", type=int, default=600, help="RRT evaluations")
     parser.add_argument("--step", type=float, default=0.08, help="RRT step ε (normalised box)")
+    parser.add_argument("--frontier-step", type=float, default=0.1, help="the frontier explorer's ε")
     parser.add_argument("--grid", type=int, nargs=4, default=(9, 8, 4, 8), metavar=("NU", "NPSI", "ND", "NBETA"))
     parser.add_argument("--speed-budget", type=int, default=200, help="evaluations for the speed test")
     parser.add_argument("--executor", nargs="+", default=["local", "ray"], choices=["local", "ray"])
@@ -56,18 +59,26 @@ def main() -> None:
 
     rrt = learn_rrt(args.object, budget=args.budget, step=args.step, workers=2, quiet=True)
     grid = learn_grid(args.object, counts=tuple(args.grid), workers=2, quiet=True)
+    frontier = learn_frontier(args.object, budget=grid.evaluations, step=args.frontier_step,
+                              workers=2, quiet=True)  # at the grid's evaluations, no more
     fam = grasp_family(arrangement(args.object))
-    cov = coverage(fam, grid.thetas[grid.qualities > 0], rrt.task_map.params, args.step)
-    rrt_per, grid_per = rrt.evaluations / max(rrt.valid, 1), grid.evaluations / max(grid.valid, 1)
-    print(f"RRT : {rrt.valid:5d} valid of {rrt.evaluations:5d} evaluations = {rrt_per:6.2f} "
-          f"evaluations per valid grasp ({rrt.seconds:.0f} s)")
-    print(f"grid: {grid.valid:5d} valid of {grid.evaluations:5d} evaluations = {grid_per:6.2f} "
+    grid_valid = grid.thetas[grid.qualities > 0]
+    grid_per = grid.evaluations / max(grid.valid, 1)
+    print(f"grid    : {grid.valid:5d} valid of {grid.evaluations:5d} evaluations = {grid_per:6.2f} "
           f"evaluations per valid grasp ({grid.seconds:.0f} s, {tuple(args.grid)} points)")
-    print(f"the RRT needs {grid_per / rrt_per:.1f}x fewer evaluations per valid grasp; "
-          f"{100 * cov:.0f}% of the grid's valid grasps lie within eps = {args.step} of an RRT node")
-    span = np.ptp(rrt.task_map.params, axis=0) / fam.span
-    print("RRT spread over the box (share of each parameter's range): "
-          + ", ".join(f"{n} {100 * s:.0f}%" for n, s in zip(("u", "psi", "d", "beta"), span)))
+    for name, run, eps in (("RRT", rrt, args.step), ("frontier", frontier, args.frontier_step)):
+        per = run.evaluations / max(run.valid, 1)
+        cov = coverage(fam, grid_valid, run.task_map.params, eps)
+        span = np.ptp(run.task_map.params, axis=0) / fam.span
+        print(f"{name:8s}: {run.valid:5d} valid of {run.evaluations:5d} evaluations = {per:6.2f} "
+              f"evaluations per valid grasp ({run.seconds:.0f} s): {grid_per / per:.1f}x fewer than "
+              f"the grid; {100 * cov:.0f}% of the grid's valid grasps within its step {eps} of a "
+              "node; spread over the box: " + ", ".join(
+                  f"{n} {100 * v:.0f}%" for n, v in zip(("u", "psi", "d", "beta"), span)))
+    per = frontier.evaluations / max(frontier.valid, 1)
+    cov = coverage(fam, grid_valid, frontier.task_map.params, args.frontier_step)
+    print(f"grid/rrt evaluations per valid grasp: {grid_per / per:.1f}; coverage of the grid's "
+          f"valid region: {100 * cov:.0f} %")
 
 
 if __name__ == "__main__":

@@ -3,7 +3,7 @@
     reachgrasp solve [PROBLEM] [--solver rprop|ipopt] [--csv PATH] [--plot PATH]
                      [--max-iter N] [--set KEY=VALUE ...] [--[no-]compile] [--check]
                      [--hard-collisions] [--hard-map] [--quiet]
-    reachgrasp learn-map OBJECT [--method rrt|grid] [--budget N] [--step M]
+    reachgrasp learn-map OBJECT [--method rrt|frontier|grid] [--budget N] [--step M]
                      [--workers N] [--seed S] [--out PATH]
     reachgrasp check TRAJ.csv
     reachgrasp reproduce [--out DIR] [--solver rprop|ipopt ...] [--csv-dir DIR] [--[no-]compile]
@@ -196,17 +196,17 @@ def cmd_learn_map(args: argparse.Namespace) -> int:
     from .export import check_writable
     from .grasp_eval import load_hand
     from .grasp_eval import Perturbations
-    from .map_learning import (available_cpus, grasp_family, grid_points, learn_grid, learn_rrt,
-                               score_robustness, worker_count)
+    from .map_learning import (available_cpus, grasp_family, grid_points, learn_frontier, learn_grid,
+                               learn_rrt, score_robustness, worker_count)
     from .scene import arrangement
 
     arr = arrangement(args.object)  # an unknown object fails here, listing the valid ones
-    if args.method not in ("rrt", "grid"):
-        raise UnknownNameError("method", args.method, ["rrt", "grid"])
+    if args.method not in ("rrt", "frontier", "grid"):
+        raise UnknownNameError("method", args.method, ["rrt", "frontier", "grid"])
     out = Path(args.out or f"maps/{args.object}_{load_hand(side=args.hand).name}.npz")
     check_writable(out)
-    if args.method == "rrt":
-        tasks = args.budget or 400
+    if args.method in ("rrt", "frontier"):
+        tasks = args.budget or (400 if args.method == "rrt" else 2000)
     else:
         counts = tuple(args.grid) if args.grid else (11, 8, 5, 8)
         tasks = min(len(grid_points(grasp_family(arr), counts)), args.budget or np.inf)
@@ -221,7 +221,10 @@ def cmd_learn_map(args: argparse.Namespace) -> int:
     run = dict(workers=workers, quiet=args.quiet, hand=args.hand, executor=args.executor,
                address=args.address)
     if args.method == "rrt":
-        result = learn_rrt(args.object, budget=tasks, step=args.step, seed=args.seed, **run)
+        result = learn_rrt(args.object, budget=tasks, step=args.step or 0.08, seed=args.seed, **run)
+    elif args.method == "frontier":
+        result = learn_frontier(args.object, budget=tasks, step=args.step or 0.1, seed=args.seed,
+                                **run)
     else:
         result = learn_grid(args.object, budget=args.budget, counts=counts, **run)
     if not result.valid:
@@ -434,14 +437,18 @@ def build_parser() -> argparse.ArgumentParser:
         description="Explore the valid grasps of an object with the robot's hand in a Bullet "
                     "simulation (approach, close, lift, check) and write a task map.")
     p.add_argument("object", help="cylinder or basket")
-    p.add_argument("--method", default="rrt", help="rrt (default) or grid (the exhaustive baseline)")
+    p.add_argument("--method", default="rrt",
+                   help="rrt (default: the paper's), frontier (RRT steps from the tree's frontier "
+                        "and samples of unexplored space: more grasps per evaluation) or grid "
+                        "(the exhaustive baseline)")
     p.add_argument("--hand", default="right", choices=["right", "left"],
                    help="the G1 hand that grasps (default right)")
     p.add_argument("--budget", type=positive_int,
-                   help="evaluations, ≥ 1 (rrt: default 400; grid: default the whole grid)")
-    p.add_argument("--step", type=_bounded(float, 0.0, 1.0, low_open=True), default=0.08,
+                   help="evaluations, ≥ 1 (rrt: default 400; frontier: 2000; grid: default the "
+                        "whole grid)")
+    p.add_argument("--step", type=_bounded(float, 0.0, 1.0, low_open=True),
                    help="RRT step ε in the grasp-parameter box normalised to unit edges, "
-                        "in (0, 1] (default 0.08)")
+                        "in (0, 1] (default 0.08; frontier: 0.1)")
     p.add_argument("--grid", type=positive_int, nargs=4, metavar=("NU", "NPSI", "ND", "NBETA"),
                    help="grid points per grasp parameter, each ≥ 1 (grid method; default 11 8 5 8)")
     p.add_argument("--workers", type=positive_int, default=1,

@@ -442,6 +442,96 @@ def learn_rrt(object_name: str, *, budget: int = 400, step: float = 0.08, accept
                        np.array(tried), np.array(tried_q))
 
 
+def learn_frontier(object_name: str, *, budget: int = 2000, step: float = 0.1,
+                   accept: float = 0.0, seed: int = 0, workers: int = 1, batch: int = 8,
+                   explore: float = 0.12, directions: int = 6, spacing: float = 0.7,
+                   quiet: bool = False,
+                   config: EvaluatorConfig | None = None, hand: str = "right",
+                   executor: str = "local", address: str | None = None) -> LearnResult:
+    """RRT-style exploration that spends its evaluations where they add grasps.
+
+    Each candidate is either, with probability ``explore``, the farthest of 8
+    uniform samples from every grasp tried so far (a new root when valid: the
+    valid region need not be connected), or a step of ε from a valid node. The
+    node is drawn with weight 1/n², n the grasps tried within ε of it (the
+    frontier first), and of ``directions`` random steps the one farthest from
+    everything tried is taken, unless the grasp tried nearest to it failed. A
+    candidate within ``spacing`` ε of a grasp already tried is not evaluated.
+    Extensions inside the valid region mostly succeed,
+    so a valid grasp costs far fewer evaluations than the RRT's uniform samples,
+    which step off the region's edge (``benchmarks/grasp_eval.py``).
+    """
+    require(is_integer(budget) and budget >= 1, f"budget must be an integer ≥ 1; got {budget!r}")
+    require(is_number(step) and 0 < step <= 1, f"step ε must lie in (0, 1]; got {step!r}")
+    require(is_integer(seed) and seed >= 0, f"seed must be an integer ≥ 0; got {seed!r}")
+    require(is_integer(workers) and workers >= 1, f"workers must be an integer ≥ 1; got {workers!r}")
+    config = config or EvaluatorConfig()
+    fam = grasp_family(arrangement(object_name))
+    rng = np.random.default_rng(seed)
+    progress = Progress(budget, quiet)
+    t0 = time.perf_counter()
+    hand_model = load_hand(side=hand)
+    with evaluations(object_name, workers, config, tasks=budget, side=hand, executor=executor,
+                     address=address) as evaluate:
+        root_q = evaluate([fam.root])[0]
+        if root_q <= accept:
+            raise MapError(f"the root grasp {fam.root.tolist()} of {object_name} fails "
+                           f"(quality {root_q:g} ≤ {accept:g}); give a valid root grasp")
+        nodes, quality, parent, crowd = [fam.root.copy()], [root_q], [-1], [1.0]
+        tried, tried_q = [fam.root.copy()], [root_q]
+        while evaluate.count < budget:
+            known, ok = np.array(tried), np.array(tried_q) > accept
+            weights = 1.0 / np.array(crowd) ** 2
+            picks: list[tuple[np.ndarray, int]] = []
+            for _ in range(50 * batch):  # draws, most of them kept
+                if len(picks) == min(batch, budget - evaluate.count):
+                    break
+                seen = np.vstack([known] + [c[None, :] for c, _ in picks])
+                if rng.random() < explore:
+                    samples = fam.lower + rng.random((8, 4)) * fam.span
+                    far = [fam.distance(seen, s).min() for s in samples]
+                    picks.append((samples[int(np.argmax(far))], -1))
+                    continue
+                i = int(rng.choice(len(nodes), p=weights / weights.sum()))
+                d = rng.normal(size=(directions, 4))
+                d /= np.linalg.norm(d, axis=1, keepdims=True)
+                steps = nodes[i] + step * d * fam.span
+                steps = np.where(PERIODIC, fam.lower + (steps - fam.lower) % fam.span, steps)
+                steps = steps[np.all((steps >= fam.lower) & (steps <= fam.upper), axis=1)]
+                if not len(steps):
+                    continue
+                dist = [fam.distance(seen, s) for s in steps]
+                far = np.array([d.min() for d in dist])
+                # A step whose nearest tried grasp failed would most likely fail too.
+                failed = np.array([int(np.argmin(d)) < len(known) and not ok[int(np.argmin(d))]
+                                   for d in dist])
+                far[failed] = -1.0
+                k = int(np.argmax(far))
+                if far[k] >= spacing * step:
+                    picks.append((steps[k], i))
+            if not picks:
+                break  # the region is filled at this ε
+            results = evaluate([c for c, _ in picks])
+            for (cand, i), q in zip(picks, results):
+                near = fam.distance(np.array(nodes), cand) < step
+                crowd = (np.array(crowd) + near).tolist()
+                if q > accept:
+                    nodes.append(cand)
+                    quality.append(q)
+                    parent.append(i)
+                    crowd.append(1.0 + float(np.sum(fam.distance(np.array(tried), cand) < step)))
+                tried.append(cand)
+                tried_q.append(q)
+            progress(evaluate.count, len(nodes))
+        progress(evaluate.count, len(nodes), final=True)
+    meta = _meta(fam, hand_model, "frontier", seed, evaluate.count, config,
+                 {"step": step, "accept": accept, "batch": batch, "explore": explore,
+                  "directions": directions, "spacing": spacing})
+    task_map = _build_map(fam, hand_model, nodes, quality, parent, meta)
+    return LearnResult(task_map, evaluate.count, len(nodes), time.perf_counter() - t0,
+                       np.array(tried), np.array(tried_q))
+
+
 def score_robustness(task_map: TaskMap, object_name: str, *,
                      perturbations: Perturbations = Perturbations(), workers: int = 1,
                      quiet: bool = False, config: EvaluatorConfig | None = None,

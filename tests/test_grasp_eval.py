@@ -146,6 +146,21 @@ def test_rrt_is_the_same_for_one_and_two_workers():
     assert (one.task_map.parent[1:] >= 0).all() and one.task_map.parent[0] == -1
 
 
+def test_frontier_exploration_steps_from_its_nodes_and_is_the_same_for_any_workers():
+    from casadi_reachgrasp.map_learning import learn_frontier
+
+    one = learn_frontier("cylinder", budget=16, workers=1, seed=3, quiet=True)
+    two = learn_frontier("cylinder", budget=16, workers=2, seed=3, quiet=True)
+    np.testing.assert_array_equal(one.task_map.params, two.task_map.params)
+    np.testing.assert_array_equal(one.task_map.parent, two.task_map.parent)
+    m, fam = one.task_map, grasp_family(arrangement("cylinder"))
+    assert one.evaluations == 16 and one.valid >= 4 and m.meta["method"] == "frontier"
+    for k, parent in enumerate(m.parent):
+        assert parent < k
+        if parent >= 0:  # an extension: one step ε from its node
+            assert fam.distance(m.params[parent], m.params[k]) == pytest.approx(0.1, rel=1e-6)
+
+
 def test_grasp_family_poses_are_rotations_with_the_grasp_axis_along_the_curve():
     fam = grasp_family(arrangement("basket"))
     rng = np.random.default_rng(0)
