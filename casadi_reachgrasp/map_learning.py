@@ -1,4 +1,5 @@
-"""Task-map learning: RRT exploration and the exhaustive-grid baseline (DESIGN §8).
+"""Task-map learning: RRT and frontier exploration, the exhaustive-grid baseline (DESIGN §8),
+and the robustness of the grasps found.
 
 Grasps are sampled in a box of grasp parameters θ = (u, ψ, d, β) around a
 curve on the object (the stick's axis, the basket handle's arc):
@@ -457,9 +458,9 @@ def learn_frontier(object_name: str, *, budget: int = 2000, step: float = 0.1,
     frontier first), and of ``directions`` random steps the one farthest from
     everything tried is taken, unless the grasp tried nearest to it failed. A
     candidate within ``spacing`` ε of a grasp already tried is not evaluated.
-    Extensions inside the valid region mostly succeed,
-    so a valid grasp costs far fewer evaluations than the RRT's uniform samples,
-    which step off the region's edge (``benchmarks/grasp_eval.py``).
+    Extensions inside the valid region mostly succeed, so a valid grasp costs
+    far fewer evaluations than with the RRT's uniform samples, which step off
+    the region's edge (``benchmarks/grasp_eval.py``).
     """
     require(is_integer(budget) and budget >= 1, f"budget must be an integer ≥ 1; got {budget!r}")
     require(is_number(step) and 0 < step <= 1, f"step ε must lie in (0, 1]; got {step!r}")

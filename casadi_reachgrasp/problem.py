@@ -368,8 +368,8 @@ class ReachGraph:
         Attractor k of K moves by (k+1)/K of the goal's displacement from
         ``previous`` to this graph, so the last one follows the object and the
         first barely moves off the start. After a 5 cm move this lands within
-        0.3 % of a cold solve's cost (``benchmarks/solve.py``); unshifted, the old
-        attractors miss an exact target by the whole move.
+        3 % of a cold solve's cost (0.1 % with a map; ``benchmarks/solve.py``);
+        unshifted, the old attractors miss an exact target by the whole move.
         """
         x = np.array(attractors, dtype=float)
         require(x.shape == self.x0.shape, f"attractors must be {self.x0.shape[0]} × "
