@@ -390,6 +390,27 @@ def _meta(fam, hand: HandModel, method, seed, evaluations, config, extra) -> dic
             "upper": fam.upper.tolist(), **extra}
 
 
+def _exploration_start(object_name: str, budget, step, seed, workers,
+                       config: EvaluatorConfig | None, quiet: bool, hand: str):
+    """The explorers' arguments checked, and what they start from: the evaluator
+    settings, the grasp family, the random generator, the progress display, the hand."""
+    require(is_integer(budget) and budget >= 1, f"budget must be an integer ≥ 1; got {budget!r}")
+    require(is_number(step) and 0 < step <= 1, f"step ε must lie in (0, 1]; got {step!r}")
+    require(is_integer(seed) and seed >= 0, f"seed must be an integer ≥ 0; got {seed!r}")
+    require(is_integer(workers) and workers >= 1, f"workers must be an integer ≥ 1; got {workers!r}")
+    return (config or EvaluatorConfig(), grasp_family(arrangement(object_name)),
+            np.random.default_rng(seed), Progress(budget, quiet), load_hand(side=hand))
+
+
+def _root_quality(evaluate, fam: GraspFamily, accept: float, object_name: str) -> float:
+    """C of the family's root grasp, which must be valid: exploration starts there."""
+    root_q = evaluate([fam.root])[0]
+    if root_q <= accept:
+        raise MapError(f"the root grasp {fam.root.tolist()} of {object_name} fails "
+                       f"(quality {root_q:g} ≤ {accept:g}); give a valid root grasp")
+    return root_q
+
+
 def learn_rrt(object_name: str, *, budget: int = 400, step: float = 0.08, accept: float = 0.0,
               seed: int = 0, workers: int = 1, batch: int = 8, quiet: bool = False,
               config: EvaluatorConfig | None = None, hand: str = "right",
@@ -402,22 +423,12 @@ def learn_rrt(object_name: str, *, budget: int = 400, step: float = 0.08, accept
     evaluations in local processes (``"local"``) or on Ray (``"ray"``, on the
     cluster at ``address`` if given): the same seed learns the same map.
     """
-    require(is_integer(budget) and budget >= 1, f"budget must be an integer ≥ 1; got {budget!r}")
-    require(is_number(step) and 0 < step <= 1, f"step ε must lie in (0, 1]; got {step!r}")
-    require(is_integer(seed) and seed >= 0, f"seed must be an integer ≥ 0; got {seed!r}")
-    require(is_integer(workers) and workers >= 1, f"workers must be an integer ≥ 1; got {workers!r}")
-    config = config or EvaluatorConfig()
-    fam = grasp_family(arrangement(object_name))
-    rng = np.random.default_rng(seed)
-    progress = Progress(budget, quiet)
+    config, fam, rng, progress, hand_model = _exploration_start(
+        object_name, budget, step, seed, workers, config, quiet, hand)
     t0 = time.perf_counter()
-    hand_model = load_hand(side=hand)
     with evaluations(object_name, workers, config, tasks=budget, side=hand, executor=executor,
                      address=address) as evaluate:
-        root_q = evaluate([fam.root])[0]
-        if root_q <= accept:
-            raise MapError(f"the RRT's root grasp {fam.root.tolist()} of {object_name} fails "
-                           f"(quality {root_q:g} ≤ {accept:g}); give a valid root grasp")
+        root_q = _root_quality(evaluate, fam, accept, object_name)
         nodes, quality, parent = [fam.root.copy()], [root_q], [-1]
         tried, tried_q = [fam.root.copy()], [root_q]
         while evaluate.count < budget:
@@ -462,22 +473,12 @@ def learn_frontier(object_name: str, *, budget: int = 2000, step: float = 0.1,
     far fewer evaluations than with the RRT's uniform samples, which step off
     the region's edge (``benchmarks/grasp_eval.py``).
     """
-    require(is_integer(budget) and budget >= 1, f"budget must be an integer ≥ 1; got {budget!r}")
-    require(is_number(step) and 0 < step <= 1, f"step ε must lie in (0, 1]; got {step!r}")
-    require(is_integer(seed) and seed >= 0, f"seed must be an integer ≥ 0; got {seed!r}")
-    require(is_integer(workers) and workers >= 1, f"workers must be an integer ≥ 1; got {workers!r}")
-    config = config or EvaluatorConfig()
-    fam = grasp_family(arrangement(object_name))
-    rng = np.random.default_rng(seed)
-    progress = Progress(budget, quiet)
+    config, fam, rng, progress, hand_model = _exploration_start(
+        object_name, budget, step, seed, workers, config, quiet, hand)
     t0 = time.perf_counter()
-    hand_model = load_hand(side=hand)
     with evaluations(object_name, workers, config, tasks=budget, side=hand, executor=executor,
                      address=address) as evaluate:
-        root_q = evaluate([fam.root])[0]
-        if root_q <= accept:
-            raise MapError(f"the root grasp {fam.root.tolist()} of {object_name} fails "
-                           f"(quality {root_q:g} ≤ {accept:g}); give a valid root grasp")
+        root_q = _root_quality(evaluate, fam, accept, object_name)
         nodes, quality, parent, crowd = [fam.root.copy()], [root_q], [-1], [1.0]
         tried, tried_q = [fam.root.copy()], [root_q]
         while evaluate.count < budget:
