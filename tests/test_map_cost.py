@@ -184,3 +184,40 @@ def test_hard_map_constraint_alone_puts_the_hand_on_the_map(cylinder_problem_mod
     # its cap; the iterate reported is then the cheapest feasible one, and nothing but
     # IPOPT's own status fails the verdict.
     assert held.converged or held.reason == f"IPOPT: {held.solver_stats['return_status']}"
+
+
+def _line_descent(cylinder_problem_module, tmp_path, spacing_m: float):
+    """RPROP on a synthetic map: one grasp of the stick's map repeated every spacing_m
+    along the stick, started from the straight reach to its grasp at y = +15 cm.
+    Returns the final hand's y along the stick at every iteration, and the solution."""
+    from casadi_reachgrasp.task_map import load_map, maps_dir
+
+    base = load_map(maps_dir() / "cylinder_g1_with_hands_right.npz")
+    ys = np.arange(-0.20, 0.20 + 1e-9, spacing_m)
+    positions = np.tile(base.positions[151], (len(ys), 1))
+    positions[:, 1] = ys
+    line = TaskMap(positions, np.tile(base.quaternions[151], (len(ys), 1)), np.ones(len(ys)),
+                   np.r_[-1, np.arange(len(ys) - 1)], dict(base.meta))
+    path = line.save(tmp_path / f"line_{spacing_m}.npz")
+    graph = cylinder_problem_module.make_problem(goal="map", map=str(path)).build()
+    start = int(np.argmin(np.abs(ys - 0.15)))
+    graph.x0 = graph.rollout.initial_attractors(graph.problem.q0, graph.map_task_point(start))
+    solution = solve(graph, "rprop")
+    stick = graph.problem.scene[graph.map_term.scene_object]
+    along = ((np.array(solution.hand_history)[:, :3] - stick.p) @ stick.R)[:, 1]
+    assert solution.grasp["map_distance_m"] <= graph.map_term.tolerance_m
+    return along, solution
+
+
+def test_the_descent_travels_along_a_line_of_grasps_toward_its_cheaper_end(cylinder_problem_module,
+                                                                           tmp_path):
+    """With grasps every 5 mm the nearest-grasp pull barely holds the hand back, and the
+    descent slides it along the line toward the right hand's side (lower ∫H dt), grasp
+    by grasp; with grasps 5 cm apart the same pull keeps it at its first grasp. So the
+    hand travels along a map only as far as the map is dense."""
+    along, solution = _line_descent(cylinder_problem_module, tmp_path, 0.005)
+    assert along[0] == pytest.approx(0.15, abs=0.01)
+    assert along[0] - along[-1] >= 0.05  # 5 cm or more toward the cheaper end
+    assert solution.cost < solution.history[0]["total"]
+    sparse, _ = _line_descent(cylinder_problem_module, tmp_path, 0.05)
+    assert abs(sparse[-1] - sparse[0]) < 0.01
