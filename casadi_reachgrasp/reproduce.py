@@ -9,8 +9,9 @@ Writes into an output folder (default ``plots/``):
 - ``fig9_basket_placements.png``: the three basket placements and the grasps
   chosen for them;
 - ``RESULTS.md``: every run as a table (iterations, times, joint-limit
-  integrals, grasps, check verdicts) and the claims of the paper, each
-  marked as met or not.
+  integrals, grasps, check verdicts), the basket's descents from one seed
+  against the scored start, and the claims of the paper, each marked as met
+  or not.
 
 Every solution is exported (CSV + sidecar) and checked by
 :func:`check.check_solution` exactly as ``reachgrasp check`` would.
@@ -115,6 +116,45 @@ def run_cases(solvers: Sequence[str], csv_dir: Path, *, compile: bool = False,
     return cylinder, basket
 
 
+@dataclass
+class SingleSeed:
+    """A basket placement solved from one seed (``map_seeds=1``: the map grasp nearest
+    the map's centroid, no scoring), against the scored start's run."""
+
+    placement: int
+    solution: Solution
+    travel_m: float  # the final hand's net move over the descent, in the basket's frame
+    start_gap_m: float  # how far the first iterate's final hand is from the map
+    scored: Run
+
+
+def single_seed_descents(basket: list[Run], compile: bool,
+                         log: Callable[[str], None] = print) -> list[SingleSeed]:
+    """Does the descent alone reach the scored optimum? Each placement of ``basket``
+    (its first solver's runs) solved again by RPROP from the one seed."""
+    from .problem_files import load_problem_module
+
+    make_problem = load_problem_module("basket").make_problem
+    out = []
+    for run in basket:
+        if run.solver != basket[0].solver:
+            continue
+        graph = make_problem(**run.overrides, map_seeds=1).build(compile=compile)
+        solution = solve(graph, "rprop")
+        basket_obj = graph.problem.scene[graph.map_term.scene_object]
+        history = np.array(solution.hand_history)
+        hand = (history[:, :3] - basket_obj.p) @ basket_obj.R
+        w = np.sqrt(graph.map_term.axis_weight)  # the hand pose as the map's embedding
+        first = np.concatenate([history[0, :3], w * history[0, 3:]])[:graph.placed_map.dim]
+        out.append(SingleSeed(run.overrides["placement"], solution,
+                              float(np.linalg.norm(hand[-1] - hand[0])),
+                              graph.placed_map.nearest(first)[0], run))
+        log(f"  basket placement {run.overrides['placement']}, one seed: cost "
+            f"{solution.cost:.4f} ({'converged' if solution.converged else 'NOT converged'}), "
+            f"against {run.solution.cost:.4f} from the scored start")
+    return out
+
+
 def claims(cylinder: list[Run], basket: list[Run]) -> list[tuple[str, bool]]:
     """The issue's "what must be shown", each with whether this run shows it."""
     out = []
@@ -168,7 +208,7 @@ def grasp_separation(a: Run, b: Run) -> float:
 
 
 def results_markdown(cylinder: list[Run], basket: list[Run], checks: list[tuple[str, bool]],
-                     *, compiled: bool, command: str) -> str:
+                     *, compiled: bool, command: str, single: Sequence[SingleSeed] = ()) -> str:
     def fmt_grasp(s: Solution) -> str:
         if not s.grasp:
             return "exact target"
@@ -206,6 +246,21 @@ def results_markdown(cylinder: list[Run], basket: list[Run], checks: list[tuple[
                      f"{s.terms['joint_limits'] - standing_joint_limits(r.graph):+.4f} | "
                      f"{fmt_seed(r.graph)} | {fmt_grasp(s)} | "
                      + " | ".join(verdicts) + " |")
+    if single:
+        lines += ["", "## The descent from one seed", "",
+                  "Each basket placement again, by RPROP from one seed (`--set map_seeds=1`: the "
+                  "map grasp nearest the map's centroid, no scoring of straight reaches), against "
+                  "the run above from the scored start. Does the descent alone reach the scored "
+                  "optimum?", "",
+                  "| placement | one seed: cost | converged | first iterate's hand from the map [cm] "
+                  "| final hand's net move [cm] | grasp | scored start: cost | grasp |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for r in single:
+            lines.append(f"| {r.placement} | {r.solution.cost:.4f} | "
+                         f"{'yes' if r.solution.converged else 'no'} | {100 * r.start_gap_m:.1f} | "
+                         f"{100 * r.travel_m:.1f} | "
+                         f"{fmt_grasp(r.solution)} | {r.scored.solution.cost:.4f} | "
+                         f"{fmt_grasp(r.scored.solution)} |")
     lines += ["", "## What must be shown", ""]
     lines += [f"- [{'x' if ok else ' '}] {text}" for text, ok in checks]
     lines += ["", "## Figures", "",
@@ -251,8 +306,10 @@ def reproduce(out_dir: str | os.PathLike = "plots", *, solvers: Sequence[str] = 
                   title="Three basket placements and the chosen grasps (paper Fig. 9)",
                   view=(55, -100))  # from above: the placements side by side
     checks = claims(cylinder, basket)
+    log("the basket from one seed (map_seeds=1):")
+    single = single_seed_descents(basket, compile, log)
     atomic_write(out / "RESULTS.md", results_markdown(cylinder, basket, checks, compiled=compile,
-                                                      command=command))
+                                                      command=command, single=single))
     log(f"wrote {out}/fig7_cylinder_exact_vs_map.png, fig8_basket_pregrasp_travel.png, "
         "fig9_basket_placements.png and RESULTS.md")
     for text, ok in checks:
