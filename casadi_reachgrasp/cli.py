@@ -120,7 +120,7 @@ def compiled_note(graph) -> str:
 
 
 def cmd_solve(args: argparse.Namespace) -> int:
-    from .export import write_solution
+    from .export import stance_line, write_solution
     from .solvers import SOLVERS, solve
 
     if args.solver not in SOLVERS:
@@ -166,6 +166,8 @@ def cmd_solve(args: argparse.Namespace) -> int:
         where = ", ".join(f"{v:+.3f}" for v in g["map_grasp_position_in_object"])
         print(f"grasp: map grasp #{g['map_index']} at ({where}) m in the {g['object']}'s frame, "
               f"{1000 * g['map_distance_m']:.1f} mm from the final hand pose")
+    if solution.stance is not None:
+        print(stance_line(solution.stance))
     if solution.min_distance_m is not None:
         print(f"smallest SSV distance {1000 * solution.min_distance_m:.1f} mm ({solution.closest_pair})")
     print(f"solve time {solution.timings['solve_s']:.3f} s (build {solution.timings['build_s']:.2f} s)")

@@ -207,6 +207,48 @@ class ExactTarget(CostTerm):
         return ca.sumsqr(dp) + ctx.parameter(self, "axis_weight") * ca.sumsqr(da)
 
 
+STANCE_ROWS = (0, 1, 5)  # base_x, base_y, base_yaw: the rows of q a stance moves
+
+
+@dataclass
+class StanceStep(CostTerm):
+    """The walk from the current stance to the chosen one [m] (a stance free to choose).
+
+    With this term the robot's stance on the floor, the base's (x, y, yaw), is a
+    decision variable next to the attractors (:class:`~.problem.ReachGraph`): the
+    whole robot moves rigidly with it, feet included, and the motion starts from
+    the moved posture. The value is √(Δx² + Δy² + (r Δψ)² + δ²) − δ: the distance
+    walked, a turn counted as walking ``turn_radius_m`` per radian, smoothed within
+    δ = ``smoothing_m`` of standing still so that its gradient is defined there.
+    ``origin`` (a parameter) is the current stance; the stance stays within
+    ±``max_move_m`` of it along x and y and ±``max_turn_rad`` in yaw.
+    """
+
+    name: str = "stance_step"
+    weight: float = 0.5
+    origin: tuple[float, float, float] = (0.0, 0.0, 0.0)  # base x, y [m] and yaw [rad]
+    max_move_m: float = 0.5
+    max_turn_rad: float = float(np.pi / 4)
+    turn_radius_m: float = 0.3
+    smoothing_m: float = 0.02
+    parameter_fields: ClassVar[tuple[str, ...]] = ("origin",)
+
+    def __post_init__(self) -> None:
+        require_positive(self, "max_move_m", "max_turn_rad", "turn_radius_m", "smoothing_m")
+        if np.shape(self.origin) != (3,) or not np.isfinite(self.origin).all():
+            raise ProblemError(f"stance origin must be a finite (x, y, yaw); got {self.origin}")
+
+    def offset(self, base: ca.MX, origin: ca.MX) -> ca.MX:
+        """The stance's move from ``origin``: (Δx, Δy, Δψ), the yaw wrapped to (−π, π]."""
+        d = base - origin
+        return ca.vertcat(d[0], d[1], ca.atan2(ca.sin(d[2]), ca.cos(d[2])))
+
+    def trajectory(self, ctx, Q, X):
+        d = self.offset(Q[list(STANCE_ROWS), 0], ctx.parameter(self, "origin"))
+        walk2 = d[0] ** 2 + d[1] ** 2 + (self.turn_radius_m * d[2]) ** 2
+        return ca.sqrt(walk2 + self.smoothing_m ** 2) - self.smoothing_m
+
+
 @dataclass
 class CostStack:
     """The problem's terms, in order; names are unique."""

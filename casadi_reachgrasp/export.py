@@ -5,8 +5,11 @@ CSV: one row per time step, header
 hand_z, hand_phi, hand_theta, hand_roll`` (no ``hand_roll`` with a 5-D hand task)
 where t is in seconds, joints in rad (or m), and the hand columns are the
 actual hand task values φ(q_t): the grasp-centre position [m] and the grasp
-axis' polar angles and the palm roll [rad]. The sidecar ``<csv stem>.json`` holds the robot,
-problem, solver, convergence, final cost terms, attractors and timings.
+axis' polar angles and the palm roll [rad]. With a free stance the file starts
+with one comment line, ``# stance: base at x=…``, and the base columns start
+there. The sidecar ``<csv stem>.json`` holds the robot,
+problem, solver, convergence, final cost terms, attractors, timings and the
+chosen stance.
 """
 
 from __future__ import annotations
@@ -89,9 +92,19 @@ def sidecar_path(csv_path: str | os.PathLike) -> Path:
     return Path(csv_path).with_suffix(".json")
 
 
-def trajectory_table(joint_names: list[str], dt: float, Q: np.ndarray, hand: np.ndarray) -> str:
-    """The CSV text of a trajectory."""
+def stance_line(stance: dict) -> str:
+    """A free stance in words: where the base stands and how far it moved."""
+    return (f"stance: base at x={stance['base_x']:.3f} m, y={stance['base_y']:.3f} m, "
+            f"yaw={np.degrees(stance['base_yaw']):.1f}°; moved {stance['moved_m']:.3f} m and "
+            f"turned {np.degrees(stance['turned_rad']):+.1f}° from the problem's stance")
+
+
+def trajectory_table(joint_names: list[str], dt: float, Q: np.ndarray, hand: np.ndarray,
+                     comments: list[str] = ()) -> str:
+    """The CSV text of a trajectory, after ``comments`` (lines starting with #)."""
     buf = io.StringIO()
+    for line in comments:
+        buf.write(f"# {line}\n")
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(["t", *joint_names, *hand_columns(hand.shape[0])])
     for k in range(Q.shape[1]):
@@ -106,7 +119,8 @@ def write_solution(path: str | os.PathLike, solution, graph, problem_name: str) 
 
     problem = graph.problem
     robot = problem.robot
-    csv_text = trajectory_table(robot.names, problem.dt, solution.Q, solution.hand)
+    comments = [] if solution.stance is None else [stance_line(solution.stance)]
+    csv_text = trajectory_table(robot.names, problem.dt, solution.Q, solution.hand, comments)
     meta = {
         "robot": robot.name,
         "problem": problem_name,
@@ -134,6 +148,7 @@ def write_solution(path: str | os.PathLike, solution, graph, problem_name: str) 
         "target_object": problem.target_object,
         "hand_side": robot.active_hand,
         "hand_history": solution.hand_history,
+        "stance": solution.stance,  # a free stance's choice; null when it was fixed
     }
     atomic_write(path, csv_text)
     side = sidecar_path(path)
@@ -166,11 +181,14 @@ def read_trajectory(path: str | os.PathLike) -> tuple[list[str], np.ndarray]:
     if not text.endswith("\n"):  # the writer ends every row with one
         raise TrajectoryFileError(f"{path} ends in the middle of a row: the file was cut short; "
                                   f"{redo}")
-    reader = csv.reader(io.StringIO(text))
+    # Leading "#" lines are comments (a free stance's report), not rows.
+    lines = text.splitlines(keepends=True)
+    skipped = next((k for k, line in enumerate(lines) if not line.startswith("#")), len(lines))
+    reader = csv.reader(io.StringIO("".join(lines[skipped:])))
     try:
-        rows = [(reader.line_num, row) for row in reader if row]
+        rows = [(skipped + reader.line_num, row) for row in reader if row]
     except csv.Error as err:
-        raise TrajectoryFileError(f"{path}, line {reader.line_num}: not valid CSV ({err}); "
+        raise TrajectoryFileError(f"{path}, line {skipped + reader.line_num}: not valid CSV ({err}); "
                                   f"{redo}") from err
     header = [name.strip() for name in rows[0][1]]
     if header[0] != "t" or len(header) < 2:

@@ -5,6 +5,7 @@
 - ``plot_posture``: the final posture in 3-D: robot capsules, table, object.
 - ``plot_exact_vs_map``, ``plot_pregrasp_travel``: the paper's Figs. 7 and 8
   (``reachgrasp reproduce``; Fig. 9 is ``plot_posture`` of three problems).
+- ``plot_stances``: a free stance and its grasp from above, for several placements.
 """
 
 from __future__ import annotations
@@ -278,4 +279,59 @@ def plot_task_map(task_map, path: str | os.PathLike) -> None:
         fig.colorbar(im, ax=axes.ravel().tolist(), label="best quality over β")
         fig.suptitle(f"Grid search over the {meta['object']}'s grasps: "
                      f"{len(task_map)} valid of {meta['evaluations']} evaluated")
+    _save(fig, path)
+
+
+def _draw_from_above(ax, ssv, color: str, alpha: float, lw_per_m: float) -> None:
+    """An SSV seen from above: a capsule or sphere as a thick round-ended line, an RSS as
+    its rectangle grown by its radius."""
+    if isinstance(ssv, (Capsule, Sphere)):
+        a, b = ((ssv.a, ssv.b) if isinstance(ssv, Capsule) else (ssv.center, ssv.center))
+        ax.plot([a[0], b[0]], [a[1], b[1]], color=color, alpha=alpha, solid_capstyle="round",
+                lw=max(1.0, 2 * ssv.radius * lw_per_m))
+    elif isinstance(ssv, Rss):
+        corners = np.array(ssv.corners())[:, :2]
+        ax.fill(corners[:, 0], corners[:, 1], color=color, alpha=alpha, lw=0)
+
+
+def plot_stances(runs: Sequence[tuple[str, object, object]], path: str | os.PathLike,
+                 *, title: str = "") -> None:
+    """Each (label, graph, solution) of a free stance from above: the scene, the robot
+    at its problem's stance (grey) and at the chosen one at the end of the reach
+    (blue), both feet, the map's grasps (grey dots) and the chosen one (red)."""
+    fig, axes = plt.subplots(1, len(runs), figsize=(4.6 * len(runs), 4.8), squeeze=False)
+    lw_per_m = 300.0  # points of line width per metre at this figure's scale, roughly
+    for ax, (label, graph, solution) in zip(axes[0], runs):
+        for name, ssv in graph.problem.scene.ssvs().items():
+            target = name in graph.problem.scene[graph.problem.target_object].ssvs()
+            _draw_from_above(ax, ssv, "tab:orange" if target else "tab:brown", 0.5, lw_per_m)
+        for q, color, alpha in ((graph.problem.q0, "0.55", 0.35), (solution.Q[:, -1], "tab:blue", 0.55)):
+            E = np.array(graph.collision.world_capsules(q))
+            for j, cap in enumerate(graph.collision.capsules.values()):
+                _draw_from_above(ax, Capsule(E[:, 2 * j], E[:, 2 * j + 1], cap.radius), color,
+                                 alpha, lw_per_m)
+            held = np.array(graph.controller.held_targets(q)).ravel()
+            ax.scatter(held[[0, 12]], held[[1, 13]], color=color, marker="s", s=40, zorder=5)
+            yaw = q[5]
+            ax.annotate("", xy=(q[0] + 0.15 * np.cos(yaw), q[1] + 0.15 * np.sin(yaw)), xytext=(q[0], q[1]),
+                        arrowprops={"arrowstyle": "->", "color": color, "lw": 2})
+        hand = np.asarray(solution.hand[:2])
+        ax.plot(*hand, color="magenta", lw=2, label="hand path")
+        if graph.placed_map is not None and solution.grasp:
+            pm = graph.placed_map
+            ax.scatter(*pm.positions[:, :2].T, color="0.4", s=2, alpha=0.5, label="map grasps")
+            ax.scatter(*pm.positions[solution.grasp["map_index"], :2], color="red", s=40, zorder=6,
+                       label=f"chosen grasp #{solution.grasp['map_index']}")
+        stance = solution.stance
+        moved = ("" if stance is None else f"\nstance moved {100 * stance['moved_m']:.0f} cm, "
+                 f"turned {np.degrees(stance['turned_rad']):+.0f}°")
+        verdict = "converged" if solution.converged else "NOT converged"
+        ax.set(xlabel="x [m]", ylabel="y [m]", title=f"{label}{moved}\n{verdict}, cost {solution.cost:.3f}")
+        ax.set_aspect("equal")
+        ax.set_xlim(-0.35, 1.15)
+        ax.set_ylim(-0.8, 0.6)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="lower right", fontsize=7)
+    if title:
+        fig.suptitle(title)
     _save(fig, path)

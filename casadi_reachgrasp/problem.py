@@ -27,7 +27,8 @@ import numpy as np
 
 from .collision import CollisionModel
 from .controller import ControllerConfig
-from .costs import Collision, CostStack, CostTerm, ExactTarget, parameter_values
+from .costs import (STANCE_ROWS, Collision, CostStack, CostTerm, ExactTarget, StanceStep,
+                    parameter_values)
 from .exceptions import ProblemError, is_integer, is_number, require
 from .kinematics import KinematicTree
 from .map_cost import MapTarget, NearestGrasp, PlacedMap
@@ -55,6 +56,14 @@ def add_motion_costs(problem: "ReachProblem", o: dict) -> None:
     problem.add_cost(Collision(weight=o["w_collision"], margin_m=o["margin_m"]))
     problem.add_cost(PathLength(weight=o["w_path"]))
     problem.add_cost(FinalHandVelocity(weight=o["w_velocity"]))
+
+
+def add_stance(problem: "ReachProblem", o: dict) -> None:
+    """The reference problems' ``stance`` key: "fixed", or "free" (weighted by ``w_stance``)."""
+    if o["stance"] == "free":
+        problem.free_stance(weight=o["w_stance"])
+    elif o["stance"] != "fixed":
+        raise ValueError(f'stance must be "fixed" or "free"; got "{o["stance"]}"')
 
 
 class ReachProblem:
@@ -136,6 +145,16 @@ class ReachProblem:
         """Add a named, weighted cost term."""
         return self.costs.add(term)
 
+    def free_stance(self, *, weight: float = 0.5, max_move_m: float = 0.5,
+                    max_turn_rad: float = float(np.pi / 4)) -> StanceStep:
+        """Let the optimiser choose where the robot stands: the base's (x, y, yaw)
+        joins the attractors as decision variables, within ±``max_move_m`` and
+        ±``max_turn_rad`` of ``q0``'s, and a :class:`StanceStep` term of ``weight``
+        per metre walked prices the move. The feet move rigidly with the stance."""
+        origin = tuple(float(v) for v in self.q0[list(STANCE_ROWS)])
+        return self.add_cost(StanceStep(weight=weight, origin=origin, max_move_m=max_move_m,
+                                        max_turn_rad=max_turn_rad))
+
     def build(self, *, compile: bool = False, verbose: bool = False) -> "ReachGraph":
         """Turn the problem into its CasADi graph (no solver runs)."""
         return ReachGraph(self, compile=compile, verbose=verbose)
@@ -185,7 +204,10 @@ class ReachGraph:
         motion: ``attractors -> (Q, X, H)``: joint and task trajectories and the
             actual hand task values φ(q_t).
         distances: ``attractors -> D`` (pairs × (T+1)) signed SSV distances [m].
-        x0: initial attractors (:meth:`initial_guess`).
+        x0: the initial decision (:meth:`initial_guess`): the attractors, and with a
+            free stance (a StanceStep term) one more column, the stance's move
+            (:meth:`split`). Every function above takes the decision.
+        stance_term: the StanceStep term, or None (the stance is q0's).
         build_s, compile_s: seconds to build (compiles and the initial guess
             included) and to compile (0 when the model was reused).
     """
@@ -234,18 +256,11 @@ class ReachGraph:
             if self.placed_map.dim != model.map_dim:
                 raise ProblemError(f"the map's grasps have {self.placed_map.dim} coordinates, but "
                                    f"the hand's embedding has {model.map_dim}")
+        stance_terms = [t for t in problem.costs.terms if isinstance(t, StanceStep)]
+        if len(stance_terms) > 1:
+            raise ProblemError("a problem takes one StanceStep term")
+        self.stance_term = stance_terms[0] if stance_terms else None
         self._wrap()
-        A = ca.MX.sym("attractors", self.controller.TASK_DIM, problem.attractor_config.attractors)
-        Q, X, _ = model.forward(ca.DM(problem.q0), A, ca.DM(self.env_values))
-        self.final_hand = ca.Function("final_hand", [A], [model.hand_pose(Q[:, -1])],
-                                      ["attractors"], ["hand_T"])
-        hand = self.controller.hand_task.map(Q.size2())(Q)
-        self.motion = ca.Function("motion", [A], [Q, X, hand], ["attractors"], ["Q", "X", "hand"])
-        if self.collision is not None and self.collision.pairs:
-            D = self.collision.distances.map(Q.size2())(Q, ca.repmat(ca.DM(self.env_values), 1, Q.size2()))
-        else:
-            D = ca.MX.zeros(0, Q.size2())
-        self.distances = ca.Function("ssv_distances_traj", [A], [D], ["attractors"], ["D"])
         self.seed_costs: dict[int, float] = {}
         self.x0 = self.initial_guess()  # scoring the map's seeds is part of the build
         self.build_s = time.perf_counter() - t_start - self.compile_s
@@ -282,33 +297,119 @@ class ReachGraph:
         return np.minimum(d0, 0.0)
 
     def _wrap(self) -> None:
-        """cost, terms, cost_grad of the attractors alone: this problem's numbers bound
-        to the structural functions; one forward rollout, then the map target, if any
-        (the nearest map grasp to the final hand pose, looked up by the NearestGrasp
-        Callback), then the cost and the backward sweep."""
+        """cost, terms, cost_grad, motion, ... of the decision alone: this problem's
+        numbers bound to the structural functions; one forward rollout, then the map
+        target, if any (the nearest map grasp to the final hand pose, looked up by the
+        NearestGrasp Callback), then the cost and the backward sweep."""
         model = self.model
-        A = ca.MX.sym("attractors", *model.forward.sparsity_in(1).shape)
-        q0, env = ca.DM(self.problem.q0), ca.DM(self.env_values)
+        dim, K = model.forward.sparsity_in(1).shape
+        x = ca.MX.sym("attractors", dim, K + (self.stance_term is not None))
+        A, q0 = self.split(x)
+        env = ca.DM(self.env_values)
         fixed = [ca.DM(self.weights), *(ca.DM(v) for v in self.parameter_values)]
         Q, X, S = model.forward(q0, A, env)
         P = [ca.MX.sym(p.name(), p.sparsity()) for p in
              ([self.context.map_target] if self.placed_map is not None else [])]
         # With the map target as an input: the initial guess scores seeds with it.
-        self._cost_p = ca.Function("cost_p", [A, *P], [model.trajectory_cost(Q, X, S, *fixed, *P)[0]])
+        self._cost_p = ca.Function("cost_p", [x, *P], [model.trajectory_cost(Q, X, S, *fixed, *P)[0]])
         params = []
         if self.placed_map is not None:
             self.nearest = NearestGrasp(self.placed_map)
             params = [self.nearest(self.context.hand_embedding(Q[:, -1]))]
         C, c, _ = model.trajectory_cost(Q, X, S, *fixed, *params)
-        self.cost = ca.Function("cost", [A], [C], ["attractors"], ["C"])
-        self.terms = ca.Function("cost_terms", [A], [c], ["attractors"], ["c"])
+        self.cost = ca.Function("cost", [x], [C], ["attractors"], ["C"])
+        self.terms = ca.Function("cost_terms", [x], [c], ["attractors"], ["c"])
         self.final_embedding = None
         if self.placed_map is not None:
-            self.final_embedding = ca.Function("final_embedding", [A],
+            self.final_embedding = ca.Function("final_embedding", [x],
                                                [self.context.hand_embedding(Q[:, -1])])
-        self.cost_grad = ca.Function("cost_grad", [A],
-                                     model.adjoint.call([A, Q, X, S, q0, env, *fixed, *params]),
+        C, g, c, hand_T, g_q0 = model.adjoint.call([A, Q, X, S, q0, env, *fixed, *params])
+        if self.stance_term is not None:  # the stance moves q0's base rows
+            g = ca.horzcat(g, ca.vertcat(g_q0[list(STANCE_ROWS)], ca.MX.zeros(dim - 3)))
+        self.cost_grad = ca.Function("cost_grad", [x], [C, g, c, hand_T],
                                      ["attractors"], ["C", "dC_dx", "c", "hand_T"])
+        self.final_hand = ca.Function("final_hand", [x], [model.hand_pose(Q[:, -1])],
+                                      ["attractors"], ["hand_T"])
+        hand = self.controller.hand_task.map(Q.size2())(Q)
+        self.motion = ca.Function("motion", [x], [Q, X, hand], ["attractors"], ["Q", "X", "hand"])
+        if self.collision is not None and self.collision.pairs:
+            D = self.collision.distances.map(Q.size2())(Q, ca.repmat(env, 1, Q.size2()))
+        else:
+            D = ca.MX.zeros(0, Q.size2())
+        self.distances = ca.Function("ssv_distances_traj", [x], [D], ["attractors"], ["D"])
+
+    # A free stance (a StanceStep term) adds one column to the decision: the stance's
+    # move (Δx, Δy, Δψ) from q0's, then zeros. Every function of the graph takes the
+    # decision; without a free stance it is the attractors alone.
+
+    def split(self, x):
+        """(attractors, start posture) of a decision ``x`` (symbolic or numeric)."""
+        K = self.problem.attractor_config.attractors
+        if self.stance_term is None:
+            return x, ca.DM(self.problem.q0)
+        move = np.zeros((self.problem.robot.nq, 3))
+        move[list(STANCE_ROWS), [0, 1, 2]] = 1.0
+        return x[:, :K], ca.DM(self.problem.q0) + ca.DM(move) @ x[:3, K]
+
+    def decision(self, attractors: np.ndarray, stance: np.ndarray | None = None) -> np.ndarray:
+        """The decision of ``attractors`` and, with a free stance, its move (Δx, Δy, Δψ)."""
+        attractors = np.asarray(attractors, dtype=float)
+        if self.stance_term is None:
+            return attractors
+        column = np.zeros((attractors.shape[0], 1))
+        column[:3, 0] = np.zeros(3) if stance is None else stance
+        return np.hstack([attractors, column])
+
+    def attractors_of(self, x: np.ndarray) -> np.ndarray:
+        return np.asarray(x)[:, :self.problem.attractor_config.attractors]
+
+    def start_posture(self, move: np.ndarray | None = None) -> np.ndarray:
+        """q0 with the base moved by the stance's ``move`` (Δx, Δy, Δψ)."""
+        q = np.array(self.problem.q0, dtype=float)
+        if move is not None:
+            q[list(STANCE_ROWS)] += move
+        return q
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """Lower and upper bounds of the decision (the free stance's box), or None."""
+        term = self.stance_term
+        if term is None:
+            return None
+        dim, K = self.x0.shape[0], self.problem.attractor_config.attractors
+        upper = np.full((dim, K + 1), np.inf)
+        upper[:, K] = 0.0
+        upper[:3, K] = [term.max_move_m, term.max_move_m, term.max_turn_rad]
+        return -upper, upper
+
+    def stance_report(self, x: np.ndarray) -> dict | None:
+        """Where the decision ``x`` has the robot stand, and how far that is from q0's stance."""
+        if self.stance_term is None:
+            return None
+        move = np.asarray(x)[:3, -1]
+        base = self.start_posture(move)[list(STANCE_ROWS)]
+        return {"base_x": float(base[0]), "base_y": float(base[1]), "base_yaw": float(base[2]),
+                "origin": [float(v) for v in self.stance_term.origin],
+                "moved_m": float(np.hypot(*move[:2])), "turned_rad": float(move[2])}
+
+    def _central_grasp(self) -> int:
+        """The usable map grasp nearest to the map's centroid."""
+        pm = self.placed_map
+        P = pm.positions[pm.usable]
+        return int(pm.usable[np.argmin(np.linalg.norm(P - P.mean(axis=0), axis=1))])
+
+    def _initial_stance(self) -> np.ndarray:
+        """The free stance's move that the descent starts from: of six stances on the
+        line from q0's toward the goal, up to ``max_move_m``, the one whose straight
+        reach to the goal (the map's central grasp) costs least."""
+        goal = self.goal_task_point()
+        ahead = goal[:2] - self.problem.q0[:2]
+        ahead /= max(float(np.linalg.norm(ahead)), 1e-9)
+        moves = [np.array([*(t * ahead), 0.0]) for t in np.linspace(0.0, self.stance_term.max_move_m, 6)]
+        X = [self.decision(self.rollout.initial_attractors(self.start_posture(m), goal), m) for m in moves]
+        P = [] if self.placed_map is None else [np.repeat(
+            self.placed_map.points[self._central_grasp()][:, None], len(X), axis=1)]
+        costs = np.array(self._cost_p.map(len(X), "thread", 2)(np.hstack(X), *P)).ravel()
+        return moves[int(np.argmin(costs))]
 
     def initial_guess(self) -> np.ndarray:
         """The initial attractors: a straight line to the goal point.
@@ -322,22 +423,27 @@ class ReachGraph:
         neighbouring grasps, so this coarse pass is what lets distant parts of
         the map compete; ``seed_costs`` keeps every score.
         """
-        q0 = self.problem.q0
+        move = self._initial_stance() if self.stance_term is not None else None
+        q0 = self.start_posture(move)
+
+        def reach(goal: np.ndarray) -> np.ndarray:
+            return self.decision(self.rollout.initial_attractors(q0, goal), move)
+
         if self.placed_map is None:
             goal = self.goal_task_point()
             if self.controller.TASK_DIM < 6:
-                return self.rollout.initial_attractors(q0, goal)
+                return reach(goal)
             # The target fixes the grasp axis but not the roll about it: the hand may close
             # around the object from above or below, so straight-line reaches with rolls all
             # around the axis are scored, the initial posture's roll first.
             X = []
             for roll in goal[5] + np.linspace(0.0, 2 * np.pi, ROLL_SEEDS, endpoint=False):
-                X.append(self.rollout.initial_attractors(q0, [*goal[:5], np.arctan2(np.sin(roll), np.cos(roll))]))
+                X.append(reach(np.array([*goal[:5], np.arctan2(np.sin(roll), np.cos(roll))])))
             costs = np.array(self._cost_p.map(len(X), "thread", 2)(np.hstack(X))).ravel()
             return X[int(np.argmin(costs))]
         pm = self.placed_map
         seeds = pm.usable[farthest_points(pm.points[pm.usable], self.map_term.seeds)]
-        X = [self.rollout.initial_attractors(q0, self.map_task_point(i)) for i in seeds]
+        X = [reach(self.map_task_point(i)) for i in seeds]
         bar = progress_bar(len(seeds), "scoring map seeds", quiet=not self._verbose, unit="reach")
         chunk = len(seeds) if bar is None else 32  # one batched call, unless a bar shows progress
         costs = []
@@ -377,8 +483,8 @@ class ReachGraph:
         new, old = self.goal_position(), previous.goal_position()
         if new is None or old is None:
             return x
-        K = x.shape[1]
-        x[:3] += (new - old)[:, None] * (np.arange(1, K + 1) / K)[None, :]
+        K = self.problem.attractor_config.attractors
+        x[:3, :K] += (new - old)[:, None] * (np.arange(1, K + 1) / K)[None, :]
         return x
 
     def goal_task_point(self) -> np.ndarray:
@@ -386,10 +492,8 @@ class ReachGraph:
         targets = [t for t in self.problem.costs.terms if isinstance(t, ExactTarget)]
         if targets:
             return self.task_point(np.asarray(targets[0].position), np.asarray(targets[0].axis))
-        if self.placed_map is not None:  # the map grasp nearest to the map's centroid
-            pm = self.placed_map
-            P = pm.positions[pm.usable]
-            return self.map_task_point(int(pm.usable[np.argmin(np.linalg.norm(P - P.mean(axis=0), axis=1))]))
+        if self.placed_map is not None:
+            return self.map_task_point(self._central_grasp())
         if self.problem.target_object is not None:
             obj = self.problem.scene[self.problem.target_object]
             return self.task_point(obj.p, getattr(obj, "axis", obj.R[:, 1]))

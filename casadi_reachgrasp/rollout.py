@@ -112,17 +112,28 @@ class Rollout:
         dim = controller.TASK_DIM
         self.steps = self.step.mapaccum("rollout_steps", T, [0, 1, 2], [0, 1, 2])
 
-        q0 = ca.MX.sym("q0", n)
+        # From any state of the attractor dynamics (q, x, x_prev), with any schedule
+        # Wᵀ (K × T: r_t = x* Wᵀ[:, t]) and held targets: a replan mid-motion starts here.
+        q_s, x_s, xp_s = ca.MX.sym("q_start", n), ca.MX.sym("x_start", dim), ca.MX.sym("x_prev_start", dim)
+        held = ca.MX.sym("held", controller.held_dim)
+        schedule = ca.MX.sym("schedule", K, T)
         attractors = ca.MX.sym("attractors", dim, K)
         env = ca.MX.sym("env", self.env_dim)
-        x0 = controller.hand_task(q0)
-        held = controller.held_targets(q0)
-        r = attractors @ ca.DM(self.weights.T)  # dim × T
-        Q, X, _, S = self.steps(q0, x0, x0, r, ca.repmat(held, 1, T), ca.repmat(env, 1, T))
+        Q, X, _, S = self.steps(q_s, x_s, xp_s, attractors @ schedule, ca.repmat(held, 1, T),
+                                ca.repmat(env, 1, T))
         S_T = self.stage(Q[:, -1], env)
+        self.function_from = ca.Function(
+            "rollout_from", [q_s, x_s, xp_s, held, attractors, schedule, env],
+            [ca.horzcat(q_s, Q), ca.horzcat(x_s, X), ca.horzcat(S, S_T)],
+            ["q_start", "x_start", "x_prev_start", "held", "attractors", "schedule", "env"],
+            ["Q", "X", "S"])
+        # From rest at q0, the feet and centre of mass held where q0 has them.
+        q0 = ca.MX.sym("q0", n)
+        x0 = controller.hand_task(q0)
         self.function = ca.Function(
             "rollout", [q0, attractors, env],
-            [ca.horzcat(q0, Q), ca.horzcat(x0, X), ca.horzcat(S, S_T)],
+            self.function_from(q0, x0, x0, controller.held_targets(q0), attractors,
+                               ca.DM(self.weights.T), env),
             ["q0", "attractors", "env"], ["Q", "X", "S"])
 
     def cost_gradient(self, q0: np.ndarray, cost: ca.Function, name: str = "cost_grad",
@@ -144,21 +155,45 @@ class Rollout:
                            [adjoint.name_out(i) for i in range(adjoint.n_out())])
 
     def adjoint(self, cost: ca.Function, name: str = "rollout_adjoint") -> ca.Function:
-        """``name: (attractors, Q, X, S, q0, env, *params) -> (C, dC/dx*, *extras)``: the
-        cost of a rolled-out trajectory (Q, X, S from :attr:`function` at ``q0``,
+        """``name: (attractors, Q, X, S, q0, env, *params) -> (C, dC/dx*, *extras, dC/dq0)``:
+        the cost of a rolled-out trajectory (Q, X, S from :attr:`function` at ``q0``,
         ``env``) and its gradient by the backward sweep. Split from the forward pass so
         that a caller can look at the trajectory (e.g. the task-map lookup at q_T) in
-        between."""
+        between. dC/dq0 counts every path from the start posture: the first state, the
+        hand task's start x_0 = x_{−1} = φ(q0) and the held targets (the stance's gradient)."""
+        c = self.controller
+        T, K, n = self.config.steps, self.config.attractors, c.tree.robot.nq
+        dim = c.TASK_DIM
+        from_state = self.adjoint_from(cost)
+        A, Q, X, S = (ca.MX.sym(from_state.name_in(i), from_state.sparsity_in(i)) for i in range(4))
+        q0, env = ca.MX.sym("q0", n), ca.MX.sym("env", self.env_dim)
+        params = [ca.MX.sym(cost.name_in(i), cost.sparsity_in(i)) for i in range(3, cost.n_in())]
+        x0 = c.hand_task(q0)
+        *outputs, g_q, g_x, g_xp, g_held = from_state.call(
+            [A, Q, X, S, q0, x0, x0, c.held_targets(q0), ca.MX(ca.DM(self.weights.T)), env, *params])
+        q, v_x, v_held = c.tree.q, ca.SX.sym("v_x", dim), ca.SX.sym("v_held", c.held_dim)
+        pullback = ca.Function("start_pullback", [q, v_x, v_held], [ca.gradient(
+            ca.dot(c.hand_task(q), v_x) + ca.dot(c.held_targets(q), v_held), q)])
+        g_q0 = g_q + pullback(q0, g_x + g_xp, g_held)
+        names = (["attractors", "Q", "X", "S", "q0", "env"] + [p.name() for p in params],
+                 [from_state.name_out(i) for i in range(len(outputs))] + ["dC_dq0"])
+        return ca.Function(name, [A, Q, X, S, q0, env, *params], [*outputs, g_q0], *names)
+
+    def adjoint_from(self, cost: ca.Function, name: str = "rollout_adjoint_from") -> ca.Function:
+        """The backward sweep of :attr:`function_from`: ``name: (attractors, Q, X, S,
+        q_start, x_start, x_prev_start, held, schedule, env, *params) -> (C, dC/dx*,
+        *extras, dC/dq_start, dC/dx_start, dC/dx_prev_start, dC/dheld)``."""
         c = self.controller
         T, K, n = self.config.steps, self.config.attractors, c.tree.robot.nq
         dim, n_stage = c.TASK_DIM, self.stage.numel_out()
         A = ca.MX.sym("attractors", dim, K)
         Q, X = ca.MX.sym("Q", n, T + 1), ca.MX.sym("X", dim, T + 1)
         S = ca.MX.sym("S", n_stage, T + 1)
-        q0, env = ca.MX.sym("q0", n), ca.MX.sym("env", self.env_dim)
+        q_s, x_s, xp_s = ca.MX.sym("q_start", n), ca.MX.sym("x_start", dim), ca.MX.sym("x_prev_start", dim)
+        held, schedule = ca.MX.sym("held", c.held_dim), ca.MX.sym("schedule", K, T)
+        env = ca.MX.sym("env", self.env_dim)
         params = [ca.MX.sym(cost.name_in(i), cost.sparsity_in(i)) for i in range(3, cost.n_in())]
-        x0, held = c.hand_task(q0), c.held_targets(q0)
-        R = A @ ca.DM(self.weights.T)
+        R = A @ schedule
         H, E = ca.repmat(held, 1, T), ca.repmat(env, 1, T)
         Sn = S[:, :-1]
         outputs = cost.call([Q, X, S, *params])
@@ -175,18 +210,23 @@ class Rollout:
 
         back = self.adjoint_step.mapaccum("adjoint_sweep", T, [0, 1, 2], [0, 1, 2])
         rev = list(range(T - 1, -1, -1))
-        states = (Q[:, :-1], X[:, :-1], ca.horzcat(x0, X[:, :-2]))  # (q_t, x_t, x_{t-1}), x_{-1} = x_0
-        *_, adj_R = back(ca.DM.zeros(n), ca.DM.zeros(dim), ca.DM.zeros(dim),
-                         *(s[:, rev] for s in states), R[:, rev], H, E,
-                         gQ[:, 1:][:, rev], gX[:, 1:][:, rev], gS[:, rev])
-        grad = adj_R[:, rev] @ ca.DM(self.weights)  # R = x* Wᵀ  =>  ∂C/∂x* = ∂C/∂R · W
-        names = (["attractors", "Q", "X", "S", "q0", "env"] + [p.name() for p in params],
-                 ["C", "dC_dx"] + [cost.name_out(i) for i in range(1, len(outputs))])
-        return ca.Function(name, [A, Q, X, S, q0, env, *params], [outputs[0], grad, *outputs[1:]],
-                           *names)
+        states = (Q[:, :-1], X[:, :-1], ca.horzcat(xp_s, X[:, :-2]))  # (q_t, x_t, x_{t-1})
+        lam_q, lam_x, lam_xp, adj_R, adj_held = back(
+            ca.DM.zeros(n), ca.DM.zeros(dim), ca.DM.zeros(dim), *(s[:, rev] for s in states),
+            R[:, rev], H, E, gQ[:, 1:][:, rev], gX[:, 1:][:, rev], gS[:, rev])
+        grad = adj_R[:, rev] @ schedule.T  # R = x* Wᵀ  =>  ∂C/∂x* = ∂C/∂R · W
+        # The sweep's last λ is the adjoint of the start state; Q and X also hold it directly.
+        start = [lam_q[:, -1] + gQ[:, 0], lam_x[:, -1] + gX[:, 0], lam_xp[:, -1], ca.sum2(adj_held)]
+        names = (["attractors", "Q", "X", "S", "q_start", "x_start", "x_prev_start", "held",
+                  "schedule", "env"] + [p.name() for p in params],
+                 ["C", "dC_dx"] + [cost.name_out(i) for i in range(1, len(outputs))]
+                 + ["dC_dq_start", "dC_dx_start", "dC_dx_prev_start", "dC_dheld"])
+        return ca.Function(name, [A, Q, X, S, q_s, x_s, xp_s, held, schedule, env, *params],
+                           [outputs[0], grad, *outputs[1:], *start], *names)
 
     def _adjoint_step(self, step: ca.Function) -> ca.Function:
-        """``(λq, λx, λx_prev, q, x, x_prev, r, held, env, gq, gx, gs) -> (λq', λx', λx_prev', ∂C/∂r)``."""
+        """``(λq, λx, λx_prev, q, x, x_prev, r, held, env, gq, gx, gs) -> (λq', λx', λx_prev',
+        ∂C/∂r, ∂C/∂held)``."""
         flat = step.is_a("SXFunction")
         Sym = ca.SX if flat else ca.MX
         q, x, x_prev, r, held, env = step.sx_in() if flat else step.mx_in()
@@ -198,7 +238,7 @@ class Rollout:
                               lam_q + g_q, lam_x + g_x, lam_xp, g_s)
         return ca.Function("attractor_step_adjoint",
                            [lam_q, lam_x, lam_xp, q, x, x_prev, r, held, env, g_q, g_x, g_s],
-                           [adj[0], adj[1], adj[2], adj[3]], {"cse": True})
+                           [adj[0], adj[1], adj[2], adj[3], adj[4]], {"cse": True})
 
     def _step_function(self) -> ca.Function:
         """``attractor_step: (q_t, x_t, x_{t−1}, r_{t+1}, held, env) -> (q_{t+1}, x_{t+1}, x_t, s(q_t))``."""

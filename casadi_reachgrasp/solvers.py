@@ -37,6 +37,9 @@ class Solution:
         iterations: iterations run.
         history: per iteration, the unweighted term values and "total".
         attractors: the best attractors found (task dim × K).
+        x: the best decision (the attractors, and a free stance's column).
+        stance: with a free stance, where the robot stands
+            (:meth:`ReachGraph.stance_report`); None otherwise.
         Q: joint trajectory (nq × (T+1)); X: task trajectory (task dim × (T+1));
         hand: the actual hand task values φ(q_t) (task dim × (T+1)).
         terms: unweighted term values at the solution; cost: weighted total.
@@ -70,6 +73,8 @@ class Solution:
     hand_history: list[list[float]] = field(default_factory=list)
     grasp: dict = field(default_factory=dict)
     iteration: int = 0  # the iteration whose attractors these are
+    x: np.ndarray | None = None
+    stance: dict | None = None
 
 
 @contextlib.contextmanager
@@ -152,8 +157,10 @@ def goal_failures(graph: ReachGraph, Q: np.ndarray, grasp: dict) -> list[str]:
     figures: the exact target's or the map's tolerance."""
     failures = []
     if grasp and grasp["map_distance_m"] > graph.map_term.tolerance_m:
-        failures.append(f"the final hand is {100 * grasp['map_distance_m']:.1f} cm from the nearest "
-                        f"map grasp (tolerance {100 * graph.map_term.tolerance_m:.1f} cm)")
+        failures.append(f"the object is out of reach: the final hand is "
+                        f"{100 * grasp['map_distance_m']:.1f} cm from the nearest map grasp "
+                        f"(tolerance {100 * graph.map_term.tolerance_m:.1f} cm); move it closer"
+                        + ("" if graph.stance_term else " or let the robot step (stance=free)"))
     for term in graph.problem.costs.terms:
         if isinstance(term, ExactTarget):
             dp, _ = term.offsets(graph.context, Q[:, -1])
@@ -161,7 +168,8 @@ def goal_failures(graph: ReachGraph, Q: np.ndarray, grasp: dict) -> list[str]:
             if err > term.tolerance_m:
                 failures.append(f"the target is out of reach by {100 * err:.1f} cm: the hand ends "
                                 f"that far from it (tolerance {100 * term.tolerance_m:.1f} cm); move "
-                                "it closer, clear the way or raise the target weight")
+                                "it closer, clear the way, raise the target weight"
+                                + ("" if graph.stance_term else " or let the robot step (stance=free)"))
     return failures
 
 
@@ -246,16 +254,19 @@ def _finish(graph: ReachGraph, solver: str, iterates: list[tuple[int, float, np.
         pair, step = np.unravel_index(int(np.argmin(D)), D.shape)
         d_min = float(D[pair, step])
         closest = f"{graph.collision.pair_names()[pair]} at step {step}"
-    return Solution(solver, converged, reason, iterations, history, x_best, Q, X, hand,
-                    values.values, values.total, timings, stats or {}, d_min, closest,
-                    hand_history or [], grasp, iteration)
+    return Solution(solver, converged, reason, iterations, history, graph.attractors_of(x_best),
+                    Q, X, hand, values.values, values.total, timings, stats or {}, d_min, closest,
+                    hand_history or [], grasp, iteration, x_best, graph.stance_report(x_best))
 
 
 def _start(graph: ReachGraph, x0: np.ndarray | None) -> np.ndarray:
-    """The initial attractors: ``x0`` (checked: the graph's shape, finite) or the graph's own."""
+    """The initial decision: ``x0`` (checked: the graph's shape, finite; attractors alone
+    keep the stance where it is) or the graph's own."""
     if x0 is None:
         return np.array(graph.x0, dtype=float)
     x = np.asarray(x0, dtype=float)
+    if graph.stance_term is not None and x.shape == graph.attractors_of(graph.x0).shape:
+        x = graph.decision(x)
     require(x.shape == graph.x0.shape and np.isfinite(x).all(),
             f"x0 must be a finite {graph.x0.shape[0]} × {graph.x0.shape[1]} array of attractors; "
             f"got shape {x.shape}")
@@ -294,6 +305,9 @@ def solve_rprop(graph: ReachGraph, *, max_iter: int = 100, initial_step: float =
     require(is_integer(window) and window >= 1, f"window must be an integer ≥ 1; got {window!r}")
     t0 = time.perf_counter()
     x = _start(graph, x0)
+    bounds = graph.bounds()
+    if bounds is not None:
+        x = np.clip(x, *bounds)
     delta = np.full_like(x, initial_step)
     g_prev = np.zeros_like(x)
     step_prev = np.zeros_like(x)
@@ -326,6 +340,8 @@ def solve_rprop(graph: ReachGraph, *, max_iter: int = 100, initial_step: float =
             step[shrink] = 0.0
         g = np.where(shrink, 0.0, g)
         x = x + step
+        if bounds is not None:  # projected onto the box (the free stance's)
+            x = np.clip(x, *bounds)
         g_prev, step_prev, C_prev = g, step, C
         if delta.max() < step_tol:
             reason, converged = f"every step below {step_tol:g}", True
@@ -569,8 +585,11 @@ def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
     start = _start(graph, x0)
     box = np.repeat(np.array([trust_box[0]] * 3 + [trust_box[1]] * (shape[0] - 3))[:, None],
                     shape[1], axis=1)
-    args = {"x0": start.ravel(order="F"), "lbx": (graph.x0 - box).ravel(order="F"),
-            "ubx": (graph.x0 + box).ravel(order="F")}
+    lower, upper = graph.x0 - box, graph.x0 + box
+    if graph.bounds() is not None:
+        lower, upper = np.maximum(lower, graph.bounds()[0]), np.minimum(upper, graph.bounds()[1])
+    args = {"x0": np.clip(start, lower, upper).ravel(order="F"), "lbx": lower.ravel(order="F"),
+            "ubx": upper.ravel(order="F")}
     if ng:
         args.update(lbg=0.0, ubg=np.inf)
     with _interrupts_noted() as interrupted, _casadi_interrupt_warning_dropped():
@@ -616,5 +635,5 @@ def solve_warm(graph: ReachGraph, previous: Solution, previous_graph: ReachGraph
     """Replan after the goal moved: RPROP from ``previous``'s attractors, shifted with
     the goal (:meth:`ReachGraph.shifted_attractors`), with :data:`WARM_START_OPTIONS`
     unless ``options`` say otherwise. The verdict is checked as for any solve."""
-    x0 = graph.shifted_attractors(previous.attractors, previous_graph)
+    x0 = graph.shifted_attractors(previous.x, previous_graph)
     return solve_rprop(graph, **{**WARM_START_OPTIONS, **options, "x0": x0})

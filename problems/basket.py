@@ -11,7 +11,7 @@ import numpy as np
 
 from casadi_reachgrasp import ReachProblem
 from casadi_reachgrasp.map_cost import MapTarget
-from casadi_reachgrasp.problem import add_motion_costs, with_overrides
+from casadi_reachgrasp.problem import add_motion_costs, add_stance, with_overrides
 from casadi_reachgrasp.task_map import maps_dir
 
 MAPS = maps_dir()
@@ -36,6 +36,8 @@ DEFAULTS = dict(
     w_map=1e3,  # weight of the pull toward the nearest map grasp
     map_seeds=256,  # map grasps whose straight reaches are scored for the start (1: the central one)
     margin_m=0.03,  # collision margin d_B [m]: pairs closer than this are penalised
+    stance="fixed",  # fixed: stand where q0 stands; free: choose the base's x, y, yaw too
+    w_stance=0.5,  # weight per metre walked to a free stance
 )
 
 
@@ -55,6 +57,7 @@ def make_problem(**overrides) -> ReachProblem:
     y = y if o["basket_y"] is None else float(o["basket_y"])
     basket = problem.add_arrangement("basket", (x, y, o["table_height"]), o["yaw"])
     add_motion_costs(problem, o)
+    add_stance(problem, o)
     hand = f"{problem.robot.name}_{problem.robot.active_hand}"
     problem.add_cost(MapTarget(map_path=o["map"] or str(MAPS / f"basket_{hand}.npz"),
                                map_object="basket", scene_object=basket.name, weight=o["w_map"],

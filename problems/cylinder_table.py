@@ -11,7 +11,7 @@ the optimiser choose among the stick's learned grasps (paper Fig. 7).
 
 from casadi_reachgrasp import ExactTarget, ReachProblem
 from casadi_reachgrasp.map_cost import MapTarget
-from casadi_reachgrasp.problem import add_motion_costs, with_overrides
+from casadi_reachgrasp.problem import add_motion_costs, add_stance, with_overrides
 from casadi_reachgrasp.task_map import maps_dir
 
 MAPS = maps_dir()
@@ -38,6 +38,8 @@ DEFAULTS = dict(
     w_map=1e3,  # task map: the pull toward the nearest map grasp
     map_seeds=256,  # map grasps whose straight reaches are scored for the start (1: the central one)
     margin_m=0.03,  # collision margin d_B [m]: pairs closer than this are penalised
+    stance="fixed",  # fixed: stand where q0 stands; free: choose the base's x, y, yaw too
+    w_stance=0.5,  # weight per metre walked to a free stance
 )
 
 
@@ -48,6 +50,7 @@ def make_problem(**overrides) -> ReachProblem:
     stick = problem.add_arrangement("cylinder", (o["stick_x"], o["stick_y"], o["stick_z"]),
                                     o["stick_yaw"], support_yaw=o["table_yaw"])
     add_motion_costs(problem, o)
+    add_stance(problem, o)
     if o["goal"] == "exact":
         target = stick.p + stick.R @ [o["target_dx"], 0.0, 0.0]
         problem.add_cost(ExactTarget(position=tuple(target), axis=tuple(stick.axis),
