@@ -43,6 +43,7 @@ class PlacedMap:
         else:
             self.usable = np.arange(len(task_map))
         self.task_map = task_map
+        self.object_position = np.array(p_obj, dtype=float)  # where the map was placed
         self.axis_weight = axis_weight
         self.positions = p_obj + task_map.positions @ R_obj.T
         rotations = np.einsum("ij,njk->nik", R_obj, task_map.rotations())

@@ -160,7 +160,9 @@ class MotionModel:
         forward: ``(q0, attractors, env) -> (Q, X, S)``, the rollout.
         trajectory_cost: ``(Q, X, S, weights, *parameters[, map_target]) -> (C, c, hand_T)``.
         adjoint: ``(attractors, Q, X, S, q0, env, weights, *parameters[, map_target])
-            -> (C, dC/dx*, c, hand_T)``, the backward sweep.
+            -> (C, dC/dx*, c, hand_T, dC/dq0)``, the backward sweep.
+        adjoint_from: the same from any state of the motion (:meth:`Rollout.adjoint_from`),
+            for replanning mid-motion (:mod:`.tracking`).
         hand_pose: ``q -> (p, grasp axis, approach)`` (world, 9 values).
         parameter_names: the terms' parameters, in the order of the inputs.
         key: :func:`model_key`; compiled, compile_s: whether and how long it compiled.
@@ -247,7 +249,8 @@ class MotionModel:
             ["Q", "X", "S"] + [p.name() for p in params], ["C", "c", "hand_T"])
         self.forward = self.rollout.function
         self.trajectory_cost = compile_with([trajectory_cost])[0] if compile_with else trajectory_cost
-        self.adjoint = self.rollout.adjoint(trajectory_cost, "adjoint")
+        self.adjoint_from = self.rollout.adjoint_from(trajectory_cost, "adjoint_from")
+        self.adjoint = self.rollout.adjoint(trajectory_cost, "adjoint", from_state=self.adjoint_from)
 
     def structure_key(self) -> str:
         """The compiled step's key (:func:`structure_key`)."""

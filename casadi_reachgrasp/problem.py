@@ -155,9 +155,11 @@ class ReachProblem:
         return self.add_cost(StanceStep(weight=weight, origin=origin, max_move_m=max_move_m,
                                         max_turn_rad=max_turn_rad))
 
-    def build(self, *, compile: bool = False, verbose: bool = False) -> "ReachGraph":
-        """Turn the problem into its CasADi graph (no solver runs)."""
-        return ReachGraph(self, compile=compile, verbose=verbose)
+    def build(self, *, compile: bool = False, verbose: bool = False,
+              scored_start: bool = True) -> "ReachGraph":
+        """Turn the problem into its CasADi graph (no solver runs). Without
+        ``scored_start`` the initial guess is the straight reach to the goal, unscored."""
+        return ReachGraph(self, compile=compile, verbose=verbose, scored_start=scored_start)
 
 
 @dataclass
@@ -212,7 +214,8 @@ class ReachGraph:
             included) and to compile (0 when the model was reused).
     """
 
-    def __init__(self, problem: ReachProblem, *, compile: bool = False, verbose: bool = False) -> None:
+    def __init__(self, problem: ReachProblem, *, compile: bool = False, verbose: bool = False,
+                 scored_start: bool = True) -> None:
         t_start = time.perf_counter()
         self.problem = problem
         self._verbose = verbose
@@ -244,15 +247,13 @@ class ReachGraph:
             raise ProblemError(f"the cost terms' parameters {list(values)} are not the graph's "
                                f"inputs {model.parameter_names}: check the terms' parameter_fields")
         self.parameter_values = list(values.values())
-        self.placed_map = self.map_term = None
+        self.placed_map = self.map_term = self.task_map = None
         map_terms = [t for t in problem.costs.terms if isinstance(t, MapTarget)]
         if map_terms:
-            term = self.map_term = map_terms[0]
-            task_map = term.load(f"{robot.name}_{robot.active_hand}")
-            obj = problem.scene[term.scene_object]
-            roll = problem.controller_config.hand_roll
-            self.placed_map = PlacedMap(task_map, obj.p, obj.R, robot.grasp_axis, term.axis_weight,
-                                        robot.approach_axis if roll else None, term.min_robustness)
+            self.map_term = map_terms[0]
+            self.task_map = self.map_term.load(f"{robot.name}_{robot.active_hand}")
+            obj = problem.scene[self.map_term.scene_object]
+            self.placed_map = self.place_map(obj.p, obj.R)
             if self.placed_map.dim != model.map_dim:
                 raise ProblemError(f"the map's grasps have {self.placed_map.dim} coordinates, but "
                                    f"the hand's embedding has {model.map_dim}")
@@ -262,8 +263,19 @@ class ReachGraph:
         self.stance_term = stance_terms[0] if stance_terms else None
         self._wrap()
         self.seed_costs: dict[int, float] = {}
-        self.x0 = self.initial_guess()  # scoring the map's seeds is part of the build
+        if scored_start:  # scoring the map's seeds (or the rolls) is part of the build
+            self.x0 = self.initial_guess()
+        else:
+            self.x0 = self.decision(self.rollout.initial_attractors(problem.q0, self.goal_task_point()))
         self.build_s = time.perf_counter() - t_start - self.compile_s
+
+    def place_map(self, position: np.ndarray, R: np.ndarray) -> PlacedMap:
+        """The problem's task map placed with its object at (position, R) in the world."""
+        robot, term = self.problem.robot, self.map_term
+        roll = self.problem.controller_config.hand_roll
+        return PlacedMap(self.task_map, np.asarray(position, float), R, robot.grasp_axis,
+                         term.axis_weight, robot.approach_axis if roll else None,
+                         term.min_robustness)
 
     def structure_key(self) -> str:
         """The key of the compiled step (:func:`motion_model.structure_key`)."""

@@ -154,7 +154,8 @@ class Rollout:
         return ca.Function(name, [A, *params], outputs, ["attractors"] + [p.name() for p in params],
                            [adjoint.name_out(i) for i in range(adjoint.n_out())])
 
-    def adjoint(self, cost: ca.Function, name: str = "rollout_adjoint") -> ca.Function:
+    def adjoint(self, cost: ca.Function, name: str = "rollout_adjoint",
+                from_state: ca.Function | None = None) -> ca.Function:
         """``name: (attractors, Q, X, S, q0, env, *params) -> (C, dC/dx*, *extras, dC/dq0)``:
         the cost of a rolled-out trajectory (Q, X, S from :attr:`function` at ``q0``,
         ``env``) and its gradient by the backward sweep. Split from the forward pass so
@@ -164,7 +165,7 @@ class Rollout:
         c = self.controller
         T, K, n = self.config.steps, self.config.attractors, c.tree.robot.nq
         dim = c.TASK_DIM
-        from_state = self.adjoint_from(cost)
+        from_state = from_state or self.adjoint_from(cost)  # :meth:`adjoint_from` of ``cost``
         A, Q, X, S = (ca.MX.sym(from_state.name_in(i), from_state.sparsity_in(i)) for i in range(4))
         q0, env = ca.MX.sym("q0", n), ca.MX.sym("env", self.env_dim)
         params = [ca.MX.sym(cost.name_in(i), cost.sparsity_in(i)) for i in range(3, cost.n_in())]

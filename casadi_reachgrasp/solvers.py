@@ -283,19 +283,64 @@ def stalled(totals: list[float], window: int, rtol: float) -> bool:
     return bool(np.isfinite(old)) and old - best <= rtol * abs(old)
 
 
-def solve_rprop(graph: ReachGraph, *, max_iter: int = 100, initial_step: float = 0.02,
-                step_tol: float = 1e-4, cost_rtol: float = 1e-2, window: int = 10,
-                eta_plus: float = 1.2, eta_minus: float = 0.5, max_step: float = 0.1,
-                callback: IterationCallback | None = None,
-                x0: np.ndarray | None = None) -> Solution:
-    """iRprop+ on the attractors (Igel & Hüsken 2000).
+@dataclass
+class RpropState:
+    """iRprop+'s memory between iterations (Igel & Hüsken 2000): per coordinate the step Δ,
+    the last gradient and step, and the last cost. :meth:`update` is one iteration."""
 
-    Per coordinate: the step Δ grows by η⁺ while the gradient keeps its sign
-    and shrinks by η⁻ when it flips; on a flip that raised the cost the last
-    step is taken back. Stops when every Δ < ``step_tol`` [task units], when
-    the best cost improved by less than ``cost_rtol`` (relative) over
-    ``window`` iterations, or at ``max_iter``.
-    """
+    delta: np.ndarray
+    g_prev: np.ndarray
+    step_prev: np.ndarray
+    eta_plus: float = 1.2
+    eta_minus: float = 0.5
+    max_step: float = 0.1
+    bounds: tuple[np.ndarray, np.ndarray] | None = None
+    C_prev: float = np.inf
+
+    @classmethod
+    def start(cls, x: np.ndarray, initial_step: float, **options) -> "RpropState":
+        return cls(np.full_like(x, initial_step), np.zeros_like(x), np.zeros_like(x), **options)
+
+    def update(self, x: np.ndarray, C: float, g: np.ndarray) -> np.ndarray:
+        """The next x from x, its cost C and gradient g. Δ grows by η⁺ while a coordinate's
+        gradient keeps its sign and shrinks by η⁻ when it flips; on a flip that raised the
+        cost the last step is taken back. The result is projected onto ``bounds``."""
+        sign = np.sign(g) * np.sign(self.g_prev)  # not g * g_prev: that overflows on a diverging rollout
+        grow, shrink = sign > 0, sign < 0
+        self.delta[grow] = np.minimum(self.delta[grow] * self.eta_plus, self.max_step)
+        self.delta[shrink] = self.delta[shrink] * self.eta_minus
+        step = -np.sign(g) * self.delta
+        if C > self.C_prev:  # iRprop+: undo the flipped coordinates' last step
+            step[shrink] = -self.step_prev[shrink]
+        else:
+            step[shrink] = 0.0
+        x = x + step
+        if self.bounds is not None:  # projected onto the box (the free stance's)
+            x = np.clip(x, *self.bounds)
+        self.g_prev, self.step_prev, self.C_prev = np.where(shrink, 0.0, g), step, C
+        return x
+
+
+@dataclass
+class RpropRun:
+    """What :func:`rprop` did: every finite iterate as (iteration, cost, x, extras), the
+    cheapest first, the per-iteration history (terms and "total"), why it stopped."""
+
+    iterates: list[tuple[int, float, np.ndarray, tuple]]
+    history: list[dict[str, float]]
+    converged: bool
+    reason: str
+    iterations: int
+
+
+def rprop(cost_grad: Callable[[np.ndarray], tuple], x: np.ndarray, term_names: list[str], *,
+          max_iter: int = 100, initial_step: float = 0.02, step_tol: float = 1e-4,
+          cost_rtol: float = 1e-2, window: int = 10, eta_plus: float = 1.2, eta_minus: float = 0.5,
+          max_step: float = 0.1, bounds: tuple[np.ndarray, np.ndarray] | None = None,
+          callback: IterationCallback | None = None) -> RpropRun:
+    """iRprop+ (Igel & Hüsken 2000) on ``x``, given ``cost_grad: x -> (C, dC/dx, c, *extras)``
+    (c: the unweighted terms, in ``term_names`` order). The loop of :func:`solve_rprop`,
+    also run by the tracker (:mod:`.tracking`) on its own functions."""
     require(is_integer(max_iter) and max_iter >= 1, f"max_iter must be an integer ≥ 1; got {max_iter!r}")
     for name, value in (("initial_step", initial_step), ("step_tol", step_tol),
                         ("max_step", max_step), ("cost_rtol", cost_rtol)):
@@ -303,57 +348,60 @@ def solve_rprop(graph: ReachGraph, *, max_iter: int = 100, initial_step: float =
     require(is_number(eta_plus) and eta_plus > 1, f"eta_plus must be > 1; got {eta_plus!r}")
     require(is_number(eta_minus) and 0 < eta_minus < 1, f"eta_minus must lie in (0, 1); got {eta_minus!r}")
     require(is_integer(window) and window >= 1, f"window must be an integer ≥ 1; got {window!r}")
-    t0 = time.perf_counter()
-    x = _start(graph, x0)
-    bounds = graph.bounds()
     if bounds is not None:
         x = np.clip(x, *bounds)
-    delta = np.full_like(x, initial_step)
-    g_prev = np.zeros_like(x)
-    step_prev = np.zeros_like(x)
-    C_prev = np.inf
-    iterates: list[tuple[int, float, np.ndarray]] = []
+    state = RpropState.start(x, initial_step, eta_plus=eta_plus, eta_minus=eta_minus,
+                             max_step=max_step, bounds=bounds)
+    iterates: list[tuple[int, float, np.ndarray, tuple]] = []
     history: list[dict[str, float]] = []
-    hand_history: list[list[float]] = []
     reason, converged = f"reached the iteration cap ({max_iter})", False
     it = 0
     for it in range(1, max_iter + 1):
-        C, g, c, hand_T = graph.cost_grad(x)
+        C, g, c, *extras = cost_grad(x)
         C, g = float(C), np.array(g)
-        values = dict(zip(graph.term_names, np.array(c).ravel().tolist()))
+        values = dict(zip(term_names, np.array(c).ravel().tolist()))
         history.append({**values, "total": C})
-        hand_history.append(np.array(hand_T).ravel().tolist())
         if callback:
             callback(it, C, values)
         if not (np.isfinite(C) and np.isfinite(g).all()):
             reason = f"the cost or its gradient is not finite at iteration {it}"
             break
-        iterates.append((it, C, x.copy()))
-        sign = np.sign(g) * np.sign(g_prev)  # not g * g_prev: that overflows on a diverging rollout
-        grow, shrink = sign > 0, sign < 0
-        delta[grow] = np.minimum(delta[grow] * eta_plus, max_step)
-        delta[shrink] = delta[shrink] * eta_minus
-        step = -np.sign(g) * delta
-        if C > C_prev:  # iRprop+: undo the flipped coordinates' last step
-            step[shrink] = -step_prev[shrink]
-        else:
-            step[shrink] = 0.0
-        g = np.where(shrink, 0.0, g)
-        x = x + step
-        if bounds is not None:  # projected onto the box (the free stance's)
-            x = np.clip(x, *bounds)
-        g_prev, step_prev, C_prev = g, step, C
-        if delta.max() < step_tol:
+        iterates.append((it, C, x.copy(), tuple(extras)))
+        x = state.update(x, C, g)
+        if state.delta.max() < step_tol:
             reason, converged = f"every step below {step_tol:g}", True
             break
         if stalled([h["total"] for h in history], window, cost_rtol):
             reason, converged = _stall_reason(cost_rtol, window), True
             break
-    if not iterates:  # the first cost was not finite
-        iterates = [(1, np.inf, _start(graph, x0))]
     iterates.sort(key=lambda item: item[1])
-    return _finish(graph, "rprop", iterates, history, converged, reason, it,
-                   time.perf_counter() - t0, hand_history=hand_history)
+    return RpropRun(iterates, history, converged, reason, it)
+
+
+def solve_rprop(graph: ReachGraph, *, callback: IterationCallback | None = None,
+                x0: np.ndarray | None = None, **options) -> Solution:
+    """iRprop+ on the attractors (and a free stance), from ``x0`` or the graph's own start.
+
+    Per coordinate: the step Δ grows by η⁺ while the gradient keeps its sign
+    and shrinks by η⁻ when it flips; on a flip that raised the cost the last
+    step is taken back. Stops when every Δ < ``step_tol`` [task units], when
+    the best cost improved by less than ``cost_rtol`` (relative) over
+    ``window`` iterations, or at ``max_iter``. ``options``: those of :func:`rprop`
+    (``max_iter=100, initial_step=0.02, step_tol=1e-4, cost_rtol=1e-2, window=10,
+    eta_plus=1.2, eta_minus=0.5, max_step=0.1``).
+    """
+    t0 = time.perf_counter()
+    start = _start(graph, x0)
+    run = rprop(graph.cost_grad, start, graph.term_names, bounds=graph.bounds(),
+                callback=callback, **options)
+    iterates = [(it, C, x) for it, C, x, _ in run.iterates]
+    if not iterates:  # the first cost was not finite
+        iterates = [(1, np.inf, start)]
+    # The final hand at every iteration, in iteration order (cost_grad's fourth output).
+    by_iteration = sorted(run.iterates, key=lambda item: item[0])
+    hand_history = [np.array(extras[0]).ravel().tolist() for *_, extras in by_iteration]
+    return _finish(graph, "rprop", iterates, run.history, run.converged, run.reason,
+                   run.iterations, time.perf_counter() - t0, hand_history=hand_history)
 
 
 def _stall_reason(rtol: float, window: int) -> str:
