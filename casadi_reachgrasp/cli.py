@@ -73,8 +73,9 @@ def _progress_printer(names: list[str], quiet: bool):
     return callback
 
 
-def solve_outputs(args: argparse.Namespace) -> dict[str, Path]:
-    """Every file ``solve`` will write, checked up front: writable, and no two the same."""
+def solve_outputs(args: argparse.Namespace, *, posture: bool = True) -> dict[str, Path]:
+    """Every file ``solve`` (or ``track``: no ``posture`` plot) will write, checked up
+    front: writable, and no two the same."""
     from .export import check_distinct, check_writable, sidecar_path
 
     outputs: dict[str, Path] = {}
@@ -83,7 +84,8 @@ def solve_outputs(args: argparse.Namespace) -> dict[str, Path]:
         outputs["JSON sidecar of --csv"] = sidecar_path(args.csv)
     if args.plot:
         outputs["cost plot (--plot)"] = Path(args.plot)
-        outputs["posture plot beside --plot"] = posture_path(args.plot)
+        if posture:
+            outputs["posture plot beside --plot"] = posture_path(args.plot)
     check_distinct(outputs)
     for path in outputs.values():
         check_writable(path)
@@ -192,6 +194,77 @@ def cmd_solve(args: argparse.Namespace) -> int:
         args.trajectory = args.csv
         code = max(code, cmd_check(args))
     return code
+
+
+def _velocity(text: str) -> tuple[float, float]:
+    parts = text.split(",")
+    try:
+        values = tuple(float(v) for v in parts)
+    except ValueError:
+        values = ()
+    if len(values) != 2 or not np.isfinite(values).all():
+        raise argparse.ArgumentTypeError(f"expected VX,VY: two finite numbers in m/s, e.g. 0,0.05; "
+                                         f"got {text!r}")
+    return values
+
+
+def cmd_track(args: argparse.Namespace) -> int:
+    from .export import write_solution
+    from .tracking import Tracker
+
+    outputs = solve_outputs(args, posture=False)
+    module = load_problem_module(args.problem)
+    problem = make_problem(module, parse_overrides(args.set or [], module))
+    log = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
+    compile_ = want_compile(args.compile)
+    graph = problem.build(compile=compile_, verbose=not args.quiet)
+    tracker = Tracker(graph, rate_hz=args.rate, predict=args.predict)
+    v = np.array([*args.object_velocity, 0.0])
+    moving_s = tracker.end_s if args.duration is None else args.duration
+    start = tracker.origin.copy()
+
+    def observe(t: float) -> np.ndarray:  # the object slides at v for moving_s seconds
+        return start + v * min(t, moving_s)
+
+    log(f"tracking the {tracker.object_name} of {problem.name}: it moves at ({v[0]:g}, {v[1]:g}) m/s "
+        f"for {moving_s:g} s; replanning at {tracker.rate_hz:g} Hz ({tracker.steps_per_tick} "
+        f"steps of {1000 * tracker.dt:g} ms per tick), {compiled_note(graph)}")
+    log(f"{'tick':>4} {'t [s]':>6} {'object x, y [m]':>16} {'planned for x, y':>17} "
+        f"{'latency':>8} {'evals':>5} {'cost':>8}  grasp")
+    for tick in tracker.run(observe):
+        grasp = "" if tick.grasp is None else f"#{tick.grasp}" + (" (switched)" if tick.switched else "")
+        log(f"{tick.index:4d} {tick.time_s:6.2f} {tick.observed[0]:7.3f} {tick.observed[1]:8.3f} "
+            f"{tick.goal[0]:8.3f} {tick.goal[1]:8.3f} {1000 * tick.latency_s:6.1f}ms {tick.evaluations:5d} "
+            f"{tick.cost:8.4f}  {grasp}")
+    solution, final_graph = tracker.finish(observe(tracker.end_s), compile=compile_)
+    timings = solution.timings
+    status = "converged" if solution.converged else "NOT converged"
+    print(f"{status}: {solution.reason}")
+    print(f"replans: median {1000 * timings['replan_median_s']:.1f} ms, 95th percentile "
+          f"{1000 * timings['replan_p95_s']:.1f} ms, max {1000 * timings['replan_max_s']:.1f} ms "
+          f"(first plan {timings['first_plan_s']:.3f} s); cost of the executed motion {solution.cost:.5g}")
+    grasps = [t.grasp for t in tracker.ticks if t.grasp is not None]
+    if grasps:
+        changes = [t for t in tracker.ticks[1:] if t.grasp != tracker.ticks[t.index - 1].grasp]
+        print(f"grasp: map grasp #{solution.grasp['map_index']} at the end "
+              f"({1000 * solution.grasp['map_distance_m']:.1f} mm from the final hand pose); "
+              f"{len(changes)} change(s) of the chosen grasp during the motion")
+    try:
+        if args.csv:
+            csv_path, side = write_solution(args.csv, solution, final_graph, args.problem)
+            print(f"wrote {csv_path} and {side}")
+        if args.plot:
+            from .plotting import plot_tracking
+
+            plot_tracking(solution.solver_stats, args.plot, title=f"{problem.name}: tracking at "
+                          f"({v[0]:g}, {v[1]:g}) m/s", map_positions=None if graph.task_map is None
+                          else graph.task_map.positions)
+            print(f"wrote {args.plot}")
+    except KeyboardInterrupt:
+        for path in outputs.values():
+            path.unlink(missing_ok=True)
+        raise
+    return EXIT_OK if solution.converged else EXIT_FAILED
 
 
 def cmd_learn_map(args: argparse.Namespace) -> int:
@@ -398,6 +471,38 @@ def build_parser() -> argparse.ArgumentParser:
                    help="then run `reachgrasp check` on the exported CSV (needs --csv)")
     p.add_argument("--quiet", action="store_true", help="no per-iteration progress")
     p.set_defaults(func=cmd_solve)
+
+    p = sub.add_parser(
+        "track", help="follow a moving object: replan the reach at a fixed rate", parents=[common],
+        description="The problem's object slides on the table at a constant velocity while the "
+                    "robot reaches for it. At each tick the reach is re-solved from the state "
+                    "the robot is in, for the object's pose predicted at the reach's end (the "
+                    "task map moving with it), warm-started from the last plan, and the next "
+                    "slice of it is executed. Prints every replan's latency and chosen grasp; "
+                    "exports the executed, stitched trajectory. The verdict and `reachgrasp "
+                    "check` judge it at the object's final pose. Exits 1 if it is not "
+                    "converged, 2 on bad input.")
+    p.add_argument("problem", nargs="?", default=DEFAULT_PROBLEM,
+                   help=f"a problem file or a built-in problem (default: {DEFAULT_PROBLEM})")
+    p.add_argument("--object-velocity", type=_velocity, required=True, metavar="VX,VY",
+                   help="the object's velocity on the table [m/s], e.g. 0,0.05")
+    p.add_argument("--rate", type=_bounded(float, 0.0, low_open=True), default=25.0, metavar="HZ",
+                   help="replanning rate (default 25 Hz: 2 controller steps of 20 ms per tick; "
+                        "rounded to a whole number of steps)")
+    p.add_argument("--duration", type=_bounded(float, 0.0), metavar="S",
+                   help="how long the object moves [s] (default: the whole reach)")
+    p.add_argument("--predict", action=argparse.BooleanOptionalAction, default=True,
+                   help="plan for the object's pose at the reach's end, extrapolated from the "
+                        "last two observations (default); --no-predict plans for the pose seen")
+    p.add_argument("--csv", metavar="PATH", help="write the executed trajectory as CSV (+ a .json sidecar)")
+    p.add_argument("--plot", metavar="PATH", help="write the replan latencies and the grasp "
+                                                  "chosen at each tick as PNG")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override a problem parameter, e.g. --set goal=map (repeatable)")
+    p.add_argument("--compile", action=argparse.BooleanOptionalAction, default=None,
+                   help=COMPILE_HELP)
+    p.add_argument("--quiet", action="store_true", help="no per-tick progress")
+    p.set_defaults(func=cmd_track)
 
     p = sub.add_parser(
         "check", help="check an exported solution in Bullet and against the URDF meshes",

@@ -6,6 +6,7 @@
 - ``plot_exact_vs_map``, ``plot_pregrasp_travel``: the paper's Figs. 7 and 8
   (``reachgrasp reproduce``; Fig. 9 is ``plot_posture`` of three problems).
 - ``plot_stances``: a free stance and its grasp from above, for several placements.
+- ``plot_tracking``: a tracked reach's replan latencies and the grasp chosen at each tick.
 """
 
 from __future__ import annotations
@@ -332,6 +333,45 @@ def plot_stances(runs: Sequence[tuple[str, object, object]], path: str | os.Path
         ax.set_ylim(-0.8, 0.6)
         ax.grid(alpha=0.3)
         ax.legend(loc="lower right", fontsize=7)
+    if title:
+        fig.suptitle(title)
+    _save(fig, path)
+
+
+def plot_tracking(stats: dict, path: str | os.PathLike, *, title: str = "",
+                  map_positions: np.ndarray | None = None) -> None:
+    """A tracked reach (``Solution.solver_stats`` of :meth:`Tracker.finish`): the latency of
+    every replan against the tick period, with its median, 95th percentile and maximum;
+    and the grasp chosen at each tick, as its position in the object's frame."""
+    ticks = stats["ticks"]
+    t = np.array([k["t_s"] for k in ticks])
+    latency = 1000 * np.array([k["latency_s"] for k in ticks])
+    grasps = [k["grasp"] for k in ticks]
+    panels = 2 if map_positions is not None and None not in grasps else 1
+    fig, axes = plt.subplots(panels, 1, figsize=(8, 3.4 * panels), sharex=True, squeeze=False)
+    ax = axes[0, 0]
+    replans = latency[1:]
+    ax.plot(t[1:], replans, "o-", ms=3, label="replan")
+    ax.plot(t[:1], latency[:1], "s", color="tab:red", label=f"first plan ({latency[0]:.0f} ms)")
+    for value, style, name in ((np.median(replans), "-", "median"), (np.percentile(replans, 95), "--", "95th pct"),
+                               (replans.max(), ":", "max")):
+        ax.axhline(value, color="0.3", ls=style, lw=1, label=f"{name} {value:.1f} ms")
+    ax.axhline(1000 / stats["rate_hz"], color="tab:green", lw=1.5, label=f"tick period ({stats['rate_hz']:g} Hz)")
+    ax.set(ylabel="latency [ms]", ylim=(0, max(1.3 * replans.max(), 1.1 * 1000 / stats["rate_hz"])))
+    ax.legend(fontsize=7, ncol=3, loc="upper right")
+    ax.grid(alpha=0.3)
+    if panels == 2:
+        ax = axes[1, 0]
+        P = np.asarray(map_positions)[grasps]
+        for i, axis in enumerate("xyz"):
+            ax.step(t, 100 * P[:, i], where="post", label=f"grasp {axis} in the object's frame")
+        for k in ticks:
+            if k["switched"] or (k is not ticks[0] and k["grasp"] != ticks[ticks.index(k) - 1]["grasp"]):
+                ax.axvline(k["t_s"], color="tab:red", lw=0.8, alpha=0.6)
+        ax.set(ylabel="[cm]", title="the chosen grasp (red: it changed)")
+        ax.legend(fontsize=7, loc="best")
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel("t [s]")
     if title:
         fig.suptitle(title)
     _save(fig, path)

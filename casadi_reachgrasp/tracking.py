@@ -33,7 +33,7 @@ import numpy as np
 from .costs import ExactTarget
 from .exceptions import ProblemError, is_integer, is_number, require
 from .map_cost import NearestGrasp
-from .problem import ReachGraph, ReachProblem
+from .problem import ReachGraph, ReachProblem, farthest_points
 from .scene import Scene, Table
 from .solvers import WARM_START_OPTIONS, RpropState, Solution, acceptance, grasp_report, rprop
 from .ssv import ssv_values
@@ -70,6 +70,7 @@ class Tick:
     grasp: int | None  # the map grasp nearest to the plan's final hand
     start: np.ndarray  # the configuration the plan started from
     committed: int  # controller steps committed
+    switched: bool = False  # the rescoring moved the plan to another map grasp
 
 
 class Tracker:
@@ -85,10 +86,18 @@ class Tracker:
             replan. RPROP's steps carry over from tick to tick (real-time iterations),
             so one per tick keeps optimising while the object moves; the first plan
             is an ordinary cold solve.
+        rescore_every, candidates, switch_margin: with a task map, every
+            ``rescore_every`` ticks (0: never) the plan is moved to each of
+            ``candidates`` map grasps spread over the map (its attractors shifted
+            toward the grasp, the later ones more) and the moved plans' costs are
+            compared; one cheaper by more than ``switch_margin`` (relative) replaces
+            the plan. The nearest-grasp pull alone holds the hand at its grasp: this
+            is what lets the choice change when the object has moved.
     """
 
     def __init__(self, graph: ReachGraph, *, rate_hz: float = 25.0, predict: bool = True,
-                 evaluations_per_tick: int = 1) -> None:
+                 evaluations_per_tick: int = 1, rescore_every: int = 5, candidates: int = 8,
+                 switch_margin: float = 0.02) -> None:
         require(is_number(rate_hz) and rate_hz > 0, f"rate_hz must be a positive number; got {rate_hz!r}")
         if graph.stance_term is not None:
             raise ProblemError("tracking keeps the stance where it is: drop the free stance "
@@ -103,7 +112,12 @@ class Tracker:
         self.R_object = problem.scene[name].R
         require(is_integer(evaluations_per_tick) and evaluations_per_tick >= 1,
                 f"evaluations_per_tick must be an integer ≥ 1; got {evaluations_per_tick!r}")
+        require(is_integer(rescore_every) and rescore_every >= 0,
+                f"rescore_every must be an integer ≥ 0; got {rescore_every!r}")
+        require(is_integer(candidates) and candidates >= 1,
+                f"candidates must be an integer ≥ 1; got {candidates!r}")
         self.predict, self.evaluations_per_tick = predict, evaluations_per_tick
+        self.rescore_every, self.candidate_count, self.switch_margin = rescore_every, candidates, switch_margin
         self.dt = problem.dt
         self.steps_per_tick = max(1, int(round(1.0 / (rate_hz * self.dt))))
         self.rate_hz = 1.0 / (self.steps_per_tick * self.dt)
@@ -142,7 +156,13 @@ class Tracker:
             [A, Q, X, S, q_s, x_s, xp_s, held, schedule, env, ca.MX(ca.DM(graph.weights)), *params, *extra])
         self._replan = ca.Function("replan", [A, q_s, x_s, xp_s, schedule, env, *params],
                                    [C, g, c, hand_T, Q, X])
-        self._moving = [n for n, o in self.problem.scene.objects.items() if not isinstance(o, Table)]
+        if graph.placed_map is not None:  # the forward cost of a plan pulled to a given grasp
+            target = ca.MX.sym("map_target", model.map_dim)
+            C_p = model.trajectory_cost(Q, X, S, ca.DM(graph.weights), *params, target)[0]
+            self._candidate_cost = ca.Function("candidate_cost", [A, q_s, x_s, xp_s, schedule, env,
+                                                                  *params, target], [C_p])
+            pm = graph.placed_map
+            self.candidates = pm.usable[farthest_points(pm.points[pm.usable], self.candidate_count)]
 
     def schedule(self, done: int) -> np.ndarray:
         """Wᵀ (K × T) for a plan that starts after ``done`` steps: the rest of the reach's
@@ -222,6 +242,16 @@ class Tracker:
             cost, x_best, Q, X = min(evaluated, key=lambda item: item[0])
             evaluations = len(evaluated)
             self.attractors = x  # where RPROP goes next
+        switched = False
+        if (self.nearest is not None and self.rescore_every and self.ticks
+                and len(self.ticks) % self.rescore_every == 0):
+            better = self._rescore(x_best, cost, Q, state, schedule, env, params)
+            if better is not None:
+                x_best = better
+                C, g, _, _, Q, X = cost_grad(x_best)
+                cost, evaluations, switched = float(C), evaluations + 1, True
+                self.attractors = x_best
+                self._rprop = RpropState.start(x_best, WARM_START_OPTIONS["initial_step"])
         Q, X = np.array(Q), np.array(X)
         n = min(self.steps_per_tick, self.total_steps - self.done)
         self.Q += list(Q[:, 1:n + 1].T)
@@ -234,16 +264,45 @@ class Tracker:
             grasp = self.nearest.placed.nearest(e)[1]
         tick = Tick(len(self.ticks), now, observed, goal,
                     None if self.nearest is None else self.nearest.placed.object_position.copy(),
-                    time.perf_counter() - t_start, evaluations, cost, grasp, state[0].copy(), n)
+                    time.perf_counter() - t_start, evaluations, cost, grasp, state[0].copy(), n,
+                    switched)
         self.ticks.append(tick)
         return tick
 
+    def _task_point(self, index: int) -> np.ndarray:
+        """The hand task point of grasp ``index`` of the map where it is placed now."""
+        pm = self.nearest.placed
+        approach = pm.approaches[index] if pm.approaches is not None else None
+        return self.graph.task_point(pm.positions[index], pm.axes[index], approach)
+
+    def _rescore(self, x: np.ndarray, cost: float, Q, state, schedule, env, params) -> np.ndarray | None:
+        """A plan moved to another map grasp that costs less than ``cost`` by the margin, or None."""
+        pm = self.nearest.placed
+        current = pm.nearest(np.array(self.graph.context.hand_embedding(np.array(Q)[:, -1])).ravel())[1]
+        others = [int(c) for c in self.candidates if c != current]
+        if not others:
+            return None
+        here = self._task_point(current)
+        plans = []
+        for c in others:
+            d = self._task_point(c) - here
+            for i in self.graph.controller.angle_rows:
+                d[i] = np.arctan2(np.sin(d[i]), np.cos(d[i]))
+            plans.append(self._moved_attractors(x, d))
+        batch = self._candidate_cost.map(len(plans), "thread", 2)
+        costs = np.array(batch(np.hstack(plans), *state, schedule, env, *params,
+                               pm.points[others].T)).ravel()
+        k = int(np.argmin(costs))
+        return plans[k] if costs[k] < (1.0 - self.switch_margin) * cost else None
+
     @staticmethod
     def _moved_attractors(attractors: np.ndarray, move: np.ndarray) -> np.ndarray:
-        """Attractor k of K moved by (k+1)/K of the goal's ``move`` (:meth:`ReachGraph.shifted_attractors`)."""
+        """Attractor k of K moved by (k+1)/K of ``move`` (a position, or a whole task
+        point's difference), as :meth:`ReachGraph.shifted_attractors` does."""
         x = np.array(attractors, dtype=float)
+        move = np.asarray(move, dtype=float)
         K = x.shape[1]
-        x[:3] += np.asarray(move)[:, None] * (np.arange(1, K + 1) / K)[None, :]
+        x[:len(move)] += move[:, None] * (np.arange(1, K + 1) / K)[None, :]
         return x
 
     def run(self, observe: Callable[[float], np.ndarray],
@@ -292,7 +351,7 @@ class Tracker:
         stats = {"rate_hz": self.rate_hz, "steps_per_tick": self.steps_per_tick, "predict": self.predict,
                  "ticks": [{"t_s": t.time_s, "observed": t.observed.tolist(), "goal": t.goal.tolist(),
                             "latency_s": t.latency_s, "evaluations": t.evaluations, "cost": t.cost,
-                            "grasp": t.grasp} for t in self.ticks]}
+                            "grasp": t.grasp, "switched": t.switched} for t in self.ticks]}
         timings = {"build_s": graph.build_s, "compile_s": graph.compile_s,
                    "solve_s": float(sum(t.latency_s for t in self.ticks)),
                    "first_plan_s": self.ticks[0].latency_s,
