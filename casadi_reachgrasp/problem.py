@@ -409,17 +409,15 @@ class ReachGraph:
         P = pm.positions[pm.usable]
         return int(pm.usable[np.argmin(np.linalg.norm(P - P.mean(axis=0), axis=1))])
 
-    def _initial_stance(self) -> np.ndarray:
+    def _initial_stance(self, goal: np.ndarray, target: list) -> np.ndarray:
         """The free stance's move that the descent starts from: of six stances on the
-        line from q0's toward the goal, up to ``max_move_m``, the one whose straight
-        reach to the goal (the map's central grasp) costs least."""
-        goal = self.goal_task_point()
+        line from q0's toward ``goal`` (a task point; ``target``: its map target, if
+        any), up to ``max_move_m``, the one whose straight reach to it costs least."""
         ahead = goal[:2] - self.problem.q0[:2]
         ahead /= max(float(np.linalg.norm(ahead)), 1e-9)
         moves = [np.array([*(t * ahead), 0.0]) for t in np.linspace(0.0, self.stance_term.max_move_m, 6)]
         X = [self.decision(self.rollout.initial_attractors(self.start_posture(m), goal), m) for m in moves]
-        P = [] if self.placed_map is None else [np.repeat(
-            self.placed_map.points[self._central_grasp()][:, None], len(X), axis=1)]
+        P = [np.repeat(np.asarray(t)[:, None], len(X), axis=1) for t in target]
         costs = np.array(self._cost_p.map(len(X), "thread", 2)(np.hstack(X), *P)).ravel()
         return moves[int(np.argmin(costs))]
 
@@ -434,8 +432,22 @@ class ReachGraph:
         cheapest one starts the descent. The NN pull is sticky between
         neighbouring grasps, so this coarse pass is what lets distant parts of
         the map compete; ``seed_costs`` keeps every score.
+
+        With a free stance the goals are scored from q0's stance first; then
+        stances toward the best goal are scored with the reach to it
+        (:meth:`_initial_stance`), and if one of them wins the goals are scored
+        again from there.
         """
-        move = self._initial_stance() if self.stance_term is not None else None
+        x, goal, target = self._scored_start(None)
+        if self.stance_term is None:
+            return x
+        move = self._initial_stance(goal, target)
+        return self._scored_start(move)[0] if np.any(move) else x
+
+    def _scored_start(self, move: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, list]:
+        """The cheapest scored straight reach from the stance moved by ``move`` (see
+        :meth:`initial_guess`): its decision, its goal task point and its map target
+        (empty without a map)."""
         q0 = self.start_posture(move)
 
         def reach(goal: np.ndarray) -> np.ndarray:
@@ -444,15 +456,16 @@ class ReachGraph:
         if self.placed_map is None:
             goal = self.goal_task_point()
             if self.controller.TASK_DIM < 6:
-                return reach(goal)
+                return reach(goal), goal, []
             # The target fixes the grasp axis but not the roll about it: the hand may close
             # around the object from above or below, so straight-line reaches with rolls all
             # around the axis are scored, the initial posture's roll first.
-            X = []
-            for roll in goal[5] + np.linspace(0.0, 2 * np.pi, ROLL_SEEDS, endpoint=False):
-                X.append(reach(np.array([*goal[:5], np.arctan2(np.sin(roll), np.cos(roll))])))
+            goals = [np.array([*goal[:5], np.arctan2(np.sin(roll), np.cos(roll))])
+                     for roll in goal[5] + np.linspace(0.0, 2 * np.pi, ROLL_SEEDS, endpoint=False)]
+            X = [reach(g) for g in goals]
             costs = np.array(self._cost_p.map(len(X), "thread", 2)(np.hstack(X))).ravel()
-            return X[int(np.argmin(costs))]
+            best = int(np.argmin(costs))
+            return X[best], goals[best], []
         pm = self.placed_map
         seeds = pm.usable[farthest_points(pm.points[pm.usable], self.map_term.seeds)]
         X = [reach(self.map_task_point(i)) for i in seeds]
@@ -469,7 +482,8 @@ class ReachGraph:
             bar.close()
         costs = np.array(costs)
         self.seed_costs = dict(zip(seeds.tolist(), costs.tolist()))
-        return X[int(np.argmin(costs))]
+        best = int(np.argmin(costs))
+        return X[best], self.map_task_point(int(seeds[best])), [pm.points[seeds[best]]]
 
     def goal_position(self) -> np.ndarray | None:
         """Where the reach goes [m, world]: the exact target, else the grasped object's
