@@ -301,12 +301,12 @@ def plot_stances(runs: Sequence[tuple[str, object, object]], path: str | os.Path
     at its problem's stance (grey) and at the chosen one at the end of the reach
     (blue), both feet, the map's grasps (grey dots) and the chosen one (red)."""
     fig, axes = plt.subplots(1, len(runs), figsize=(4.6 * len(runs), 4.8), squeeze=False)
-    lw_per_m = 300.0  # points of line width per metre at this figure's scale, roughly
+    lw_per_m = 140.0  # points of line width per metre at this figure's scale, roughly
     for ax, (label, graph, solution) in zip(axes[0], runs):
         for name, ssv in graph.problem.scene.ssvs().items():
             target = name in graph.problem.scene[graph.problem.target_object].ssvs()
             _draw_from_above(ax, ssv, "tab:orange" if target else "tab:brown", 0.5, lw_per_m)
-        for q, color, alpha in ((graph.problem.q0, "0.55", 0.35), (solution.Q[:, -1], "tab:blue", 0.55)):
+        for q, color, alpha in ((graph.problem.q0, "0.55", 0.25), (solution.Q[:, -1], "tab:blue", 0.35)):
             E = np.array(graph.collision.world_capsules(q))
             for j, cap in enumerate(graph.collision.capsules.values()):
                 _draw_from_above(ax, Capsule(E[:, 2 * j], E[:, 2 * j + 1], cap.radius), color,

@@ -247,11 +247,13 @@ class Tracker:
                 and len(self.ticks) % self.rescore_every == 0):
             better = self._rescore(x_best, cost, Q, state, schedule, env, params)
             if better is not None:
-                x_best = better
-                C, g, _, _, Q, X = cost_grad(x_best)
-                cost, evaluations, switched = float(C), evaluations + 1, True
-                self.attractors = x_best
-                self._rprop = RpropState.start(x_best, WARM_START_OPTIONS["initial_step"])
+                # Its cost with the nearest-grasp lookup, as every plan's: kept only if lower.
+                C, _, _, _, Q_b, X_b = cost_grad(better)
+                evaluations += 1
+                if float(C) < cost:
+                    x_best, cost, Q, X, switched = better, float(C), Q_b, X_b, True
+                    self.attractors = x_best
+                    self._rprop = RpropState.start(x_best, WARM_START_OPTIONS["initial_step"])
         Q, X = np.array(Q), np.array(X)
         n = min(self.steps_per_tick, self.total_steps - self.done)
         self.Q += list(Q[:, 1:n + 1].T)
