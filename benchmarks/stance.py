@@ -5,8 +5,9 @@
 For each case, ``reachgrasp solve basket --set stance=free`` (and the placement's
 overrides): the stance chosen (base x, y, yaw and the move from the problem's
 stance), the grasp, the cost, the verdict and ``reachgrasp check`` of the exported
-CSV. The out-of-reach case (``basket_x=0.80``) is also solved with the stance
-fixed, which must fail. The figure shows every free case from above.
+CSV. The three placements moved out of reach (``basket_x=0.80``) are also solved
+with the stance fixed. The figure shows the out-of-reach cases, stance free,
+from above: the stance and the grasp chosen together.
 """
 
 from __future__ import annotations
@@ -26,7 +27,8 @@ from casadi_reachgrasp.problem_files import load_problem_module
 from casadi_reachgrasp.solvers import solve
 
 CASES = [("placement 0", {"placement": 0}), ("placement 1", {"placement": 1}),
-         ("placement 2", {"placement": 2}), ("out of reach: basket_x = 0.80", {"basket_x": 0.80})]
+         ("placement 2", {"placement": 2})] + [
+    (f"placement {k}, basket_x = 0.80", {"placement": k, "basket_x": 0.80}) for k in (0, 1, 2)]
 
 
 def main() -> None:
@@ -59,7 +61,7 @@ def main() -> None:
                 print(f"{label:32s} {stance:>8s} {s['base_x']:7.3f} {s['base_y']:7.3f} "
                       f"{np.degrees(s['base_yaw']):6.1f} {s['moved_m']:6.3f} {grasp:>6s} "
                       f"{solution.cost:7.4f} {solve_s:7.3f}  {verdict}; {passed}", flush=True)
-                if stance == "free":
+                if stance == "free" and "basket_x" in overrides:
                     runs.append((label, graph, solution))
     plot_stances(runs, args.out, title="basket: stance and grasp chosen together (reachgrasp solve "
                  "basket --set stance=free)")

@@ -24,6 +24,7 @@ import pinocchio as pin
 from .exceptions import ProblemError, TrajectoryFileError
 from .export import read_sidecar, read_trajectory
 from .robot import load_robot
+from .scene import MeshObject
 
 
 @dataclass
@@ -123,6 +124,31 @@ def check_grasp(robot, q_T: np.ndarray, meta: dict) -> Verdict:
                    f"and turned up to {shake.angle_deg:g}° hold (robustness {robustness:.2f})")
 
 
+def _primitive_shape(prim):
+    import coal
+
+    if prim.kind == "box":
+        return coal.Box(*prim.size)
+    if prim.kind == "cylinder":
+        return coal.Cylinder(prim.size[0], prim.size[1])
+    if prim.kind == "capsule":
+        return coal.Capsule(prim.size[0], prim.size[1])
+    raise ProblemError(f"primitive kind {prim.kind} has no coal shape")
+
+
+def _mesh_shape(body):
+    """A mesh object's triangles as a coal BVH (object frame)."""
+    import coal
+
+    prepared = body.prepared
+    model = coal.BVHModelOBBRSS()
+    model.beginModel(len(prepared.faces), len(prepared.vertices))
+    model.addVertices(np.asarray(prepared.vertices, dtype=float))
+    model.addTriangles(np.asarray(prepared.faces, dtype=np.int64))
+    model.endModel()
+    return model
+
+
 class MeshScene:
     """The robot's URDF collision meshes (Pinocchio/coal, locked fingers at their
     preshape) against scene objects' primitives: exact distances, no capsules.
@@ -131,8 +157,6 @@ class MeshScene:
     """
 
     def __init__(self, robot, objects, target: str | None = None) -> None:
-        import coal
-
         self.robot = robot
         full = robot.full_model
         self.geom = geom = pin.buildGeomFromUrdf(full, str(robot.urdf_path), pin.COLLISION,
@@ -141,14 +165,13 @@ class MeshScene:
         hand_links = robot.hand_links()
         scene_ids = []
         for body in objects:
-            for k, prim in enumerate(body.primitives()):
-                if prim.kind == "box":
-                    shape = coal.Box(*prim.size)
-                elif prim.kind == "cylinder":
-                    shape = coal.Cylinder(prim.size[0], prim.size[1])
-                else:
-                    shape = coal.Capsule(prim.size[0], prim.size[1])
-                M = pin.SE3(body.R @ prim.rotation, body.p + body.R @ prim.position)
+            if isinstance(body, MeshObject):  # the mesh itself, not its convex pieces
+                parts = [(_mesh_shape(body), np.eye(3), np.zeros(3))]
+            else:
+                parts = [(_primitive_shape(prim), prim.rotation, prim.position)
+                         for prim in body.primitives()]
+            for k, (shape, R, p) in enumerate(parts):
+                M = pin.SE3(body.R @ R, body.p + body.R @ p)
                 gid = geom.addGeometryObject(pin.GeometryObject(f"{body.name}_{k}", 0, 0, M, shape))
                 scene_ids.append((gid, body.name == target))
         for i in range(n_robot):

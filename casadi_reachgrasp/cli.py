@@ -19,6 +19,7 @@ nothing is written).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -271,27 +272,50 @@ def cmd_learn_map(args: argparse.Namespace) -> int:
     from .export import check_writable
     from .grasp_eval import load_hand
     from .grasp_eval import Perturbations
-    from .map_learning import (available_cpus, grasp_family, grid_points, learn_frontier, learn_grid,
-                               learn_rrt, score_robustness, worker_count)
-    from .scene import arrangement
+    from .map_learning import (MESH_GRID, available_cpus, grasp_family, grid_points, learn_frontier,
+                               learn_grid, learn_rrt, score_robustness, worker_count)
+    from .scene import arrangement, mesh_spec
 
-    arr = arrangement(args.object)  # an unknown object fails here, listing the valid ones
+    if args.mesh:
+        if args.object:
+            raise ProblemError(f"give an object name or --mesh, not both (got {args.object!r} and "
+                               f"--mesh {args.mesh})")
+        from .meshes import portable_mesh_path
+
+        name = args.name or Path(args.mesh).stem
+        args.object = mesh_spec(name, portable_mesh_path(args.mesh), args.scale)
+    elif not args.object:
+        raise ProblemError("give the object to learn: cylinder, basket, or --mesh PATH")
+    else:
+        name = args.object
+    arr = arrangement(args.object)  # an unknown object or a broken mesh fails here
+    if args.mesh:
+        mesh = arr.obj.prepared
+        size = mesh.vertices.max(axis=0) - mesh.vertices.min(axis=0)
+        print(f"mesh {args.mesh}: {len(mesh.faces)} triangles, {100 * size[0]:.1f} × "
+              f"{100 * size[1]:.1f} × {100 * size[2]:.1f} cm at scale {args.scale:g}, "
+              f"{len(mesh.pieces)} convex pieces, {1000 * arr.obj.mass_kg:.0f} g", flush=True)
     if args.method not in ("rrt", "frontier", "grid"):
         raise UnknownNameError("method", args.method, ["rrt", "frontier", "grid"])
-    out = Path(args.out or f"maps/{args.object}_{load_hand(side=args.hand).name}.npz")
+    out = Path(args.out or f"maps/{name}_{load_hand(side=args.hand).name}.npz")
     check_writable(out)
+    counts = None
     if args.method in ("rrt", "frontier"):
         tasks = args.budget or (400 if args.method == "rrt" else 2000)
     else:
-        counts = tuple(args.grid) if args.grid else (11, 8, 5, 8)
-        tasks = min(len(grid_points(grasp_family(arr), counts)), args.budget or np.inf)
+        fam = grasp_family(arr)
+        counts = tuple(args.grid) if args.grid else ((11, 8, 5, 8) if fam.dim == 4 else MESH_GRID)
+        if len(counts) != fam.dim:
+            raise ProblemError(f"--grid needs {fam.dim} counts for {name} "
+                               f"({', '.join(fam.parameter_names)}); got {len(counts)}")
+        tasks = min(len(grid_points(fam, counts)), args.budget or np.inf)
     # On a Ray cluster the workers are the cluster's; locally at most one per CPU.
     workers = min(args.workers, tasks) if args.address else worker_count(args.workers, tasks)
     if workers < args.workers and not args.address:
         print(f"asked for {args.workers} workers; using {workers}: at most one per CPU "
               f"({available_cpus()}) and one per evaluation ({tasks})", file=sys.stderr, flush=True)
     where = f" on Ray{f' at {args.address}' if args.address else ''}" if args.executor == "ray" else ""
-    print(f"learning a task map of {args.object} for the {args.hand} hand by {args.method} with "
+    print(f"learning a task map of {name} for the {args.hand} hand by {args.method} with "
           f"{workers} worker(s){where}", flush=True)
     run = dict(workers=workers, quiet=args.quiet, hand=args.hand, executor=args.executor,
                address=args.address)
@@ -319,6 +343,11 @@ def cmd_learn_map(args: argparse.Namespace) -> int:
         print(f"robustness: {np.mean(r == 1):.0%} of the grasps held in every replay, "
               f"{np.mean(r >= 0.75):.0%} in at least 3 of 4 "
               f"({task_map.meta['robustness']['seconds']:.1f} s)")
+    if args.mesh:  # what the map was learned on, for a problem to place the same object
+        obj = arr.obj
+        task_map = dataclasses.replace(task_map, meta={**task_map.meta, "mesh": {
+            "path": obj.mesh_path, "scale": obj.scale, "roll": obj.roll, "pitch": obj.pitch,
+            "density_kg_m3": obj.density_kg_m3}})
     task_map.save(out)
     print(f"wrote {out}")
     return EXIT_OK
@@ -543,7 +572,15 @@ def build_parser() -> argparse.ArgumentParser:
         "learn-map", help="learn a task map of valid grasps in Bullet", parents=[common],
         description="Explore the valid grasps of an object with the robot's hand in a Bullet "
                     "simulation (approach, close, lift, check) and write a task map.")
-    p.add_argument("object", help="cylinder or basket")
+    p.add_argument("object", nargs="?", help="cylinder or basket (or give --mesh)")
+    p.add_argument("--mesh", metavar="PATH",
+                   help="learn the map of a mesh object instead (OBJ, STL, GLB or PLY): it stands "
+                        "on a table and the RRT explores 6-D hand poses around it, seeded from "
+                        "its surface")
+    p.add_argument("--name", help="the mesh object's name, in the map's meta and the default "
+                                  "output name (default: the file's stem)")
+    p.add_argument("--scale", type=_bounded(float, 0.0, low_open=True), default=1.0,
+                   help="scale of the mesh's coordinates to metres (default 1)")
     p.add_argument("--method", default="rrt",
                    help="rrt (default: the paper's), frontier (RRT steps from the tree's frontier "
                         "and samples of unexplored space: more grasps per evaluation) or grid "
@@ -556,8 +593,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--step", type=_bounded(float, 0.0, 1.0, low_open=True),
                    help="RRT step ε in the grasp-parameter box normalised to unit edges, "
                         "in (0, 1] (default 0.08; frontier: 0.1)")
-    p.add_argument("--grid", type=positive_int, nargs=4, metavar=("NU", "NPSI", "ND", "NBETA"),
-                   help="grid points per grasp parameter, each ≥ 1 (grid method; default 11 8 5 8)")
+    p.add_argument("--grid", type=positive_int, nargs="+", metavar="N",
+                   help="grid points per grasp parameter, each ≥ 1 (grid method; default 11 8 5 8 "
+                        "over u, ψ, d, β; 5 5 4 4 4 4 over a mesh's x, y, z, r)")
     p.add_argument("--workers", type=positive_int, default=1,
                    help="worker processes, each with its own Bullet (at most the CPU count and "
                         "the number of evaluations; default 1)")

@@ -36,7 +36,7 @@ import numpy as np
 from .codegen import cache_dir
 from .exceptions import ProblemError, UnknownNameError
 from .robot import ROBOT_SPECS, example_robot_files, find_mesh
-from .scene import Arrangement, Primitive, SceneObject
+from .scene import Arrangement, MeshObject, Primitive, SceneObject
 
 
 @dataclass(frozen=True)
@@ -262,21 +262,36 @@ class GraspEvaluator:
             orientations.append(list(_quat_from_matrix(prim.rotation)))
         col = pb.createCollisionShapeArray(
             [s[0] for s in shapes], radii=[s[1] for s in shapes], lengths=[s[2] for s in shapes],
-            halfExtents=[s[3] for s in shapes], collisionFramePositions=positions,
+            halfExtents=[s[3] for s in shapes], fileNames=[s[4] for s in shapes],
+            meshScales=[[1.0, 1.0, 1.0]] * len(shapes), collisionFramePositions=positions,
             collisionFrameOrientations=orientations, physicsClientId=c)
+        inertial = {}
+        if mass > 0 and isinstance(obj, MeshObject):  # the mesh's own mass and inertia
+            prepared = obj.prepared
+            mass = obj.mass_kg
+            moments, axes = np.linalg.eigh(obj.density_kg_m3 * prepared.inertia)
+            if np.linalg.det(axes) < 0:
+                axes[:, 0] = -axes[:, 0]
+            inertial = {"baseInertialFramePosition": list(prepared.centre_of_mass),
+                        "baseInertialFrameOrientation": list(_quat_from_matrix(axes))}
         body = pb.createMultiBody(mass, col, basePosition=list(obj.p),
-                                  baseOrientation=list(_quat_from_matrix(obj.R)), physicsClientId=c)
+                                  baseOrientation=list(_quat_from_matrix(obj.R)), physicsClientId=c,
+                                  **inertial)
         pb.changeDynamics(body, -1, lateralFriction=self.config.friction, physicsClientId=c)
+        if inertial:
+            pb.changeDynamics(body, -1, localInertiaDiagonal=list(moments), physicsClientId=c)
         return body
 
-    def _shape(self, prim: Primitive) -> tuple[int, float, float, list[float]]:
+    def _shape(self, prim: Primitive) -> tuple[int, float, float, list[float], str]:
         pb = self.pb
         if prim.kind == "box":
-            return pb.GEOM_BOX, 0.0, 0.0, [0.5 * v for v in prim.size]
+            return pb.GEOM_BOX, 0.0, 0.0, [0.5 * v for v in prim.size], ""
         if prim.kind == "cylinder":
-            return pb.GEOM_CYLINDER, prim.size[0], prim.size[1], [0.0, 0.0, 0.0]
+            return pb.GEOM_CYLINDER, prim.size[0], prim.size[1], [0.0, 0.0, 0.0], ""
         if prim.kind == "capsule":
-            return pb.GEOM_CAPSULE, prim.size[0], prim.size[1], [0.0, 0.0, 0.0]
+            return pb.GEOM_CAPSULE, prim.size[0], prim.size[1], [0.0, 0.0, 0.0], ""
+        if prim.kind == "convex":  # Bullet takes the convex hull of the file's vertices
+            return pb.GEOM_MESH, 0.0, 0.0, [0.0, 0.0, 0.0], prim.mesh_file
         raise ProblemError(f"primitive kind {prim.kind} has no Bullet shape")
 
     def _build_world(self) -> None:

@@ -39,26 +39,61 @@ from scipy.spatial.transform import Rotation
 from .exceptions import UnknownNameError, is_integer, is_number, require
 from .grasp_eval import EvaluatorConfig, GraspEvaluator, HandModel, Perturbations, load_hand
 from .progress import progress_bar
-from .scene import Arrangement, Basket, arrangement
+from .scene import Arrangement, Basket, MeshObject, arrangement
 from .task_map import MapError, TaskMap
 
 PARAMETER_NAMES = ("u", "psi", "d", "beta")
 PERIODIC = np.array([False, True, False, True])
 
 
+class _Box:
+    """The grasp-parameter box's metric, shared by the families: distances and steps
+    in the box normalised to unit edges, periodic coordinates the short way round."""
+
+    lower: np.ndarray
+    upper: np.ndarray
+    periodic: np.ndarray
+
+    @property
+    def span(self) -> np.ndarray:
+        return self.upper - self.lower
+
+    @property
+    def dim(self) -> int:
+        return len(self.lower)
+
+    def distance(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Distance in the box normalised to unit edges, with periodic coordinates wrapped."""
+        diff = np.abs(np.asarray(a) - np.asarray(b)) / self.span
+        diff = np.where(self.periodic, np.minimum(diff, 1.0 - diff), diff)
+        return np.linalg.norm(diff, axis=-1)
+
+    def step_toward(self, start: np.ndarray, target: np.ndarray, eps: float) -> np.ndarray:
+        delta = (target - start) / self.span
+        delta = np.where(self.periodic, (delta + 0.5) % 1.0 - 0.5, delta)  # the short way round
+        norm = np.linalg.norm(delta)
+        if norm > eps:
+            delta *= eps / norm
+        new = start + delta * self.span
+        new = np.where(self.periodic, self.lower + (new - self.lower) % self.span, new)
+        return np.clip(new, self.lower, self.upper)
+
+    def quaternion(self, theta: np.ndarray, approach_axis=(0.0, 1.0, 0.0),
+                   grasp_axis=(0.0, 0.0, 1.0)) -> np.ndarray:
+        return Rotation.from_matrix(self.pose(theta, approach_axis, grasp_axis)[1]).as_quat()
+
+
 @dataclass(frozen=True)
-class GraspFamily:
-    """The grasp-parameter box of one object and the map θ -> g."""
+class GraspFamily(_Box):
+    """The grasp-parameter box θ = (u, ψ, d, β) of an object with a grasp curve, and θ -> g."""
 
     object_name: str
     curve: Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]  # u -> c, t, n0
     lower: np.ndarray
     upper: np.ndarray
     root: np.ndarray  # a known valid grasp, the RRT's root
-
-    @property
-    def span(self) -> np.ndarray:
-        return self.upper - self.lower
+    parameter_names: tuple[str, ...] = PARAMETER_NAMES
+    periodic: np.ndarray = dataclasses.field(default_factory=lambda: PERIODIC.copy())
 
     def pose(self, theta: np.ndarray, approach_axis=(0.0, 1.0, 0.0),
              grasp_axis=(0.0, 0.0, 1.0)) -> tuple[np.ndarray, np.ndarray]:
@@ -69,37 +104,84 @@ class GraspFamily:
         c, t, n0 = self.curve(u)
         b = np.cross(t, n0)
         n = np.cos(psi) * n0 + np.sin(psi) * b
-        approach = -n
-        z = np.cos(beta) * t + np.sin(beta) * np.cross(approach, t)
-        a, g = np.asarray(approach_axis, float), np.asarray(grasp_axis, float)
-        R = (np.column_stack([approach, z, np.cross(approach, z)])
-             @ np.column_stack([a, g, np.cross(a, g)]).T)
-        return c + d * n, R
+        return c + d * n, hand_rotation(-n, t, beta, approach_axis, grasp_axis)
 
-    def quaternion(self, theta: np.ndarray, approach_axis=(0.0, 1.0, 0.0),
-                   grasp_axis=(0.0, 0.0, 1.0)) -> np.ndarray:
-        return Rotation.from_matrix(self.pose(theta, approach_axis, grasp_axis)[1]).as_quat()
-
-    def distance(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """Distance in the box normalised to unit edges, with ψ and β periodic."""
-        diff = np.abs(np.asarray(a) - np.asarray(b)) / self.span
-        diff = np.where(PERIODIC, np.minimum(diff, 1.0 - diff), diff)
-        return np.linalg.norm(diff, axis=-1)
-
-    def step_toward(self, start: np.ndarray, target: np.ndarray, eps: float) -> np.ndarray:
-        delta = (target - start) / self.span
-        delta = np.where(PERIODIC, (delta + 0.5) % 1.0 - 0.5, delta)  # the short way round
-        norm = np.linalg.norm(delta)
-        if norm > eps:
-            delta *= eps / norm
-        new = start + delta * self.span
-        new = np.where(PERIODIC, self.lower + (new - self.lower) % self.span, new)
-        return np.clip(new, self.lower, self.upper)
+    def initial_roots(self, rng, count: int, approach_axis) -> list[np.ndarray]:
+        """Where exploration starts: the known valid grasp."""
+        return [self.root.copy()]
 
 
-def grasp_family(arr: Arrangement) -> GraspFamily:
-    """The parameter box of the reference objects."""
+def hand_rotation(approach: np.ndarray, t: np.ndarray, beta: float, approach_axis,
+                  grasp_axis) -> np.ndarray:
+    """The hand frame's rotation that points its ``approach_axis`` along ``approach`` and
+    its ``grasp_axis`` along ``t`` (⟂ approach) turned by β about the approach."""
+    z = np.cos(beta) * t + np.sin(beta) * np.cross(approach, t)
+    a, g = np.asarray(approach_axis, float), np.asarray(grasp_axis, float)
+    return (np.column_stack([approach, z, np.cross(approach, z)])
+            @ np.column_stack([a, g, np.cross(a, g)]).T)
+
+
+MESH_PARAMETER_NAMES = ("x", "y", "z", "rx", "ry", "rz")
+
+
+@dataclass(frozen=True)
+class MeshGraspFamily(_Box):
+    """Hand poses relative to an object without a grasp curve: θ = (x, y, z, r), the grasp
+    centre [m] and the hand frame's rotation vector r [rad] in the object frame.
+
+    The box spans the mesh's bounds grown by ``margin_m`` (not below the table, z ≥ 0)
+    and r ∈ [−π, π]³. Normalised to unit edges, a radian of rotation weighs as much as
+    span/2π of translation (about 3 cm for the mug). Exploration is seeded from the
+    surface: the approach along the inward normal of a surface sample, at a standoff
+    of up to 4 cm, the roll about it sampled.
+    """
+
+    object_name: str
+    lower: np.ndarray
+    upper: np.ndarray
+    vertices: np.ndarray  # the mesh, object frame
+    faces: np.ndarray
+    parameter_names: tuple[str, ...] = MESH_PARAMETER_NAMES
+    periodic: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(6, bool))
+
+    def pose(self, theta: np.ndarray, approach_axis=(0.0, 1.0, 0.0),
+             grasp_axis=(0.0, 0.0, 1.0)) -> tuple[np.ndarray, np.ndarray]:
+        theta = np.asarray(theta, float)
+        return theta[:3].copy(), Rotation.from_rotvec(theta[3:]).as_matrix()
+
+    def initial_roots(self, rng, count: int, approach_axis) -> list[np.ndarray]:
+        """``count`` grasps from surface samples (not from below: the table is there)."""
+        import trimesh
+
+        mesh = trimesh.Trimesh(self.vertices, self.faces, process=False)
+        roots: list[np.ndarray] = []
+        while len(roots) < count:
+            points, faces = trimesh.sample.sample_surface(mesh, 4 * count, seed=int(rng.integers(2**31)))
+            for point, n in zip(points, mesh.face_normals[faces]):
+                if n[2] < -0.5 or len(roots) == count:
+                    continue
+                approach = -n
+                ref = np.array([0.0, 0.0, 1.0]) if abs(n[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+                t = np.cross(approach, ref)
+                R = hand_rotation(approach, t / np.linalg.norm(t), rng.uniform(-np.pi, np.pi),
+                                  approach_axis, (0.0, 0.0, 1.0))
+                p = point + rng.uniform(0.0, 0.04) * n
+                roots.append(np.clip(np.concatenate([p, Rotation.from_matrix(R).as_rotvec()]),
+                                     self.lower, self.upper))
+        return roots
+
+
+def grasp_family(arr: Arrangement) -> GraspFamily | MeshGraspFamily:
+    """The parameter box of an object: the reference objects' grasp curves, or the
+    6-D hand poses around a mesh object."""
     obj = arr.obj
+    if isinstance(obj, MeshObject):
+        prepared = obj.prepared
+        margin = 0.05
+        lo, hi = prepared.vertices.min(axis=0) - margin, prepared.vertices.max(axis=0) + margin
+        lo[2] = max(lo[2], 0.0)
+        return MeshGraspFamily(arr.name, np.concatenate([lo, [-np.pi] * 3]),
+                               np.concatenate([hi, [np.pi] * 3]), prepared.vertices, prepared.faces)
     if arr.name == "cylinder":
         half = 0.5 * obj.length + 0.1  # beyond both ends, as a blind explorer would
         def curve(u):
@@ -113,7 +195,7 @@ def grasp_family(arr: Arrangement) -> GraspFamily:
         return GraspFamily("basket", curve, np.array([0.0, -np.pi, -0.02, -np.pi]),
                            np.array([np.pi, np.pi, 0.12, np.pi]),
                            np.array([0.5 * np.pi, 0.0, 0.01, 0.0]))
-    raise UnknownNameError("object", arr.name, ["cylinder", "basket"])
+    raise UnknownNameError("object", arr.name, ["cylinder", "basket", "mesh:NAME:SCALE:PATH"])
 
 
 # -- parallel evaluation ------------------------------------------------------
@@ -376,7 +458,7 @@ class LearnResult:
 
 
 def _build_map(fam: GraspFamily, hand: HandModel, thetas, quality, parent, meta) -> TaskMap:
-    thetas = np.asarray(thetas, float).reshape(-1, 4)
+    thetas = np.asarray(thetas, float).reshape(-1, fam.dim)
     positions = np.array([fam.pose(t)[0] for t in thetas]).reshape(-1, 3)
     quats = np.array([fam.quaternion(t, hand.approach_axis) for t in thetas]).reshape(-1, 4)
     return TaskMap(positions, quats, np.asarray(quality, float), np.asarray(parent, int), meta, thetas)
@@ -386,7 +468,7 @@ def _meta(fam, hand: HandModel, method, seed, evaluations, config, extra) -> dic
     return {"object": fam.object_name, "hand": hand.name, "hand_frame": f"{hand.side}_grasp_center",
             "evaluator": config.as_dict(), "method": method, "seed": seed,
             "evaluations": evaluations, "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-            "parameters": list(PARAMETER_NAMES), "lower": fam.lower.tolist(),
+            "parameters": list(fam.parameter_names), "lower": fam.lower.tolist(),
             "upper": fam.upper.tolist(), **extra}
 
 
@@ -402,13 +484,30 @@ def _exploration_start(object_name: str, budget, step, seed, workers,
             np.random.default_rng(seed), Progress(budget, quiet), load_hand(side=hand))
 
 
-def _root_quality(evaluate, fam: GraspFamily, accept: float, object_name: str) -> float:
-    """C of the family's root grasp, which must be valid: exploration starts there."""
-    root_q = evaluate([fam.root])[0]
-    if root_q <= accept:
-        raise MapError(f"the root grasp {fam.root.tolist()} of {object_name} fails "
-                       f"(quality {root_q:g} ≤ {accept:g}); give a valid root grasp")
-    return root_q
+def _roots(evaluate, fam, accept: float, object_name: str, rng, approach_axis, budget: int):
+    """Where exploration starts: (valid roots, their qualities, every θ tried, its quality).
+
+    A curve family's known root grasp, which must be valid. A mesh family's surface
+    seeds (:meth:`MeshGraspFamily.initial_roots`), 16 at a time until one holds, at
+    most a quarter of the budget; every seed that holds is a root."""
+    if isinstance(fam, GraspFamily):
+        root_q = evaluate([fam.root])[0]
+        if root_q <= accept:
+            raise MapError(f"the root grasp {fam.root.tolist()} of {object_name} fails "
+                           f"(quality {root_q:g} ≤ {accept:g}); give a valid root grasp")
+        return [fam.root.copy()], [root_q], [fam.root.copy()], [root_q]
+    tried, tried_q = [], []
+    limit = max(16, budget // 4)
+    while len(tried) < limit and not any(q > accept for q in tried_q):
+        batch = fam.initial_roots(rng, min(16, limit - len(tried)), approach_axis)
+        tried += batch
+        tried_q += evaluate(batch)
+    roots = [(t, q) for t, q in zip(tried, tried_q) if q > accept]
+    if not roots:
+        raise MapError(f"none of {len(tried)} hand poses from the surface of {object_name} grasps "
+                       "it in Bullet: the object may be too large or too small for the hand "
+                       "(try --scale), or too heavy")
+    return [t for t, _ in roots], [q for _, q in roots], tried, tried_q
 
 
 def learn_rrt(object_name: str, *, budget: int = 400, step: float = 0.08, accept: float = 0.0,
@@ -428,12 +527,12 @@ def learn_rrt(object_name: str, *, budget: int = 400, step: float = 0.08, accept
     t0 = time.perf_counter()
     with evaluations(object_name, workers, config, tasks=budget, side=hand, executor=executor,
                      address=address) as evaluate:
-        root_q = _root_quality(evaluate, fam, accept, object_name)
-        nodes, quality, parent = [fam.root.copy()], [root_q], [-1]
-        tried, tried_q = [fam.root.copy()], [root_q]
+        nodes, quality, tried, tried_q = _roots(evaluate, fam, accept, object_name, rng,
+                                                hand_model.approach_axis, budget)
+        parent = [-1] * len(nodes)
         while evaluate.count < budget:
             n = min(batch, budget - evaluate.count)
-            samples = fam.lower + rng.random((n, 4)) * fam.span
+            samples = fam.lower + rng.random((n, fam.dim)) * fam.span
             tree = np.array(nodes)
             nearest = [int(np.argmin(fam.distance(tree, s))) for s in samples]
             candidates = [fam.step_toward(tree[i], s, step) for i, s in zip(nearest, samples)]
@@ -478,9 +577,9 @@ def learn_frontier(object_name: str, *, budget: int = 2000, step: float = 0.1,
     t0 = time.perf_counter()
     with evaluations(object_name, workers, config, tasks=budget, side=hand, executor=executor,
                      address=address) as evaluate:
-        root_q = _root_quality(evaluate, fam, accept, object_name)
-        nodes, quality, parent, crowd = [fam.root.copy()], [root_q], [-1], [1.0]
-        tried, tried_q = [fam.root.copy()], [root_q]
+        nodes, quality, tried, tried_q = _roots(evaluate, fam, accept, object_name, rng,
+                                                hand_model.approach_axis, budget)
+        parent, crowd = [-1] * len(nodes), [1.0] * len(nodes)
         while evaluate.count < budget:
             known, ok = np.array(tried), np.array(tried_q) > accept
             weights = 1.0 / np.array(crowd) ** 2
@@ -490,15 +589,15 @@ def learn_frontier(object_name: str, *, budget: int = 2000, step: float = 0.1,
                     break
                 seen = np.vstack([known] + [c[None, :] for c, _ in picks])
                 if rng.random() < explore:
-                    samples = fam.lower + rng.random((8, 4)) * fam.span
+                    samples = fam.lower + rng.random((8, fam.dim)) * fam.span
                     far = [fam.distance(seen, s).min() for s in samples]
                     picks.append((samples[int(np.argmax(far))], -1))
                     continue
                 i = int(rng.choice(len(nodes), p=weights / weights.sum()))
-                d = rng.normal(size=(directions, 4))
+                d = rng.normal(size=(directions, fam.dim))
                 d /= np.linalg.norm(d, axis=1, keepdims=True)
                 steps = nodes[i] + step * d * fam.span
-                steps = np.where(PERIODIC, fam.lower + (steps - fam.lower) % fam.span, steps)
+                steps = np.where(fam.periodic, fam.lower + (steps - fam.lower) % fam.span, steps)
                 steps = steps[np.all((steps >= fam.lower) & (steps <= fam.upper), axis=1)]
                 if not len(steps):
                     continue
@@ -560,29 +659,35 @@ def score_robustness(task_map: TaskMap, object_name: str, *,
     return dataclasses.replace(task_map, robustness=held.mean(axis=1), meta=meta)
 
 
-def grid_points(fam: GraspFamily, counts: tuple[int, int, int, int]) -> np.ndarray:
+MESH_GRID = (5, 5, 4, 4, 4, 4)  # the default grid over a mesh family's 6-D box
+
+
+def grid_points(fam: GraspFamily | MeshGraspFamily, counts: tuple[int, ...]) -> np.ndarray:
     axes = []
     for k, n in enumerate(counts):
-        if PERIODIC[k]:
+        if fam.periodic[k]:
             axes.append(fam.lower[k] + fam.span[k] * np.arange(n) / n)  # no duplicate at ±π
         else:
             axes.append(np.linspace(fam.lower[k], fam.upper[k], n))
-    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 4)
+    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, fam.dim)
 
 
-def learn_grid(object_name: str, *, counts: tuple[int, int, int, int] = (11, 8, 5, 8),
+def learn_grid(object_name: str, *, counts: tuple[int, ...] | None = None,
                accept: float = 0.0, workers: int = 1, quiet: bool = False,
                config: EvaluatorConfig | None = None, budget: int | None = None,
                hand: str = "right", executor: str = "local",
                address: str | None = None) -> LearnResult:
-    """Exhaustive grid over the same box: the baseline. ``budget`` truncates it."""
-    require(len(counts) == 4 and all(is_integer(n) and n >= 1 for n in counts),
-            f"counts must be 4 integers ≥ 1 (u, ψ, d, β); got {counts!r}")
+    """Exhaustive grid over the same box: the baseline. ``budget`` truncates it.
+    ``counts``: points per parameter (default (11, 8, 5, 8) over (u, ψ, d, β), and
+    :data:`MESH_GRID` over a mesh family's (x, y, z, r))."""
+    fam = grasp_family(arrangement(object_name))
+    counts = tuple(counts or ((11, 8, 5, 8) if fam.dim == 4 else MESH_GRID))
+    require(len(counts) == fam.dim and all(is_integer(n) and n >= 1 for n in counts),
+            f"counts must be {fam.dim} integers ≥ 1 ({', '.join(fam.parameter_names)}); got {counts!r}")
     require(budget is None or (is_integer(budget) and budget >= 1),
             f"budget must be an integer ≥ 1 or None; got {budget!r}")
     require(is_integer(workers) and workers >= 1, f"workers must be an integer ≥ 1; got {workers!r}")
     config = config or EvaluatorConfig()
-    fam = grasp_family(arrangement(object_name))
     points = grid_points(fam, counts)
     if budget is not None:
         points = points[:budget]

@@ -25,12 +25,14 @@ def rotation_z(yaw: float) -> np.ndarray:
 @dataclass(frozen=True)
 class Primitive:
     """A box (``size`` = full extents [m]), or a cylinder or capsule along z
-    (``size`` = (radius, length of the axis segment)), in the object frame."""
+    (``size`` = (radius, length of the axis segment)), or a convex hull
+    (``mesh_file``, an OBJ of its vertices, ``size`` empty), in the object frame."""
 
-    kind: str  # "box", "cylinder" or "capsule"
+    kind: str  # "box", "cylinder", "capsule" or "convex"
     size: tuple[float, ...]
     position: np.ndarray  # in the object frame [m]
     rotation: np.ndarray = field(default_factory=lambda: np.eye(3))
+    mesh_file: str = ""
 
 
 @dataclass(frozen=True)
@@ -203,6 +205,61 @@ class Block(SceneObject):
                           np.array([0.0, 0.0, 0.5 * self.height]))]
 
 
+@dataclass(frozen=True)
+class MeshObject(SceneObject):
+    """An object given by a mesh file (OBJ, STL, GLB or PLY) or a URDF's mesh.
+
+    ``position`` is the centre of the bottom of the mesh's bounding box (where it
+    rests), ``yaw`` turns it about z; ``roll`` and ``pitch`` orient the mesh in the
+    object's frame (how it rests: the frame itself stays upright, so a task map
+    learned for one resting pose holds at any position and yaw), and ``scale``
+    scales it. One description feeds every consumer (:mod:`.meshes`): the
+    optimiser's SSVs are one capsule or sphere enclosing each piece of its convex
+    decomposition, Bullet's body is those pieces with the mass and inertia of
+    ``density_kg_m3``, and ``check`` takes the mesh itself.
+    """
+
+    mesh_path: str = ""
+    scale: float = 1.0
+    roll: float = 0.0
+    pitch: float = 0.0
+    density_kg_m3: float = 500.0
+
+    def __post_init__(self) -> None:
+        if not self.mesh_path:
+            raise ProblemError(f"mesh object {self.name}: give mesh_path, a mesh file")
+        if not (np.isfinite([self.scale, self.roll, self.pitch, self.density_kg_m3]).all()
+                and self.scale > 0 and self.density_kg_m3 > 0):
+            raise ProblemError(f"mesh object {self.name}: scale and density must be positive, "
+                               "roll and pitch finite")
+
+    @property
+    def prepared(self):
+        """The mesh in the object frame and its convex pieces (:func:`meshes.prepare_mesh`)."""
+        from .meshes import prepare_mesh
+
+        return prepare_mesh(str(self.mesh_path), float(self.scale), float(self.roll), float(self.pitch))
+
+    @property
+    def mass_kg(self) -> float:
+        return self.density_kg_m3 * self.prepared.volume
+
+    def ssvs(self) -> dict[str, Capsule | Sphere]:
+        from .collision import fit_capsule
+
+        out: dict[str, Capsule | Sphere] = {}
+        for k, piece in enumerate(self.prepared.pieces):
+            a, b, r = fit_capsule(piece)
+            if np.linalg.norm(b - a) < 1e-9:
+                out[f"{self.name}_{k}"] = Sphere(self.to_world(a), r)
+            else:
+                out[f"{self.name}_{k}"] = Capsule(self.to_world(a), self.to_world(b), r)
+        return out
+
+    def primitives(self) -> list[Primitive]:
+        return [Primitive("convex", (), np.zeros(3), mesh_file=f) for f in self.prepared.piece_files]
+
+
 def _moved(obj: SceneObject, position: np.ndarray, R: np.ndarray, yaw: float, name: str) -> SceneObject:
     """``obj`` (given in a local frame) moved into the world by (position, R)."""
     return replace(obj, name=name, position=tuple(position + R @ obj.p), yaw=obj.yaw + yaw)
@@ -270,10 +327,28 @@ def basket_arrangement() -> Arrangement:
 ARRANGEMENTS = {"cylinder": cylinder_arrangement, "basket": basket_arrangement}
 
 
+def mesh_arrangement(name: str, mesh_path: str, scale: float = 1.0) -> Arrangement:
+    """A mesh object standing on a 0.6 m square table (its top at the object's z = 0)."""
+    obj = MeshObject(name, (0.0, 0.0, 0.0), mesh_path=str(mesh_path), scale=float(scale))
+    return Arrangement(name, obj, (Table("table", position=(0.0, 0.0, 0.0), size_x=0.6, size_y=0.6),))
+
+
+def mesh_spec(name: str, mesh_path: str, scale: float = 1.0) -> str:
+    """The name of a mesh arrangement, as the map learners and their workers pass it."""
+    return f"mesh:{name}:{float(scale)!r}:{mesh_path}"
+
+
 def arrangement(name: str) -> Arrangement:
-    """A reference object arrangement by name (``cylinder`` or ``basket``)."""
+    """A reference object arrangement by name (``cylinder`` or ``basket``), or a mesh
+    object on a table named by :func:`mesh_spec` (``mesh:NAME:SCALE:PATH``)."""
     from .exceptions import UnknownNameError
 
+    if name.startswith("mesh:"):
+        try:
+            _, obj_name, scale, path = name.split(":", 3)
+            return mesh_arrangement(obj_name, path, float(scale))
+        except ValueError as err:
+            raise ProblemError(f"a mesh object is named mesh:NAME:SCALE:PATH; got {name!r}") from err
     if name not in ARRANGEMENTS:
         raise UnknownNameError("object", name, ARRANGEMENTS)
     return ARRANGEMENTS[name]()
@@ -296,7 +371,7 @@ def describe(obj: SceneObject) -> dict:
     return {"type": type(obj).__name__, **fields}
 
 
-OBJECT_TYPES = {cls.__name__: cls for cls in (Table, Cylinder, Basket, Block)}
+OBJECT_TYPES = {cls.__name__: cls for cls in (Table, Cylinder, Basket, Block, MeshObject)}
 
 
 def from_description(description: dict) -> SceneObject:
