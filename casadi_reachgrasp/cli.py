@@ -280,10 +280,14 @@ def cmd_learn_map(args: argparse.Namespace) -> int:
         if args.object:
             raise ProblemError(f"give an object name or --mesh, not both (got {args.object!r} and "
                                f"--mesh {args.mesh})")
-        from .meshes import portable_mesh_path
+        from .meshes import portable_mesh_path, urdf_mesh
 
         name = args.name or Path(args.mesh).stem
-        args.object = mesh_spec(name, portable_mesh_path(args.mesh), args.scale)
+        mesh_path, scale = args.mesh, args.scale
+        if Path(args.mesh).suffix.lower() == ".urdf":  # the object's mesh and its scale
+            mesh_path, urdf_scale = urdf_mesh(args.mesh)
+            scale *= urdf_scale
+        args.object = mesh_spec(name, portable_mesh_path(mesh_path), scale, args.roll, args.pitch)
     elif not args.object:
         raise ProblemError("give the object to learn: cylinder, basket, or --mesh PATH")
     else:
@@ -292,8 +296,8 @@ def cmd_learn_map(args: argparse.Namespace) -> int:
     if args.mesh:
         mesh = arr.obj.prepared
         size = mesh.vertices.max(axis=0) - mesh.vertices.min(axis=0)
-        print(f"mesh {args.mesh}: {len(mesh.faces)} triangles, {100 * size[0]:.1f} × "
-              f"{100 * size[1]:.1f} × {100 * size[2]:.1f} cm at scale {args.scale:g}, "
+        print(f"mesh {arr.obj.mesh_path}: {len(mesh.faces)} triangles, {100 * size[0]:.1f} × "
+              f"{100 * size[1]:.1f} × {100 * size[2]:.1f} cm at scale {arr.obj.scale:g}, "
               f"{len(mesh.pieces)} convex pieces, {1000 * arr.obj.mass_kg:.0f} g", flush=True)
     if args.method not in ("rrt", "frontier", "grid"):
         raise UnknownNameError("method", args.method, ["rrt", "frontier", "grid"])
@@ -574,13 +578,19 @@ def build_parser() -> argparse.ArgumentParser:
                     "simulation (approach, close, lift, check) and write a task map.")
     p.add_argument("object", nargs="?", help="cylinder or basket (or give --mesh)")
     p.add_argument("--mesh", metavar="PATH",
-                   help="learn the map of a mesh object instead (OBJ, STL, GLB or PLY): it stands "
+                   help="learn the map of a mesh object instead (OBJ, STL, GLB or PLY, or a "
+                        "one-link URDF that names one): it stands "
                         "on a table and the RRT explores 6-D hand poses around it, seeded from "
                         "its surface")
     p.add_argument("--name", help="the mesh object's name, in the map's meta and the default "
                                   "output name (default: the file's stem)")
     p.add_argument("--scale", type=_bounded(float, 0.0, low_open=True), default=1.0,
                    help="scale of the mesh's coordinates to metres (default 1)")
+    p.add_argument("--roll", type=_bounded(float, -10.0, 10.0), default=0.0, metavar="RAD",
+                   help="turn the mesh about x before it is stood on the table, e.g. 1.5708 for "
+                        "a y-up mesh (default 0)")
+    p.add_argument("--pitch", type=_bounded(float, -10.0, 10.0), default=0.0, metavar="RAD",
+                   help="then about y (default 0)")
     p.add_argument("--method", default="rrt",
                    help="rrt (default: the paper's), frontier (RRT steps from the tree's frontier "
                         "and samples of unexplored space: more grasps per evaluation) or grid "

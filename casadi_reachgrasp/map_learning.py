@@ -195,7 +195,7 @@ def grasp_family(arr: Arrangement) -> GraspFamily | MeshGraspFamily:
         return GraspFamily("basket", curve, np.array([0.0, -np.pi, -0.02, -np.pi]),
                            np.array([np.pi, np.pi, 0.12, np.pi]),
                            np.array([0.5 * np.pi, 0.0, 0.01, 0.0]))
-    raise UnknownNameError("object", arr.name, ["cylinder", "basket", "mesh:NAME:SCALE:PATH"])
+    raise UnknownNameError("object", arr.name, ["cylinder", "basket", "a mesh (--mesh)"])
 
 
 # -- parallel evaluation ------------------------------------------------------
@@ -489,7 +489,8 @@ def _roots(evaluate, fam, accept: float, object_name: str, rng, approach_axis, b
 
     A curve family's known root grasp, which must be valid. A mesh family's surface
     seeds (:meth:`MeshGraspFamily.initial_roots`), 16 at a time until one holds, at
-    most a quarter of the budget; every seed that holds is a root."""
+    most a quarter of the budget (or 64, or the whole budget if smaller); every seed that
+    holds is a root."""
     if isinstance(fam, GraspFamily):
         root_q = evaluate([fam.root])[0]
         if root_q <= accept:
@@ -497,14 +498,14 @@ def _roots(evaluate, fam, accept: float, object_name: str, rng, approach_axis, b
                            f"(quality {root_q:g} ≤ {accept:g}); give a valid root grasp")
         return [fam.root.copy()], [root_q], [fam.root.copy()], [root_q]
     tried, tried_q = [], []
-    limit = max(16, budget // 4)
+    limit = min(budget, max(64, budget // 4))
     while len(tried) < limit and not any(q > accept for q in tried_q):
         batch = fam.initial_roots(rng, min(16, limit - len(tried)), approach_axis)
         tried += batch
         tried_q += evaluate(batch)
     roots = [(t, q) for t, q in zip(tried, tried_q) if q > accept]
     if not roots:
-        raise MapError(f"none of {len(tried)} hand poses from the surface of {object_name} grasps "
+        raise MapError(f"none of {len(tried)} hand poses from the surface of {fam.object_name} grasps "
                        "it in Bullet: the object may be too large or too small for the hand "
                        "(try --scale), or too heavy")
     return [t for t, _ in roots], [q for _, q in roots], tried, tried_q

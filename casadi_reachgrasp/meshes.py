@@ -1,6 +1,7 @@
 """Mesh objects: loading, checking and convex decomposition (for ``scene.MeshObject``).
 
-A mesh file (OBJ, STL, GLB or PLY, through trimesh) is read once, checked, turned
+A mesh file (OBJ, STL, GLB or PLY, through trimesh; or the mesh a URDF names,
+:func:`urdf_mesh`) is read once, checked, turned
 into the object's frame (scaled, its roll and pitch applied, the centre of its
 bounding box's bottom at the origin, so that the object rests on z = 0), and
 split into convex pieces by Bullet's V-HACD. The pieces feed the optimiser's SSVs
@@ -81,6 +82,28 @@ def portable_mesh_path(path: str | os.PathLike) -> str:
     if resolved.is_relative_to(data):
         return PYBULLET_DATA + resolved.relative_to(data).as_posix()
     return str(path)
+
+
+def urdf_mesh(path: str | os.PathLike) -> tuple[str, float]:
+    """The mesh file and scale of a one-link object URDF (its first collision mesh, else
+    its first visual mesh), e.g. pybullet's ``teddy_vhacd.urdf``."""
+    import xml.etree.ElementTree as ET
+
+    path = resolve_mesh_path(path)
+    try:
+        root = ET.parse(path).getroot()
+    except (OSError, ET.ParseError) as err:
+        raise MeshError(f"{path} is not a readable URDF ({type(err).__name__}: {err})") from err
+    for kind in ("collision", "visual"):
+        mesh = root.find(f".//{kind}/geometry/mesh")
+        if mesh is not None and mesh.get("filename"):
+            scale = [float(v) for v in (mesh.get("scale") or "1 1 1").split()]
+            if len(set(scale)) != 1:
+                raise MeshError(f"{path}: the mesh's scale {scale} is not uniform; only uniform "
+                                "scales are supported")
+            filename = mesh.get("filename").removeprefix("package://")
+            return str((path.parent / filename).resolve()), scale[0]
+    raise MeshError(f"{path} has no <mesh> in a collision or visual element")
 
 
 def load_mesh(path: str | os.PathLike):

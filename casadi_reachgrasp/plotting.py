@@ -222,10 +222,10 @@ def plot_pregrasp_travel(runs: Sequence[tuple[str, object, object]], path: str |
 def plot_task_map(task_map, path: str | os.PathLike) -> None:
     """An RRT map: its tree of pregrasp positions around the object (paper Fig. 3).
     A grid map: its quality over the first two parameters at a few standoffs (Fig. 2)."""
-    from .scene import arrangement
+    from .scene import map_arrangement
 
     meta = task_map.meta
-    arr = arrangement(meta["object"])
+    arr = map_arrangement(meta)
     P = task_map.positions
     if meta["method"] == "rrt":
         fig = plt.figure(figsize=(11, 5))
@@ -239,7 +239,9 @@ def plot_task_map(task_map, path: str | os.PathLike) -> None:
             sc = ax.scatter(*P.T, c=task_map.quality, cmap="viridis", s=8, vmin=0, vmax=1)
             ax.computed_zorder = False
             ax.scatter(*P[task_map.parent < 0].T, marker="*", s=260, color="red", edgecolor="k",
-                       depthshade=False, zorder=10, label="root (the known valid grasp)")
+                       depthshade=False, zorder=10,
+                       label="root (the known valid grasp)" if np.sum(task_map.parent < 0) == 1
+                       else "roots (surface seeds that held)")
             ax.set(xlabel="x [m]", ylabel="y [m]", zlabel="z [m]")
             centre = 0.5 * (P.min(axis=0) + P.max(axis=0))
             half = 0.5 * np.ptp(P, axis=0).max() + 0.03

@@ -327,28 +327,46 @@ def basket_arrangement() -> Arrangement:
 ARRANGEMENTS = {"cylinder": cylinder_arrangement, "basket": basket_arrangement}
 
 
-def mesh_arrangement(name: str, mesh_path: str, scale: float = 1.0) -> Arrangement:
+def mesh_arrangement(name: str, mesh_path: str, scale: float = 1.0, roll: float = 0.0,
+                     pitch: float = 0.0) -> Arrangement:
     """A mesh object standing on a 0.6 m square table (its top at the object's z = 0)."""
-    obj = MeshObject(name, (0.0, 0.0, 0.0), mesh_path=str(mesh_path), scale=float(scale))
+    obj = MeshObject(name, (0.0, 0.0, 0.0), mesh_path=str(mesh_path), scale=float(scale),
+                     roll=float(roll), pitch=float(pitch))
     return Arrangement(name, obj, (Table("table", position=(0.0, 0.0, 0.0), size_x=0.6, size_y=0.6),))
 
 
-def mesh_spec(name: str, mesh_path: str, scale: float = 1.0) -> str:
+def mesh_spec(name: str, mesh_path: str, scale: float = 1.0, roll: float = 0.0,
+              pitch: float = 0.0) -> str:
     """The name of a mesh arrangement, as the map learners and their workers pass it."""
-    return f"mesh:{name}:{float(scale)!r}:{mesh_path}"
+    return f"mesh:{name}:{float(scale)!r}:{float(roll)!r}:{float(pitch)!r}:{mesh_path}"
+
+
+def map_arrangement(meta: dict) -> Arrangement:
+    """The arrangement a task map was learned on, from its meta: a reference object by
+    name, or the mesh object its ``mesh`` entry describes."""
+    mesh = meta.get("mesh")
+    if isinstance(mesh, dict):
+        try:
+            return mesh_arrangement(str(meta["object"]), str(mesh["path"]), float(mesh["scale"]),
+                                    float(mesh.get("roll", 0.0)), float(mesh.get("pitch", 0.0)))
+        except (KeyError, TypeError, ValueError) as err:
+            raise ProblemError(f"the map's meta.mesh is malformed ({type(err).__name__}: {err}); "
+                               "it needs path and scale") from err
+    return arrangement(str(meta["object"]))
 
 
 def arrangement(name: str) -> Arrangement:
     """A reference object arrangement by name (``cylinder`` or ``basket``), or a mesh
-    object on a table named by :func:`mesh_spec` (``mesh:NAME:SCALE:PATH``)."""
+    object on a table named by :func:`mesh_spec` (``mesh:NAME:SCALE:ROLL:PITCH:PATH``)."""
     from .exceptions import UnknownNameError
 
     if name.startswith("mesh:"):
         try:
-            _, obj_name, scale, path = name.split(":", 3)
-            return mesh_arrangement(obj_name, path, float(scale))
+            _, obj_name, scale, roll, pitch, path = name.split(":", 5)
+            return mesh_arrangement(obj_name, path, float(scale), float(roll), float(pitch))
         except ValueError as err:
-            raise ProblemError(f"a mesh object is named mesh:NAME:SCALE:PATH; got {name!r}") from err
+            raise ProblemError(f"a mesh object is named mesh:NAME:SCALE:ROLL:PITCH:PATH; got "
+                               f"{name!r}") from err
     if name not in ARRANGEMENTS:
         raise UnknownNameError("object", name, ARRANGEMENTS)
     return ARRANGEMENTS[name]()
