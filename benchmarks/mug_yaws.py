@@ -5,7 +5,8 @@
 For each ``mug_yaw`` (the handle's direction: 0 at the robot, π/2 to its right, π
 away), ``reachgrasp solve mug_table --set mug_yaw=…``: the chosen map grasp, where
 it is in the mug's frame (the handle is the part beyond the body's wall, y > 2.1
-cm), the cost, the verdict and ``reachgrasp check`` of the exported CSV.
+cm; the rim its top 1.5 cm), the cost, the verdict and ``reachgrasp check`` of the
+exported CSV.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from casadi_reachgrasp.solvers import solve
 
 YAWS = (0.0, np.pi / 4, np.pi / 2, np.pi, -np.pi / 2)
 HANDLE_Y = 0.021  # the mug's body ends here along its frame's +y; the handle lies beyond
+RIM_Z = 0.085  # the mug is 10 cm tall: grasp centres above this close on its rim
 
 
 def main() -> None:
@@ -43,7 +45,7 @@ def main() -> None:
             checks = check_solution(csv)
             g = solution.grasp
             p = np.array(g["map_grasp_position_in_object"])
-            part = "handle" if p[1] > HANDLE_Y else "body"
+            part = "handle" if p[1] > HANDLE_Y else ("rim" if p[2] > RIM_Z else "body")
             verdict = "converged" if solution.converged else "NOT converged"
             passed = "check passes" if all(c.passed for c in checks) else "check FAILS: " + "; ".join(
                 f"{c.name}: {c.detail}" for c in checks if not c.passed)
