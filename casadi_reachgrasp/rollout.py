@@ -163,8 +163,7 @@ class Rollout:
         between. dC/dq0 counts every path from the start posture: the first state, the
         hand task's start x_0 = x_{−1} = φ(q0) and the held targets (the stance's gradient)."""
         c = self.controller
-        T, K, n = self.config.steps, self.config.attractors, c.tree.robot.nq
-        dim = c.TASK_DIM
+        n, dim = c.tree.robot.nq, c.TASK_DIM
         from_state = from_state or self.adjoint_from(cost)  # :meth:`adjoint_from` of ``cost``
         A, Q, X, S = (ca.MX.sym(from_state.name_in(i), from_state.sparsity_in(i)) for i in range(4))
         q0, env = ca.MX.sym("q0", n), ca.MX.sym("env", self.env_dim)
