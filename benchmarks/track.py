@@ -4,7 +4,7 @@
 
 Each case tracks an object sliding on the table at a constant velocity for the whole
 2 s reach, replanning at ``--rate``: the first plan (a cold solve), then one RPROP
-iteration per tick (real-time iterations) and every fifth tick a rescoring of 8 map
+iteration per tick (real-time iterations) and a rescoring of the next 2 of 8 map
 grasps. Printed per case: the replan latency median, 95th percentile and maximum,
 the first plan's time, the chosen grasp and how often it changed, the verdict and
 ``reachgrasp check`` at the object's final pose. The last two cases move the basket
@@ -35,7 +35,7 @@ CASES = [  # label, problem, overrides, velocity [m/s], tracker options
     ("basket 0, task map", "basket", {}, (0.03, -0.04), {}),
     ("basket 1, task map", "basket", {"placement": 1}, (0.0, -0.05), {}),
     ("basket 0, task map", "basket", {}, (0.0, 0.30), {}),
-    ("basket 0, no rescoring", "basket", {}, (0.0, 0.30), {"rescore_every": 0}),
+    ("basket 0, no rescoring", "basket", {}, (0.0, 0.30), {"rescore_per_tick": 0}),
 ]
 
 

@@ -86,17 +86,18 @@ class Tracker:
             replan. RPROP's steps carry over from tick to tick (real-time iterations),
             so one per tick keeps optimising while the object moves; the first plan
             is an ordinary cold solve.
-        rescore_every, candidates, switch_margin: with a task map, every
-            ``rescore_every`` ticks (0: never) the plan is moved to each of
-            ``candidates`` map grasps spread over the map (its attractors shifted
-            toward the grasp, the later ones more) and the moved plans' costs are
-            compared; one cheaper by more than ``switch_margin`` (relative) replaces
-            the plan. The nearest-grasp pull alone holds the hand at its grasp: this
-            is what lets the choice change when the object has moved.
+        rescore_per_tick, candidates, switch_margin: with a task map, at every tick
+            after the first the plan is moved to the next ``rescore_per_tick`` (0:
+            none) of ``candidates`` map grasps spread over the map, in turn (its
+            attractors shifted toward the grasp, the later ones more), and the moved
+            plans' costs are compared; one cheaper by more than ``switch_margin``
+            (relative) replaces the plan. The nearest-grasp pull alone holds the
+            hand at its grasp: this is what lets the choice change when the object
+            has moved. A few per tick keep every tick within its period.
     """
 
     def __init__(self, graph: ReachGraph, *, rate_hz: float = 25.0, predict: bool = True,
-                 evaluations_per_tick: int = 1, rescore_every: int = 5, candidates: int = 8,
+                 evaluations_per_tick: int = 1, rescore_per_tick: int = 2, candidates: int = 8,
                  switch_margin: float = 0.02) -> None:
         require(is_number(rate_hz) and rate_hz > 0, f"rate_hz must be a positive number; got {rate_hz!r}")
         if graph.stance_term is not None:
@@ -112,12 +113,14 @@ class Tracker:
         self.R_object = problem.scene[name].R
         require(is_integer(evaluations_per_tick) and evaluations_per_tick >= 1,
                 f"evaluations_per_tick must be an integer ≥ 1; got {evaluations_per_tick!r}")
-        require(is_integer(rescore_every) and rescore_every >= 0,
-                f"rescore_every must be an integer ≥ 0; got {rescore_every!r}")
+        require(is_integer(rescore_per_tick) and rescore_per_tick >= 0,
+                f"rescore_per_tick must be an integer ≥ 0; got {rescore_per_tick!r}")
         require(is_integer(candidates) and candidates >= 1,
                 f"candidates must be an integer ≥ 1; got {candidates!r}")
         self.predict, self.evaluations_per_tick = predict, evaluations_per_tick
-        self.rescore_every, self.candidate_count, self.switch_margin = rescore_every, candidates, switch_margin
+        self.rescore_per_tick, self.candidate_count = rescore_per_tick, candidates
+        self.switch_margin = switch_margin
+        self._next_candidate = 0  # the round robin over the candidates
         self.dt = problem.dt
         self.steps_per_tick = max(1, int(round(1.0 / (rate_hz * self.dt))))
         self.rate_hz = 1.0 / (self.steps_per_tick * self.dt)
@@ -243,8 +246,7 @@ class Tracker:
             evaluations = len(evaluated)
             self.attractors = x  # where RPROP goes next
         switched = False
-        if (self.nearest is not None and self.rescore_every and self.ticks
-                and len(self.ticks) % self.rescore_every == 0):
+        if self.nearest is not None and self.rescore_per_tick and self.ticks:
             better = self._rescore(x_best, cost, Q, state, schedule, env, params)
             if better is not None:
                 # Its cost with the nearest-grasp lookup, as every plan's: kept only if lower.
@@ -281,7 +283,14 @@ class Tracker:
         """A plan moved to another map grasp that costs less than ``cost`` by the margin, or None."""
         pm = self.nearest.placed
         current = pm.nearest(np.array(self.graph.context.hand_embedding(np.array(Q)[:, -1])).ravel())[1]
-        others = [int(c) for c in self.candidates if c != current]
+        others = []
+        for _ in range(len(self.candidates)):  # the next few in turn, the current grasp skipped
+            c = int(self.candidates[self._next_candidate % len(self.candidates)])
+            self._next_candidate += 1
+            if c != current:
+                others.append(c)
+            if len(others) == self.rescore_per_tick:
+                break
         if not others:
             return None
         here = self._task_point(current)
