@@ -58,6 +58,18 @@ def add_motion_costs(problem: "ReachProblem", o: dict) -> None:
     problem.add_cost(FinalHandVelocity(weight=o["w_velocity"]))
 
 
+def add_map_target(problem: "ReachProblem", o: dict, map_object: str, scene_object: str) -> None:
+    """The reference problems' task-map term: the pull (``w_map``) to the map of
+    ``map_object`` (``o["map"]``, or the committed ``maps/<map_object>_<robot>_<hand>.npz``)
+    placed on the scene's ``scene_object``, with ``map_seeds`` scored starts."""
+    from .task_map import maps_dir
+
+    hand = f"{problem.robot.name}_{problem.robot.active_hand}"
+    problem.add_cost(MapTarget(map_path=o["map"] or str(maps_dir() / f"{map_object}_{hand}.npz"),
+                               map_object=map_object, scene_object=scene_object,
+                               weight=o["w_map"], seeds=o["map_seeds"]))
+
+
 def add_stance(problem: "ReachProblem", o: dict) -> None:
     """The reference problems' ``stance`` key: "fixed", or "free" (weighted by ``w_stance``)."""
     if o["stance"] == "free":

@@ -10,11 +10,8 @@ Figs. 8–9).
 import numpy as np
 
 from casadi_reachgrasp import ReachProblem
-from casadi_reachgrasp.map_cost import MapTarget
-from casadi_reachgrasp.problem import add_motion_costs, add_stance, with_overrides
-from casadi_reachgrasp.task_map import maps_dir
+from casadi_reachgrasp.problem import add_map_target, add_motion_costs, add_stance, with_overrides
 
-MAPS = maps_dir()
 PLACEMENTS = {0: (0.42, -0.45), 1: (0.42, -0.22), 2: (0.42, 0.12)}  # basket floor centre (x, y) [m]
 
 DEFAULTS = dict(
@@ -58,8 +55,5 @@ def make_problem(**overrides) -> ReachProblem:
     basket = problem.add_arrangement("basket", (x, y, o["table_height"]), o["yaw"])
     add_motion_costs(problem, o)
     add_stance(problem, o)
-    hand = f"{problem.robot.name}_{problem.robot.active_hand}"
-    problem.add_cost(MapTarget(map_path=o["map"] or str(MAPS / f"basket_{hand}.npz"),
-                               map_object="basket", scene_object=basket.name, weight=o["w_map"],
-                               seeds=o["map_seeds"]))
+    add_map_target(problem, o, "basket", basket.name)
     return problem

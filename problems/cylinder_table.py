@@ -10,11 +10,8 @@ the optimiser choose among the stick's learned grasps (paper Fig. 7).
 """
 
 from casadi_reachgrasp import ExactTarget, ReachProblem
-from casadi_reachgrasp.map_cost import MapTarget
-from casadi_reachgrasp.problem import add_motion_costs, add_stance, with_overrides
-from casadi_reachgrasp.task_map import maps_dir
+from casadi_reachgrasp.problem import add_map_target, add_motion_costs, add_stance, with_overrides
 
-MAPS = maps_dir()
 
 DEFAULTS = dict(
     robot="g1_with_hands",  # an example-robot-data robot with a RobotSpec: g1_with_hands or talos
@@ -56,10 +53,7 @@ def make_problem(**overrides) -> ReachProblem:
         problem.add_cost(ExactTarget(position=tuple(target), axis=tuple(stick.axis),
                                      weight=o["w_target"]))
     elif o["goal"] == "map":
-        hand = f"{problem.robot.name}_{problem.robot.active_hand}"
-        problem.add_cost(MapTarget(map_path=o["map"] or str(MAPS / f"cylinder_{hand}.npz"),
-                                   map_object="cylinder", scene_object=stick.name,
-                                   weight=o["w_map"], seeds=o["map_seeds"]))
+        add_map_target(problem, o, "cylinder", stick.name)
     else:
         raise ValueError(f'goal must be "exact" or "map"; got "{o["goal"]}"')
     return problem

@@ -12,12 +12,9 @@ them as the handle turns.
 import numpy as np
 
 from casadi_reachgrasp import ReachProblem, Table
-from casadi_reachgrasp.map_cost import MapTarget
-from casadi_reachgrasp.problem import add_motion_costs, add_stance, with_overrides
+from casadi_reachgrasp.problem import add_map_target, add_motion_costs, add_stance, with_overrides
 from casadi_reachgrasp.scene import MeshObject
-from casadi_reachgrasp.task_map import maps_dir
 
-MAPS = maps_dir()
 MUG = "pybullet_data:objects/mug.obj"
 
 DEFAULTS = dict(
@@ -60,8 +57,5 @@ def make_problem(**overrides) -> ReachProblem:
                              grasp=True)
     add_motion_costs(problem, o)
     add_stance(problem, o)
-    hand = f"{problem.robot.name}_{problem.robot.active_hand}"
-    problem.add_cost(MapTarget(map_path=o["map"] or str(MAPS / f"mug_{hand}.npz"),
-                               map_object="mug", scene_object=mug.name, weight=o["w_map"],
-                               seeds=o["map_seeds"]))
+    add_map_target(problem, o, "mug", mug.name)
     return problem
