@@ -61,13 +61,15 @@ def add_motion_costs(problem: "ReachProblem", o: dict) -> None:
 def add_map_target(problem: "ReachProblem", o: dict, map_object: str, scene_object: str) -> None:
     """The reference problems' task-map term: the pull (``w_map``) to the map of
     ``map_object`` (``o["map"]``, or the committed ``maps/<map_object>_<robot>_<hand>.npz``)
-    placed on the scene's ``scene_object``, with ``map_seeds`` scored starts."""
+    placed on the scene's ``scene_object``, with ``map_seeds`` scored starts (and the
+    grasps' ``min_robustness``, if ``o`` sets it)."""
     from .task_map import maps_dir
 
     hand = f"{problem.robot.name}_{problem.robot.active_hand}"
+    extra = {"min_robustness": o["min_robustness"]} if "min_robustness" in o else {}
     problem.add_cost(MapTarget(map_path=o["map"] or str(maps_dir() / f"{map_object}_{hand}.npz"),
                                map_object=map_object, scene_object=scene_object,
-                               weight=o["w_map"], seeds=o["map_seeds"]))
+                               weight=o["w_map"], seeds=o["map_seeds"], **extra))
 
 
 def add_stance(problem: "ReachProblem", o: dict) -> None:
