@@ -274,20 +274,25 @@ def cmd_learn_map(args: argparse.Namespace) -> int:
     from .grasp_eval import Perturbations
     from .map_learning import (MESH_GRID, available_cpus, grasp_family, grid_points, learn_frontier,
                                learn_grid, learn_rrt, score_robustness, worker_count)
-    from .scene import arrangement, mesh_spec
+    from .scene import MeshObject, arrangement, mesh_meta, mesh_spec
 
     if args.mesh:
         if args.object:
             raise ProblemError(f"give an object name or --mesh, not both (got {args.object!r} and "
                                f"--mesh {args.mesh})")
-        from .meshes import portable_mesh_path, urdf_mesh
+        from .meshes import PYBULLET_DATA, portable_mesh_path, urdf_mesh
 
-        name = args.name or Path(args.mesh).stem
-        mesh_path, scale = args.mesh, args.scale
-        if Path(args.mesh).suffix.lower() == ".urdf":  # the object's mesh and its scale
-            mesh_path, urdf_scale = urdf_mesh(args.mesh)
-            scale *= urdf_scale
-        args.object = mesh_spec(name, portable_mesh_path(mesh_path), scale, args.roll, args.pitch)
+        name = args.name or Path(str(args.mesh).removeprefix(PYBULLET_DATA)).stem
+        fields = {"mesh_path": args.mesh, "scale": 1.0}
+        if Path(args.mesh).suffix.lower() == ".urdf":  # its mesh, scale, friction and mass
+            fields = urdf_mesh(args.mesh)
+        mass = fields.pop("mass_kg", None)
+        fields["mesh_path"] = portable_mesh_path(fields["mesh_path"])
+        fields["scale"] *= args.scale
+        obj = MeshObject(name, (0.0, 0.0, 0.0), roll=args.roll, pitch=args.pitch, **fields)
+        if mass is not None:  # the URDF's mass, spread over the mesh's volume
+            obj = dataclasses.replace(obj, density_kg_m3=mass / obj.prepared.volume)
+        args.object = mesh_spec(obj)
     elif not args.object:
         raise ProblemError("give the object to learn: cylinder, basket, or --mesh PATH")
     else:
@@ -348,10 +353,7 @@ def cmd_learn_map(args: argparse.Namespace) -> int:
               f"{np.mean(r >= 0.75):.0%} in at least 3 of 4 "
               f"({task_map.meta['robustness']['seconds']:.1f} s)")
     if args.mesh:  # what the map was learned on, for a problem to place the same object
-        obj = arr.obj
-        task_map = dataclasses.replace(task_map, meta={**task_map.meta, "mesh": {
-            "path": obj.mesh_path, "scale": obj.scale, "roll": obj.roll, "pitch": obj.pitch,
-            "density_kg_m3": obj.density_kg_m3}})
+        task_map = dataclasses.replace(task_map, meta={**task_map.meta, "mesh": mesh_meta(arr.obj)})
     task_map.save(out)
     print(f"wrote {out}")
     return EXIT_OK

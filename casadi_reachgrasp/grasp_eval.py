@@ -277,7 +277,8 @@ class GraspEvaluator:
         body = pb.createMultiBody(mass, col, basePosition=list(obj.p),
                                   baseOrientation=list(_quat_from_matrix(obj.R)), physicsClientId=c,
                                   **inertial)
-        pb.changeDynamics(body, -1, lateralFriction=self.config.friction, physicsClientId=c)
+        friction = obj.friction if isinstance(obj, MeshObject) else self.config.friction
+        pb.changeDynamics(body, -1, lateralFriction=friction, physicsClientId=c)
         if inertial:
             pb.changeDynamics(body, -1, localInertiaDiagonal=list(moments), physicsClientId=c)
         return body

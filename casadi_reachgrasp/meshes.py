@@ -84,9 +84,10 @@ def portable_mesh_path(path: str | os.PathLike) -> str:
     return str(path)
 
 
-def urdf_mesh(path: str | os.PathLike) -> tuple[str, float]:
-    """The mesh file and scale of a one-link object URDF (its first collision mesh, else
-    its first visual mesh), e.g. pybullet's ``teddy_vhacd.urdf``."""
+def urdf_mesh(path: str | os.PathLike) -> dict:
+    """What a one-link object URDF says of its mesh: ``mesh_path`` and ``scale`` (its
+    first collision mesh, else its first visual one) and, when it gives them,
+    ``friction`` (lateral) and ``mass_kg``; e.g. pybullet's ``teddy_vhacd.urdf``."""
     import xml.etree.ElementTree as ET
 
     path = resolve_mesh_path(path)
@@ -94,6 +95,7 @@ def urdf_mesh(path: str | os.PathLike) -> tuple[str, float]:
         root = ET.parse(path).getroot()
     except (OSError, ET.ParseError) as err:
         raise MeshError(f"{path} is not a readable URDF ({type(err).__name__}: {err})") from err
+    out: dict = {}
     for kind in ("collision", "visual"):
         mesh = root.find(f".//{kind}/geometry/mesh")
         if mesh is not None and mesh.get("filename"):
@@ -102,8 +104,15 @@ def urdf_mesh(path: str | os.PathLike) -> tuple[str, float]:
                 raise MeshError(f"{path}: the mesh's scale {scale} is not uniform; only uniform "
                                 "scales are supported")
             filename = mesh.get("filename").removeprefix("package://")
-            return str((path.parent / filename).resolve()), scale[0]
-    raise MeshError(f"{path} has no <mesh> in a collision or visual element")
+            out = {"mesh_path": str((path.parent / filename).resolve()), "scale": scale[0]}
+            break
+    if not out:
+        raise MeshError(f"{path} has no <mesh> in a collision or visual element")
+    for key, tag in (("friction", ".//contact/lateral_friction"), ("mass_kg", ".//inertial/mass")):
+        element = root.find(tag)
+        if element is not None and element.get("value") is not None:
+            out[key] = float(element.get("value"))
+    return out
 
 
 def load_mesh(path: str | os.PathLike):

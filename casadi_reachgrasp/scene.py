@@ -8,6 +8,7 @@ the two never disagree about where the object is.
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field, replace
 from dataclasses import fields as dataclass_fields
 
@@ -224,14 +225,15 @@ class MeshObject(SceneObject):
     roll: float = 0.0
     pitch: float = 0.0
     density_kg_m3: float = 500.0
+    friction: float = 1.0  # Bullet's lateral friction of the object
 
     def __post_init__(self) -> None:
         if not self.mesh_path:
             raise ProblemError(f"mesh object {self.name}: give mesh_path, a mesh file")
-        if not (np.isfinite([self.scale, self.roll, self.pitch, self.density_kg_m3]).all()
-                and self.scale > 0 and self.density_kg_m3 > 0):
+        if not (np.isfinite([self.scale, self.roll, self.pitch, self.density_kg_m3, self.friction]).all()
+                and self.scale > 0 and self.density_kg_m3 > 0 and self.friction >= 0):
             raise ProblemError(f"mesh object {self.name}: scale and density must be positive, "
-                               "roll and pitch finite")
+                               "friction ≥ 0, roll and pitch finite")
 
     @property
     def prepared(self):
@@ -327,18 +329,25 @@ def basket_arrangement() -> Arrangement:
 ARRANGEMENTS = {"cylinder": cylinder_arrangement, "basket": basket_arrangement}
 
 
-def mesh_arrangement(name: str, mesh_path: str, scale: float = 1.0, roll: float = 0.0,
-                     pitch: float = 0.0) -> Arrangement:
-    """A mesh object standing on a 0.6 m square table (its top at the object's z = 0)."""
-    obj = MeshObject(name, (0.0, 0.0, 0.0), mesh_path=str(mesh_path), scale=float(scale),
-                     roll=float(roll), pitch=float(pitch))
-    return Arrangement(name, obj, (Table("table", position=(0.0, 0.0, 0.0), size_x=0.6, size_y=0.6),))
+def mesh_arrangement(obj: MeshObject) -> Arrangement:
+    """A mesh object standing at the origin of a 0.6 m square table (its top at z = 0)."""
+    local = replace(obj, position=(0.0, 0.0, 0.0), yaw=0.0)
+    return Arrangement(obj.name, local, (Table("table", position=(0.0, 0.0, 0.0), size_x=0.6, size_y=0.6),))
 
 
-def mesh_spec(name: str, mesh_path: str, scale: float = 1.0, roll: float = 0.0,
-              pitch: float = 0.0) -> str:
-    """The name of a mesh arrangement, as the map learners and their workers pass it."""
-    return f"mesh:{name}:{float(scale)!r}:{float(roll)!r}:{float(pitch)!r}:{mesh_path}"
+def mesh_spec(obj: MeshObject) -> str:
+    """The name of a mesh object's arrangement, as the map learners and their workers pass
+    it: ``mesh:`` and the object's description (:func:`describe`) as JSON."""
+    return "mesh:" + json.dumps(describe(obj))
+
+
+MESH_META_FIELDS = {"path": "mesh_path", "scale": "scale", "roll": "roll", "pitch": "pitch",
+                    "density_kg_m3": "density_kg_m3", "friction": "friction"}
+
+
+def mesh_meta(obj: MeshObject) -> dict:
+    """What a map file records of the mesh object it was learned on (``meta.mesh``)."""
+    return {key: getattr(obj, field) for key, field in MESH_META_FIELDS.items()}
 
 
 def map_arrangement(meta: dict) -> Arrangement:
@@ -347,8 +356,8 @@ def map_arrangement(meta: dict) -> Arrangement:
     mesh = meta.get("mesh")
     if isinstance(mesh, dict):
         try:
-            return mesh_arrangement(str(meta["object"]), str(mesh["path"]), float(mesh["scale"]),
-                                    float(mesh.get("roll", 0.0)), float(mesh.get("pitch", 0.0)))
+            values = {field: mesh[key] for key, field in MESH_META_FIELDS.items() if key in mesh}
+            return mesh_arrangement(MeshObject(str(meta["object"]), (0.0, 0.0, 0.0), **values))
         except (KeyError, TypeError, ValueError) as err:
             raise ProblemError(f"the map's meta.mesh is malformed ({type(err).__name__}: {err}); "
                                "it needs path and scale") from err
@@ -357,16 +366,18 @@ def map_arrangement(meta: dict) -> Arrangement:
 
 def arrangement(name: str) -> Arrangement:
     """A reference object arrangement by name (``cylinder`` or ``basket``), or a mesh
-    object on a table named by :func:`mesh_spec` (``mesh:NAME:SCALE:ROLL:PITCH:PATH``)."""
+    object on a table named by :func:`mesh_spec`."""
     from .exceptions import UnknownNameError
 
     if name.startswith("mesh:"):
         try:
-            _, obj_name, scale, roll, pitch, path = name.split(":", 5)
-            return mesh_arrangement(obj_name, path, float(scale), float(roll), float(pitch))
-        except ValueError as err:
-            raise ProblemError(f"a mesh object is named mesh:NAME:SCALE:ROLL:PITCH:PATH; got "
+            obj = from_description(json.loads(name[len("mesh:"):]))
+        except ValueError as err:  # JSONDecodeError is a ValueError
+            raise ProblemError(f"a mesh object is named mesh:<its description as JSON>; got "
                                f"{name!r}") from err
+        if not isinstance(obj, MeshObject):
+            raise ProblemError(f"mesh:… must describe a MeshObject; got a {type(obj).__name__}")
+        return mesh_arrangement(obj)
     if name not in ARRANGEMENTS:
         raise UnknownNameError("object", name, ARRANGEMENTS)
     return ARRANGEMENTS[name]()

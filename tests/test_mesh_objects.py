@@ -9,7 +9,7 @@ from casadi_reachgrasp.check import check_solution
 from casadi_reachgrasp.cli import EXIT_BAD_INPUT, EXIT_OK, main
 from casadi_reachgrasp.grasp_eval import GraspEvaluator, load_hand
 from casadi_reachgrasp.map_learning import grasp_family, learn_rrt
-from casadi_reachgrasp.scene import MeshObject, mesh_arrangement, mesh_spec
+from casadi_reachgrasp.scene import MeshObject, map_arrangement, mesh_arrangement, mesh_spec
 from casadi_reachgrasp.ssv import Capsule
 from casadi_reachgrasp.task_map import load_map
 
@@ -73,21 +73,21 @@ def test_a_missing_mesh_file_gets_a_clear_error(tmp_path, capsys):
 
 
 def test_a_map_learned_on_a_small_budget_is_valid_and_not_empty(tmp_path):
-    spec = mesh_spec("mug", MUG)
+    spec = mesh_spec(MeshObject("mug", (0.0, 0.0, 0.0), mesh_path=MUG))
     result = learn_rrt(spec, budget=48, workers=1, quiet=True, seed=3)
     assert result.valid >= 1 and result.evaluations == 48
     path = result.task_map.save(tmp_path / "mug.npz")
     loaded = load_map(path)
     assert len(loaded) == result.valid and loaded.meta["object"] == "mug"
     assert loaded.params.shape == (result.valid, 6)
-    fam = grasp_family(mesh_arrangement("mug", MUG))
+    fam = grasp_family(mesh_arrangement(MeshObject("mug", (0.0, 0.0, 0.0), mesh_path=MUG)))
     assert (loaded.params >= fam.lower - 1e-12).all() and (loaded.params <= fam.upper + 1e-12).all()
 
 
 def test_the_committed_mug_map_replays_in_bullet():
     task_map = load_map(MAPS / "mug_g1_with_hands_right.npz")
     assert task_map.meta["mesh"]["path"] == MUG
-    evaluator = GraspEvaluator(mesh_arrangement("mug", MUG), load_hand(side="right"))
+    evaluator = GraspEvaluator(map_arrangement(task_map.meta), load_hand(side="right"))
     firm = np.flatnonzero(task_map.robustness == 1.0)[:3]
     assert len(firm) == 3
     for i in firm:
@@ -105,8 +105,10 @@ def test_the_mug_is_reached_and_grasped(tmp_path):
 def test_a_urdf_object_names_its_mesh_and_scale():
     from casadi_reachgrasp.meshes import portable_mesh_path, urdf_mesh
 
-    path, scale = urdf_mesh("pybullet_data:teddy_vhacd.urdf")
-    assert portable_mesh_path(path) == "pybullet_data:teddy2_VHACD_CHs.obj" and scale == 0.1
-    teddy = MeshObject("teddy", (0.0, 0.0, 0.0), mesh_path=portable_mesh_path(path), scale=scale)
+    urdf = urdf_mesh("pybullet_data:teddy_vhacd.urdf")
+    assert portable_mesh_path(urdf["mesh_path"]) == "pybullet_data:teddy2_VHACD_CHs.obj"
+    assert urdf["scale"] == 0.1 and urdf["friction"] == 0.5 and urdf["mass_kg"] == 0.1
+    teddy = MeshObject("teddy", (0.0, 0.0, 0.0), mesh_path=portable_mesh_path(urdf["mesh_path"]),
+                       scale=urdf["scale"], friction=urdf["friction"])
     size = np.ptp(teddy.prepared.vertices, axis=0)
     assert 0.05 < size.max() < 0.5 and teddy.ssvs()
