@@ -167,8 +167,13 @@ def cmd_solve(args: argparse.Namespace) -> int:
     if solution.grasp:
         g = solution.grasp
         where = ", ".join(f"{v:+.3f}" for v in g["map_grasp_position_in_object"])
-        print(f"grasp: map grasp #{g['map_index']} at ({where}) m in the {g['object']}'s frame, "
-              f"{1000 * g['map_distance_m']:.1f} mm from the final hand pose")
+        if "map_parameters" in g:  # a continuous map
+            print(f"grasp: on the continuous map {1000 * g['map_distance_m']:.1f} mm from the final "
+                  f"hand pose, in the box of map grasp #{g['map_index']} at ({where}) m in the "
+                  f"{g['object']}'s frame ({1000 * g['grasp_distance_m']:.1f} mm from that grasp)")
+        else:
+            print(f"grasp: map grasp #{g['map_index']} at ({where}) m in the {g['object']}'s frame, "
+                  f"{1000 * g['map_distance_m']:.1f} mm from the final hand pose")
     if solution.stance is not None:
         print(stance_line(solution.stance))
     if solution.min_distance_m is not None:

@@ -11,6 +11,13 @@ distance between embedded points e = (p, √w_a · a, √w_a · n). A
 nearest neighbour. The lookup is a ``casadi.Callback`` with a zero derivative
 (the neighbour is piecewise constant), so dC_map/de is exactly 2 (e − e_map)
 almost everywhere, as in the paper's eq. 19.
+
+With ``MapTarget.surface_halfwidth`` > 0 the map is a continuum instead
+(:class:`MapSurface`): the grasp family's poses g(θ) for parameters θ within that
+half-width of a usable grasp's own. The pull goes to the nearest point of that
+set, so it is normal to the map and zero along it, and the hand may slide along
+the map during the descent (the paper's §V, Fig. 8). By the envelope theorem
+dC_map/de is still 2 (e − e*), e* the nearest point.
 """
 
 from __future__ import annotations
@@ -59,14 +66,114 @@ class PlacedMap:
 
         self.tree = cKDTree(self.points[self.usable])
 
+        self.surface: MapSurface | None = None  # set by ReachGraph.place_map
+
     def nearest(self, e: np.ndarray) -> tuple[float, int]:
         """(distance, index in the map) of the usable grasp nearest to the embedded pose e."""
         d, i = self.tree.query(np.asarray(e, float).ravel())
         return float(d), int(self.usable[i])
 
+    def pull_point(self, e: np.ndarray) -> np.ndarray:
+        """The embedded point the cost pulls ``e`` to: the nearest grasp, or with a
+        surface the nearest point of the continuous map."""
+        if self.surface is not None:
+            return self.surface.project(e)[1]
+        return self.points[self.nearest(e)[1]]
+
+    def distance(self, e: np.ndarray) -> float:
+        """The embedded distance from ``e`` to what the cost pulls it to."""
+        return float(np.linalg.norm(np.asarray(e, float).ravel() - self.pull_point(e)))
+
+
+class MapSurface:
+    """A task map as a continuum: the poses g(θ) of the map's grasp family for θ within
+    ``halfwidth`` (per coordinate, in the parameter box normalised to unit edges) of
+    a usable grasp's parameters, in the placed map's embedding.
+
+    The RRT steps at most ε between a node and its parent, so with ``halfwidth`` = ε/2
+    the boxes of neighbouring grasps touch and the set is connected along the
+    tree. :meth:`project` finds the nearest point: a damped Gauss–Newton search in
+    each box of the ``candidates`` grasps nearest to e, starting at the grasp
+    itself and taking only steps that bring it nearer, so the result is never
+    farther than the nearest grasp. Its inner Jacobian is taken by differences of
+    g; the cost's gradient does not use it (at the nearest point it is 2 (e − e*)).
+    """
+
+    def __init__(self, placed: PlacedMap, family, halfwidth: float, R_obj: np.ndarray,
+                 grasp_axis: np.ndarray, approach_axis: np.ndarray, candidates: int = 4) -> None:
+        params = placed.task_map.params
+        if params.shape != (len(placed.task_map), family.dim):
+            raise MapError(f"a continuous map needs each grasp's {family.dim} parameters "
+                           f"({', '.join(family.parameter_names)}); this map has params of "
+                           f"shape {params.shape}: re-learn it")
+        self.placed, self.family = placed, family
+        self.R_obj = np.asarray(R_obj, float)
+        self.grasp_axis = np.asarray(grasp_axis, float)
+        self.approach_axis = np.asarray(approach_axis, float)
+        self.half = halfwidth * family.span
+        self.candidates = min(candidates, len(placed.usable))
+        # Periodic coordinates may leave the box (g is periodic in them); the others may not.
+        self.lower = np.where(family.periodic, -np.inf, family.lower)
+        self.upper = np.where(family.periodic, np.inf, family.upper)
+
+    def embed(self, thetas: np.ndarray) -> np.ndarray:
+        """The placed embeddings of the family's poses at parameters ``thetas`` (n × P)."""
+        pm, w = self.placed, np.sqrt(self.placed.axis_weight)
+        p, R = self.family.poses(thetas, self.approach_axis, self.grasp_axis)
+        Rw = self.R_obj @ R
+        parts = [pm.object_position + p @ self.R_obj.T, w * (Rw @ self.grasp_axis)]
+        if pm.approaches is not None:  # the embedding holds the approach too
+            parts.append(w * (Rw @ self.approach_axis))
+        return np.hstack(parts)
+
+    def project(self, e: np.ndarray, tol: float = 1e-12,
+                max_iter: int = 30) -> tuple[float, np.ndarray, np.ndarray, int]:
+        """(distance, nearest embedded point, its parameters θ, the map grasp whose box
+        holds it) for the embedded pose ``e``."""
+        pm = self.placed
+        e = np.asarray(e, float).ravel()
+        _, near = pm.tree.query(e, k=self.candidates)
+        idx = pm.usable[np.atleast_1d(near)]
+        centre = pm.task_map.params[idx]
+        lo = np.maximum(centre - self.half, self.lower)
+        hi = np.minimum(centre + self.half, self.upper)
+        theta = centre.copy()
+        r = pm.points[idx] - e
+        c = np.einsum("ij,ij->i", r, r)
+        lam = np.full(len(idx), 1e-6)
+        h = 1e-7 * self.family.span
+        P = centre.shape[1]
+        active = np.arange(len(idx))
+        for _ in range(max_iter):
+            n, th, ra = len(active), theta[active], r[active]
+            probes = np.repeat(th, P, axis=0) + np.tile(np.diag(h), (n, 1))
+            J = ((self.embed(probes) - e).reshape(n, P, -1) - ra[:, None, :]) / h[None, :, None]
+            trial = th
+            for _ in range(2):  # the Gauss–Newton step, then again without the coordinates it
+                # would push past their bounds (held there, as an active set)
+                held = (trial <= lo[active]) & (th <= lo[active]) | (trial >= hi[active]) & (th >= hi[active])
+                Jf = np.where(held[:, :, None], 0.0, J)
+                A = np.einsum("npd,nqd->npq", Jf, Jf) + lam[active, None, None] * np.eye(P)
+                step = np.linalg.solve(A, np.einsum("npd,nd->np", Jf, ra)[..., None])[..., 0]
+                trial = np.clip(th - step, lo[active], hi[active])
+            r_trial = self.embed(trial) - e
+            c_trial = np.einsum("ij,ij->i", r_trial, r_trial)
+            better = c_trial < c[active]
+            # Done: a step that gains under tol [m²], or no step that gains at all.
+            done = np.where(better, c[active] - c_trial < tol, lam[active] > 1e4)
+            take = active[better]
+            theta[take], r[take], c[take] = trial[better], r_trial[better], c_trial[better]
+            lam[active] = np.where(better, lam[active] / 3, lam[active] * 10)
+            active = active[~done]
+            if not active.size:
+                break
+        best = int(np.argmin(c))
+        return float(np.sqrt(c[best])), e + r[best], theta[best], int(idx[best])
+
 
 class NearestGrasp(ca.Callback):
-    """``nearest_grasp: e -> e_map``, the nearest embedded map grasp; zero derivative."""
+    """``nearest_grasp: e -> e_map``, the nearest embedded map grasp (or point of a
+    continuous map: :meth:`PlacedMap.pull_point`); zero derivative."""
 
     def __init__(self, placed: PlacedMap, name: str = "nearest_grasp") -> None:
         ca.Callback.__init__(self)
@@ -88,8 +195,7 @@ class NearestGrasp(ca.Callback):
 
     def eval(self, arg):
         self.calls += 1
-        _, i = self.placed.nearest(np.array(arg[0]))
-        return [ca.DM(self.placed.points[i])]
+        return [ca.DM(self.placed.pull_point(np.array(arg[0])))]
 
     def has_jacobian(self):
         return True
@@ -108,9 +214,12 @@ class MapTarget(CostTerm):
     (its meta must say so), ``scene_object`` the problem's object it is placed
     on. ``tolerance_m``: the largest embedded distance to the map that still
     counts as "on the map". ``seeds``: how many map grasps the initial guess
-    compares (1: the grasp nearest the map's centroid). ``min_robustness``: with a
+    compares (1: the grasp at the middle of the map, turned as the hand starts). ``min_robustness``: with a
     map scored for robustness, only grasps that held in at least this share of
-    their perturbed replays count (0: all).
+    their perturbed replays count (0: all). ``surface_halfwidth``: 0 pulls to the
+    nearest grasp; > 0 makes the map a continuum (:class:`MapSurface`), the grasp
+    family's poses within that half-width (of the parameter box, normalised to unit
+    edges) of a usable grasp, so that the hand may slide along it.
     """
 
     map_path: str = ""
@@ -120,6 +229,7 @@ class MapTarget(CostTerm):
     tolerance_m: float = 0.01
     seeds: int = 256  # map grasps scored for the initial guess (ReachGraph.initial_guess)
     min_robustness: float = 0.75
+    surface_halfwidth: float = 0.0
     name: str = "task_map"
     weight: float = 1e5
 
@@ -131,6 +241,9 @@ class MapTarget(CostTerm):
                 f"{self.name}: seeds must be an integer ≥ 1; got {self.seeds!r}")
         require(is_number(self.min_robustness) and 0 <= self.min_robustness <= 1,
                 f"{self.name}: min_robustness must lie in [0, 1]; got {self.min_robustness!r}")
+        require(is_number(self.surface_halfwidth) and 0 <= self.surface_halfwidth <= 0.5,
+                f"{self.name}: surface_halfwidth must lie in [0, 0.5] (of the parameter box); "
+                f"got {self.surface_halfwidth!r}")
         require(bool(self.map_path) and bool(self.map_object) and bool(self.scene_object),
                 f"{self.name}: map_path, map_object and scene_object are all needed")
 

@@ -106,9 +106,27 @@ class GraspFamily(_Box):
         n = np.cos(psi) * n0 + np.sin(psi) * b
         return c + d * n, hand_rotation(-n, t, beta, approach_axis, grasp_axis)
 
+    def poses(self, thetas: np.ndarray, approach_axis=(0.0, 1.0, 0.0),
+              grasp_axis=(0.0, 0.0, 1.0)) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`pose` of each row of ``thetas`` (n × 4), at once: (n × 3, n × 3 × 3)."""
+        u, psi, d, beta = np.asarray(thetas, float).T
+        c, t, n0 = (np.array(v) for v in zip(*(self.curve(x) for x in u)))
+        n = np.cos(psi)[:, None] * n0 + np.sin(psi)[:, None] * _cross(t, n0)
+        approach = -n
+        z = np.cos(beta)[:, None] * t + np.sin(beta)[:, None] * _cross(approach, t)
+        a, g = np.asarray(approach_axis, float), np.asarray(grasp_axis, float)
+        frame = np.stack([approach, z, _cross(approach, z)], axis=-1)
+        return c + d[:, None] * n, frame @ np.column_stack([a, g, np.cross(a, g)]).T
+
     def initial_roots(self, rng, count: int, approach_axis) -> list[np.ndarray]:
         """Where exploration starts: the known valid grasp."""
         return [self.root.copy()]
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise a × b of n × 3 arrays (np.cross's axis handling costs more than the sum)."""
+    return np.column_stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1], a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+                            a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]])
 
 
 def hand_rotation(approach: np.ndarray, t: np.ndarray, beta: float, approach_axis,
@@ -148,6 +166,12 @@ class MeshGraspFamily(_Box):
              grasp_axis=(0.0, 0.0, 1.0)) -> tuple[np.ndarray, np.ndarray]:
         theta = np.asarray(theta, float)
         return theta[:3].copy(), Rotation.from_rotvec(theta[3:]).as_matrix()
+
+    def poses(self, thetas: np.ndarray, approach_axis=(0.0, 1.0, 0.0),
+              grasp_axis=(0.0, 0.0, 1.0)) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`pose` of each row of ``thetas`` (n × 6), at once: (n × 3, n × 3 × 3)."""
+        thetas = np.asarray(thetas, float)
+        return thetas[:, :3].copy(), Rotation.from_rotvec(thetas[:, 3:]).as_matrix()
 
     def initial_roots(self, rng, count: int, approach_axis) -> list[np.ndarray]:
         """``count`` grasps from surface samples (not from below: the table is there)."""

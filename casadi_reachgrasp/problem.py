@@ -31,7 +31,7 @@ from .costs import (STANCE_ROWS, Collision, CostStack, CostTerm, ExactTarget, St
                     parameter_values)
 from .exceptions import ProblemError, is_integer, is_number, require
 from .kinematics import KinematicTree
-from .map_cost import MapTarget, NearestGrasp, PlacedMap
+from .map_cost import MapSurface, MapTarget, NearestGrasp, PlacedMap
 from .motion_model import MotionModel, cached_model, collision_layout, keep_model, model_key
 from .progress import progress_bar
 from .robot import Robot, load_robot
@@ -62,11 +62,12 @@ def add_map_target(problem: "ReachProblem", o: dict, map_object: str, scene_obje
     """The reference problems' task-map term: the pull (``w_map``) to the map of
     ``map_object`` (``o["map"]``, or the committed ``maps/<map_object>_<robot>_<hand>.npz``)
     placed on the scene's ``scene_object``, with ``map_seeds`` scored starts (and the
-    grasps' ``min_robustness``, if ``o`` sets it)."""
+    grasps' ``min_robustness`` and the continuous map's ``map_surface``, if ``o`` sets them)."""
     from .task_map import maps_dir
 
     hand = f"{problem.robot.name}_{problem.robot.active_hand}"
-    extra = {"min_robustness": o["min_robustness"]} if "min_robustness" in o else {}
+    extra = {key: o[name] for key, name in (("min_robustness", "min_robustness"),
+                                            ("surface_halfwidth", "map_surface")) if name in o}
     problem.add_cost(MapTarget(map_path=o["map"] or str(maps_dir() / f"{map_object}_{hand}.npz"),
                                map_object=map_object, scene_object=scene_object,
                                weight=o["w_map"], seeds=o["map_seeds"], **extra))
@@ -261,7 +262,7 @@ class ReachGraph:
             raise ProblemError(f"the cost terms' parameters {list(values)} are not the graph's "
                                f"inputs {model.parameter_names}: check the terms' parameter_fields")
         self.parameter_values = list(values.values())
-        self.placed_map = self.map_term = self.task_map = None
+        self.placed_map = self.map_term = self.task_map = self._map_family = None
         map_terms = [t for t in problem.costs.terms if isinstance(t, MapTarget)]
         if map_terms:
             self.map_term = map_terms[0]
@@ -287,9 +288,18 @@ class ReachGraph:
         """The problem's task map placed with its object at (position, R) in the world."""
         robot, term = self.problem.robot, self.map_term
         roll = self.problem.controller_config.hand_roll
-        return PlacedMap(self.task_map, np.asarray(position, float), R, robot.grasp_axis,
-                         term.axis_weight, robot.approach_axis if roll else None,
-                         term.min_robustness)
+        placed = PlacedMap(self.task_map, np.asarray(position, float), R, robot.grasp_axis,
+                           term.axis_weight, robot.approach_axis if roll else None,
+                           term.min_robustness)
+        if term.surface_halfwidth > 0:
+            if self._map_family is None:  # the object's grasp family, as the map was learned
+                from .map_learning import grasp_family
+                from .scene import map_arrangement
+
+                self._map_family = grasp_family(map_arrangement(self.task_map.meta))
+            placed.surface = MapSurface(placed, self._map_family, term.surface_halfwidth, R,
+                                        robot.grasp_axis, robot.approach_axis)
+        return placed
 
     def structure_key(self) -> str:
         """The key of the compiled step (:func:`motion_model.structure_key`)."""
@@ -418,10 +428,18 @@ class ReachGraph:
                 "moved_m": float(np.hypot(*move[:2])), "turned_rad": float(move[2])}
 
     def _central_grasp(self) -> int:
-        """The usable map grasp nearest to the map's centroid."""
+        """The one seed of ``map_seeds=1``: the usable map grasp nearest (in the cost's
+        metric) to the hand at the start turned to the map's middle, the medoid of its
+        grasp positions. Not the centroid: on a curved map (the basket's arc) that lies
+        off the map, and the grasp nearest it approaches from inside the basket."""
         pm = self.placed_map
         P = pm.positions[pm.usable]
-        return int(pm.usable[np.argmin(np.linalg.norm(P - P.mean(axis=0), axis=1))])
+        middle = P[np.argmin(np.linalg.norm(P[:, None] - P[None], axis=2).sum(axis=1))]
+        q = ca.MX.sym("q", self.problem.q0.size)
+        start = np.array(ca.Function("start_embedding", [q], [self.context.hand_embedding(q)])(
+            self.problem.q0)).ravel()
+        probe = np.concatenate([middle, start[3:]])
+        return int(pm.usable[np.argmin(np.linalg.norm(pm.points[pm.usable] - probe, axis=1))])
 
     def _initial_stance(self, goal: np.ndarray, target: list) -> np.ndarray:
         """The free stance's move that the descent starts from: of six stances on the
@@ -481,7 +499,8 @@ class ReachGraph:
             best = int(np.argmin(costs))
             return X[best], goals[best], []
         pm = self.placed_map
-        seeds = pm.usable[farthest_points(pm.points[pm.usable], self.map_term.seeds)]
+        seeds = (np.array([self._central_grasp()]) if self.map_term.seeds == 1 else
+                 pm.usable[farthest_points(pm.points[pm.usable], self.map_term.seeds)])
         X = [reach(self.map_task_point(i)) for i in seeds]
         bar = progress_bar(len(seeds), "scoring map seeds", quiet=not self._verbose, unit="reach")
         chunk = len(seeds) if bar is None else 32  # one batched call, unless a bar shows progress

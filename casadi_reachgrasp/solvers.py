@@ -139,12 +139,18 @@ def grasp_report(graph: ReachGraph, q_T: np.ndarray) -> dict:
     p, R = (np.array(v) for v in graph.tree.frame_pose(graph.problem.robot.hand_frame)(q_T))
     e = np.array(graph.context.hand_embedding(q_T)).ravel()
     distance, index = pm.nearest(e)
-    return {"object": term.scene_object, "map": str(term.map_path),
-            "object_position": obj.p.tolist(), "object_yaw": obj.yaw,
-            "hand_position_in_object": (obj.R.T @ (p.ravel() - obj.p)).tolist(),
-            "hand_quaternion_in_object": Rotation.from_matrix(obj.R.T @ R).as_quat().tolist(),
-            "map_index": index, "map_distance_m": distance,
-            "map_grasp_position_in_object": pm.task_map.positions[index].tolist()}
+    report = {"object": term.scene_object, "map": str(term.map_path),
+              "object_position": obj.p.tolist(), "object_yaw": obj.yaw,
+              "hand_position_in_object": (obj.R.T @ (p.ravel() - obj.p)).tolist(),
+              "hand_quaternion_in_object": Rotation.from_matrix(obj.R.T @ R).as_quat().tolist(),
+              "map_index": index, "map_distance_m": distance,
+              "map_grasp_position_in_object": pm.task_map.positions[index].tolist()}
+    if pm.surface is not None:  # a continuous map: "on the map" is on its continuum
+        distance, _, theta, index = pm.surface.project(e)
+        report.update(map_distance_m=distance, map_index=index,
+                      map_grasp_position_in_object=pm.task_map.positions[index].tolist(),
+                      grasp_distance_m=report["map_distance_m"], map_parameters=theta.tolist())
+    return report
 
 
 FEET_TOL_M = 1e-3  # the largest drift of either foot over the motion that still counts as held
@@ -667,10 +673,36 @@ SOLVERS: dict[str, Callable[..., Solution]] = {"rprop": solve_rprop, "ipopt": so
 
 
 def solve(graph: ReachGraph, solver: str = "rprop", **options) -> Solution:
-    """Minimise the graph's cost with the named solver (``rprop`` or ``ipopt``)."""
+    """Minimise the graph's cost with the named solver (``rprop`` or ``ipopt``); with a
+    continuous map, on the continuum first (:func:`solve_on_continuum`)."""
     if solver not in SOLVERS:
         raise UnknownNameError("solver", solver, SOLVERS)
+    if graph.placed_map is not None and graph.placed_map.surface is not None:
+        return solve_on_continuum(graph, SOLVERS[solver], **options)
     return SOLVERS[solver](graph, **options)
+
+
+def solve_on_continuum(graph: ReachGraph, run: Callable[..., Solution], **options) -> Solution:
+    """``run`` on the continuous map, where the hand may slide between grasps, then again
+    from its best iterate with the pull to the nearest learned grasp, so that the
+    motion ends at a grasp the Bullet evaluator has tried: a pose between two valid
+    grasps need not hold (2 of 6 basket runs that ended between grasps failed
+    ``reachgrasp check``). The Solution is the second run's, with both runs'
+    iterations, history and hand history, and both reasons."""
+    pm = graph.placed_map
+    first = run(graph, **options)
+    surface, pm.surface = pm.surface, None
+    try:
+        second = run(graph, **{**options, "x0": first.x})
+    finally:
+        pm.surface = surface
+    second.reason = f"on the continuous map: {first.reason}; then on its grasps: {second.reason}"
+    second.history = first.history + second.history
+    second.hand_history = first.hand_history + second.hand_history
+    second.iteration += first.iterations
+    second.iterations += first.iterations
+    second.timings["solve_s"] += first.timings["solve_s"]
+    return second
 
 
 # RPROP from a warm start: small first steps (the shifted attractors are close) and a

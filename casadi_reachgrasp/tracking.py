@@ -100,6 +100,9 @@ class Tracker:
                  evaluations_per_tick: int = 1, rescore_per_tick: int = 2, candidates: int = 8,
                  switch_margin: float = 0.02) -> None:
         require(is_number(rate_hz) and rate_hz > 0, f"rate_hz must be a positive number; got {rate_hz!r}")
+        if graph.placed_map is not None and graph.placed_map.surface is not None:
+            raise ProblemError("tracking pulls to the map's grasps: drop the continuous map "
+                               "(--set map_surface=0)")
         if graph.stance_term is not None:
             raise ProblemError("tracking keeps the stance where it is: drop the free stance "
                                "(stance=fixed)")

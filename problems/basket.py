@@ -32,6 +32,7 @@ DEFAULTS = dict(
     w_velocity=1e-3,  # weight of the hand's final velocity
     w_map=1e3,  # weight of the pull toward the nearest map grasp
     map_seeds=256,  # map grasps whose straight reaches are scored for the start (1: the central one)
+    map_surface=0.0,  # 0: pull to the nearest map grasp; > 0: to the map as a continuum (0.04: ε/2)
     margin_m=0.03,  # collision margin d_B [m]: pairs closer than this are penalised
     stance="fixed",  # fixed: stand where q0 stands; free: choose the base's x, y, yaw too
     w_stance=0.5,  # weight per metre walked to a free stance

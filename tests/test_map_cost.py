@@ -186,9 +186,10 @@ def test_hard_map_constraint_alone_puts_the_hand_on_the_map(cylinder_problem_mod
     assert held.converged or held.reason == f"IPOPT: {held.solver_stats['return_status']}"
 
 
-def _line_descent(cylinder_problem_module, tmp_path, spacing_m: float):
+def _line_descent(cylinder_problem_module, tmp_path, spacing_m: float, surface: float = 0.0):
     """RPROP on a synthetic map: one grasp of the stick's map repeated every spacing_m
-    along the stick, started from the straight reach to its grasp at y = +15 cm.
+    along the stick, started from the straight reach to its grasp at y = +15 cm
+    (``surface``: the continuous map's half-width, 0 for the nearest grasp).
     Returns the final hand's y along the stick at every iteration, and the solution."""
     from casadi_reachgrasp.task_map import load_map, maps_dir
 
@@ -196,10 +197,13 @@ def _line_descent(cylinder_problem_module, tmp_path, spacing_m: float):
     ys = np.arange(-0.20, 0.20 + 1e-9, spacing_m)
     positions = np.tile(base.positions[151], (len(ys), 1))
     positions[:, 1] = ys
+    params = np.tile(base.params[151], (len(ys), 1))
+    params[:, 0] = ys  # u: where along the stick's axis (the grasp centre's y)
     line = TaskMap(positions, np.tile(base.quaternions[151], (len(ys), 1)), np.ones(len(ys)),
-                   np.r_[-1, np.arange(len(ys) - 1)], dict(base.meta))
+                   np.r_[-1, np.arange(len(ys) - 1)], dict(base.meta), params)
     path = line.save(tmp_path / f"line_{spacing_m}.npz")
-    graph = cylinder_problem_module.make_problem(goal="map", map=str(path)).build()
+    graph = cylinder_problem_module.make_problem(goal="map", map=str(path),
+                                                 map_surface=surface).build()
     start = int(np.argmin(np.abs(ys - 0.15)))
     graph.x0 = graph.rollout.initial_attractors(graph.problem.q0, graph.map_task_point(start))
     solution = solve(graph, "rprop")
@@ -221,3 +225,94 @@ def test_the_descent_travels_along_a_line_of_grasps_toward_its_cheaper_end(cylin
     assert solution.cost < solution.history[0]["total"]
     sparse, _ = _line_descent(cylinder_problem_module, tmp_path, 0.05)
     assert abs(sparse[-1] - sparse[0]) < 0.01
+
+
+def test_on_the_continuous_map_the_descent_slides_where_the_nearest_grasp_holds(
+        cylinder_problem_module, tmp_path):
+    """Grasps 5 cm apart hold the hand at its first grasp under the nearest-grasp pull
+    (above). As a continuum, boxes of u ± 2.5 cm around each grasp, the map lets the
+    descent slide the hand toward the cheaper end; the run then ends on a learned
+    grasp (the snap), cheaper than the one it started from."""
+    from casadi_reachgrasp.map_learning import grasp_family
+    from casadi_reachgrasp.scene import arrangement
+
+    span_u = grasp_family(arrangement("cylinder")).span[0]
+    along, solution = _line_descent(cylinder_problem_module, tmp_path, 0.05, 0.025 / span_u)
+    held, held_solution = _line_descent(cylinder_problem_module, tmp_path, 0.05)
+    assert along[0] == pytest.approx(0.15, abs=0.01)
+    assert along[0] - along.min() >= 0.05
+    assert abs(along[-1] - round(along[-1] / 0.05) * 0.05) < 0.005  # on a grasp of the line
+    assert along[-1] < 0.15 - 0.025
+    assert solution.cost < held_solution.cost
+
+
+@pytest.fixture(scope="module")
+def basket_continuum():
+    from casadi_reachgrasp.problem_files import load_problem_module
+
+    graph = load_problem_module("basket").make_problem(placement=1, map_seeds=1,
+                                                        map_surface=0.04).build()
+    return graph
+
+
+def test_the_continuous_map_projection_is_the_nearest_point_of_its_boxes(basket_continuum):
+    """Against scipy's bounded least squares in each candidate box: as near to 0.2 mm
+    (the active bounds cost the Gauss–Newton search a little), never farther than
+    the nearest learned grasp, and the point is the family's pose at the θ returned."""
+    from scipy.optimize import least_squares
+
+    pm = basket_continuum.placed_map
+    surface = pm.surface
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        e = pm.points[rng.choice(pm.usable)] + rng.normal(0, 0.01, pm.dim)
+        d, point, theta, index = surface.project(e)
+        assert d <= pm.nearest(e)[0] + 1e-15
+        np.testing.assert_allclose(surface.embed(theta[None])[0], point, atol=1e-12)
+        assert np.linalg.norm(point - e) == pytest.approx(d, abs=1e-12)
+        centre = pm.task_map.params[index]
+        assert np.all(np.abs(theta - centre) <= surface.half + 1e-12)
+        _, near = pm.tree.query(e, k=surface.candidates)
+        best = np.inf
+        for j in pm.usable[near]:
+            c = pm.task_map.params[j]
+            bounds = (np.maximum(c - surface.half, surface.lower), np.minimum(c + surface.half, surface.upper))
+            fit = least_squares(lambda t: surface.embed(t[None])[0] - e, c, bounds=bounds,
+                                xtol=1e-12, ftol=1e-14, gtol=1e-14)
+            best = min(best, float(np.linalg.norm(fit.fun)))
+        assert d <= best + 2e-4
+
+
+def test_continuous_map_cost_gradient_matches_finite_differences(basket_continuum):
+    """dC/dx through the continuum's pull, 2 (e − e*) with e* held, is the derivative of
+    the distance to the continuum (the envelope theorem), away from box switches."""
+    graph = basket_continuum
+    surface = graph.placed_map.surface
+    rng = np.random.default_rng(5)
+    checked = 0
+    for _ in range(6):
+        x = graph.x0 + rng.normal(0, 0.005, graph.x0.shape)
+        _, g, _, _ = graph.cost_grad(x)
+        g = np.array(g)
+        e = np.array(graph.final_embedding(x)).ravel()
+        index = surface.project(e)[3]
+        h = 1e-6
+        g_fd = central_difference(graph.cost, x, h)
+        for sign in (-1, 1):  # the same box on both sides: away from a switch
+            moved = np.array(graph.final_embedding(x + sign * h * np.sign(g))).ravel()
+            if surface.project(moved)[3] != index:
+                break
+        else:
+            assert np.linalg.norm(g - g_fd) / np.linalg.norm(g_fd) < 1e-4
+            checked += 1
+    assert checked >= 2
+
+
+def test_a_continuous_map_needs_the_grasp_parameters(cylinder_problem_module, tmp_path):
+    from casadi_reachgrasp.task_map import load_map, maps_dir
+
+    base = load_map(maps_dir() / "cylinder_g1_with_hands_right.npz")
+    bare = TaskMap(base.positions, base.quaternions, base.quality, base.parent, dict(base.meta))
+    path = bare.save(tmp_path / "bare.npz")
+    with pytest.raises(MapError, match="parameters"):
+        cylinder_problem_module.make_problem(goal="map", map=str(path), map_surface=0.04).build()

@@ -1,0 +1,101 @@
+"""Does the reach travel along the task map? The basket's three placements, pulled to the
+nearest map grasp and to the continuous map, from one seed and from the scored start.
+
+    python benchmarks/map_travel.py [--halfwidth 0.04] [--no-compile]
+
+For each placement and start (``map_seeds=1``: the grasp at the map's middle, turned
+as the hand starts; ``map_seeds=256``: the cheapest scored straight reach), RPROP with
+
+- ``nearest``: the pull to the nearest learned grasp (the default, the paper's eq. 19);
+- ``continuum``: the pull to the continuous map (``--set map_surface=H``) alone;
+- ``continuum+snap``: what ``reachgrasp solve --set map_surface=H`` does: the
+  continuum, then the nearest learned grasp from its best iterate.
+
+It prints the start's and the end's cost, how far the final hand travelled in the
+basket's frame from the first iterate to the last (net, and along the handle as
+r |Δu| of the continuum's nearest point), the final grasp and `reachgrasp check`.
+Then, per stretch of the handle (u), the cheapest scored straight reach: where
+along the handle the cheap grasps are.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from casadi_reachgrasp.check import check_solution
+from casadi_reachgrasp.codegen import compiler
+from casadi_reachgrasp.export import write_solution
+from casadi_reachgrasp.problem_files import load_problem_module
+from casadi_reachgrasp.solvers import solve, solve_rprop
+
+U_EDGES = (0.3, 0.9, 1.3, 1.85, 2.25, 2.9)  # stretches of the handle's arc parameter u [rad]
+
+
+def handle_u(graph, hand: list[float]) -> float:
+    """u of the continuous map's point nearest to a final hand pose (world, 9 values)."""
+    w = np.sqrt(graph.map_term.axis_weight)
+    h = np.asarray(hand, float)
+    e = np.concatenate([h[:3], w * h[3:6], w * h[6:9]])[:graph.placed_map.dim]
+    return float(graph.placed_map.surface.project(e)[2][0])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--halfwidth", type=float, default=0.04, help="the continuum's map_surface")
+    parser.add_argument("--no-compile", action="store_true", help="run on CasADi's virtual machine")
+    args = parser.parse_args()
+    compile_ = not args.no_compile and compiler() is not None
+    module = load_problem_module("basket")
+    print(f"{'placement':>9s} {'seeds':>5s} {'pull':>15s} {'its':>4s} {'start':>8s} {'end':>7s} "
+          f"{'net':>6s} {'along':>6s} {'grasp':>6s}  check")
+    landscape = {}
+    counts = {"continuum": [0, 0]}
+    with tempfile.TemporaryDirectory() as tmp:
+        for placement in (0, 1, 2):
+            for seeds in (1, 256):
+                graph = module.make_problem(placement=placement, map_seeds=seeds,
+                                            map_surface=args.halfwidth).build(compile=compile_)
+                if seeds > 1:
+                    landscape[placement] = graph
+                obj = graph.problem.scene[graph.map_term.scene_object]
+                surface = graph.placed_map.surface
+                for pull in ("nearest", "continuum", "continuum+snap"):
+                    graph.placed_map.surface = None if pull == "nearest" else surface
+                    solution = solve_rprop(graph) if pull == "continuum" else solve(graph, "rprop")
+                    graph.placed_map.surface = surface
+                    local = (np.array(solution.hand_history)[:, :3] - obj.p) @ obj.R
+                    net = np.linalg.norm(local[-1] - local[0])
+                    along = obj.handle_radius * abs(handle_u(graph, solution.hand_history[-1])
+                                                    - handle_u(graph, solution.hand_history[0]))
+                    csv = Path(tmp) / f"{placement}_{seeds}_{pull}.csv"
+                    write_solution(csv, solution, graph, "basket")
+                    checks = check_solution(csv)
+                    passed = all(v.passed for v in checks)
+                    if pull == "continuum":
+                        counts["continuum"][0] += 1
+                        counts["continuum"][1] += not passed
+                    verdict = "passes" if passed else "FAILS: " + "; ".join(
+                        f"{v.name}: {v.detail}" for v in checks if not v.passed)
+                    grasp = (f"θ u={solution.grasp['map_parameters'][0]:.2f}"
+                             if "map_parameters" in solution.grasp else f"#{solution.grasp['map_index']}")
+                    print(f"{placement:9d} {seeds:5d} {pull:>15s} {solution.iterations:4d} "
+                          f"{solution.history[0]['total']:8.4f} {solution.cost:7.4f} "
+                          f"{100 * net:5.1f}cm {100 * along:5.1f}cm {grasp:>6s}  {verdict}", flush=True)
+    total, failed = counts["continuum"]
+    print(f"continuum alone: {failed} of {total} final poses (between learned grasps) fail check")
+    print("cheapest scored straight reach per stretch of the handle, u [rad]:")
+    print("placement " + " ".join(f"[{a:.2f},{b:.2f})" for a, b in zip(U_EDGES[:-1], U_EDGES[1:])))
+    for placement, graph in landscape.items():
+        idx = np.array(list(graph.seed_costs))
+        cost = np.array(list(graph.seed_costs.values()))
+        u = graph.task_map.params[idx, 0]
+        row = [cost[(u >= a) & (u < b)].min(initial=np.inf) for a, b in zip(U_EDGES[:-1], U_EDGES[1:])]
+        print(f"{placement:9d} " + " ".join(f"{v:11.4f}" for v in row))
+
+
+if __name__ == "__main__":
+    main()
