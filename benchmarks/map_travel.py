@@ -3,8 +3,8 @@ nearest map grasp and to the continuous map, from one seed and from the scored s
 
     python benchmarks/map_travel.py [--halfwidth 0.04] [--no-compile]
 
-For each placement and start (``map_seeds=1``: the grasp at the map's middle, turned
-as the hand starts; ``map_seeds=256``: the cheapest scored straight reach), RPROP with
+For each placement and start (``map_seeds=1``: the grasp nearest the map's centroid;
+``map_seeds=256``: the cheapest scored straight reach), RPROP with
 
 - ``nearest``: the pull to the nearest learned grasp (the default, the paper's eq. 19);
 - ``continuum``: the pull to the continuous map (``--set map_surface=H``) alone;

@@ -65,8 +65,7 @@ class PlacedMap:
         from scipy.spatial import cKDTree  # here: scipy.spatial takes 0.1–0.3 s to import
 
         self.tree = cKDTree(self.points[self.usable])
-
-        self.surface: MapSurface | None = None  # set by ReachGraph.place_map
+        self.surface: MapSurface | None = None  # a continuous map: set by ReachGraph.place_map
 
     def nearest(self, e: np.ndarray) -> tuple[float, int]:
         """(distance, index in the map) of the usable grasp nearest to the embedded pose e."""
@@ -79,10 +78,6 @@ class PlacedMap:
         if self.surface is not None:
             return self.surface.project(e)[1]
         return self.points[self.nearest(e)[1]]
-
-    def distance(self, e: np.ndarray) -> float:
-        """The embedded distance from ``e`` to what the cost pulls it to."""
-        return float(np.linalg.norm(np.asarray(e, float).ravel() - self.pull_point(e)))
 
 
 class MapSurface:
@@ -148,14 +143,14 @@ class MapSurface:
             n, th, ra = len(active), theta[active], r[active]
             probes = np.repeat(th, P, axis=0) + np.tile(np.diag(h), (n, 1))
             J = ((self.embed(probes) - e).reshape(n, P, -1) - ra[:, None, :]) / h[None, :, None]
-            trial = th
-            for _ in range(2):  # the Gauss–Newton step, then again without the coordinates it
-                # would push past their bounds (held there, as an active set)
-                held = (trial <= lo[active]) & (th <= lo[active]) | (trial >= hi[active]) & (th >= hi[active])
+            held = np.zeros_like(th, dtype=bool)
+            for _ in range(2):  # the Gauss–Newton step, then again without the coordinates
+                # that sit on a bound and would step past it (held there: an active set)
                 Jf = np.where(held[:, :, None], 0.0, J)
                 A = np.einsum("npd,nqd->npq", Jf, Jf) + lam[active, None, None] * np.eye(P)
                 step = np.linalg.solve(A, np.einsum("npd,nd->np", Jf, ra)[..., None])[..., 0]
-                trial = np.clip(th - step, lo[active], hi[active])
+                held = ((th <= lo[active]) & (step > 0)) | ((th >= hi[active]) & (step < 0))
+            trial = np.clip(th - step, lo[active], hi[active])
             r_trial = self.embed(trial) - e
             c_trial = np.einsum("ij,ij->i", r_trial, r_trial)
             better = c_trial < c[active]
@@ -214,7 +209,7 @@ class MapTarget(CostTerm):
     (its meta must say so), ``scene_object`` the problem's object it is placed
     on. ``tolerance_m``: the largest embedded distance to the map that still
     counts as "on the map". ``seeds``: how many map grasps the initial guess
-    compares (1: the grasp at the middle of the map, turned as the hand starts). ``min_robustness``: with a
+    compares (1: the grasp nearest the map's centroid). ``min_robustness``: with a
     map scored for robustness, only grasps that held in at least this share of
     their perturbed replays count (0: all). ``surface_halfwidth``: 0 pulls to the
     nearest grasp; > 0 makes the map a continuum (:class:`MapSurface`), the grasp

@@ -428,18 +428,10 @@ class ReachGraph:
                 "moved_m": float(np.hypot(*move[:2])), "turned_rad": float(move[2])}
 
     def _central_grasp(self) -> int:
-        """The one seed of ``map_seeds=1``: the usable map grasp nearest (in the cost's
-        metric) to the hand at the start turned to the map's middle, the medoid of its
-        grasp positions. Not the centroid: on a curved map (the basket's arc) that lies
-        off the map, and the grasp nearest it approaches from inside the basket."""
+        """The usable map grasp nearest to the map's centroid."""
         pm = self.placed_map
         P = pm.positions[pm.usable]
-        middle = P[np.argmin(np.linalg.norm(P[:, None] - P[None], axis=2).sum(axis=1))]
-        q = ca.MX.sym("q", self.problem.q0.size)
-        start = np.array(ca.Function("start_embedding", [q], [self.context.hand_embedding(q)])(
-            self.problem.q0)).ravel()
-        probe = np.concatenate([middle, start[3:]])
-        return int(pm.usable[np.argmin(np.linalg.norm(pm.points[pm.usable] - probe, axis=1))])
+        return int(pm.usable[np.argmin(np.linalg.norm(P - P.mean(axis=0), axis=1))])
 
     def _initial_stance(self, goal: np.ndarray, target: list) -> np.ndarray:
         """The free stance's move that the descent starts from: of six stances on the
@@ -499,8 +491,7 @@ class ReachGraph:
             best = int(np.argmin(costs))
             return X[best], goals[best], []
         pm = self.placed_map
-        seeds = (np.array([self._central_grasp()]) if self.map_term.seeds == 1 else
-                 pm.usable[farthest_points(pm.points[pm.usable], self.map_term.seeds)])
+        seeds = pm.usable[farthest_points(pm.points[pm.usable], self.map_term.seeds)]
         X = [reach(self.map_task_point(i)) for i in seeds]
         bar = progress_bar(len(seeds), "scoring map seeds", quiet=not self._verbose, unit="reach")
         chunk = len(seeds) if bar is None else 32  # one batched call, unless a bar shows progress

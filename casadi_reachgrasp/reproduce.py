@@ -119,19 +119,27 @@ def run_cases(solvers: Sequence[str], csv_dir: Path, *, compile: bool = False,
 @dataclass
 class SingleSeed:
     """A basket placement solved from one seed (``map_seeds=1``: the map grasp nearest
-    the map's centroid, no scoring), against the scored start's run."""
+    the map's centroid; no scoring), pulled to the nearest map
+    grasp and, in ``continuum``, to the continuous map first (``map_surface``),
+    against the scored start's run."""
 
     placement: int
     solution: Solution
     travel_m: float  # the final hand's net move over the descent, in the basket's frame
     start_gap_m: float  # how far the first iterate's final hand is from the map
     scored: Run
+    continuum: Solution
+    continuum_reach_m: float  # the farthest the final hand got from its first position
+
+
+CONTINUUM_HALFWIDTH = 0.04  # map_surface of the one-seed continuum runs: half the RRT's step
 
 
 def single_seed_descents(basket: list[Run], compile: bool,
                          log: Callable[[str], None] = print) -> list[SingleSeed]:
     """Does the descent alone reach the scored optimum? Each placement of ``basket``
-    (its first solver's runs) solved again by RPROP from the one seed."""
+    (its first solver's runs) solved again by RPROP from the one seed, on the map's
+    grasps and on its continuum."""
     from .problem_files import load_problem_module
 
     make_problem = load_problem_module("basket").make_problem
@@ -142,16 +150,24 @@ def single_seed_descents(basket: list[Run], compile: bool,
         graph = make_problem(**run.overrides, map_seeds=1).build(compile=compile)
         solution = solve(graph, "rprop")
         basket_obj = graph.problem.scene[graph.map_term.scene_object]
+
+        def in_basket(s: Solution) -> np.ndarray:
+            return (np.array(s.hand_history)[:, :3] - basket_obj.p) @ basket_obj.R
+
         history = np.array(solution.hand_history)
-        hand = (history[:, :3] - basket_obj.p) @ basket_obj.R
+        hand = in_basket(solution)
         w = np.sqrt(graph.map_term.axis_weight)  # the hand pose as the map's embedding
         first = np.concatenate([history[0, :3], w * history[0, 3:]])[:graph.placed_map.dim]
+        continuum = solve(make_problem(**run.overrides, map_seeds=1, map_surface=CONTINUUM_HALFWIDTH)
+                          .build(compile=compile), "rprop")
+        path = in_basket(continuum)
         out.append(SingleSeed(run.overrides["placement"], solution,
                               float(np.linalg.norm(hand[-1] - hand[0])),
-                              graph.placed_map.nearest(first)[0], run))
+                              graph.placed_map.nearest(first)[0], run, continuum,
+                              float(np.linalg.norm(path - path[0], axis=1).max())))
         log(f"  basket placement {run.overrides['placement']}, one seed: cost "
-            f"{solution.cost:.4f} ({'converged' if solution.converged else 'NOT converged'}), "
-            f"against {run.solution.cost:.4f} from the scored start")
+            f"{solution.cost:.4f} ({'converged' if solution.converged else 'NOT converged'}); on "
+            f"the continuum {continuum.cost:.4f}; from the scored start {run.solution.cost:.4f}")
     return out
 
 
@@ -249,18 +265,22 @@ def results_markdown(cylinder: list[Run], basket: list[Run], checks: list[tuple[
     if single:
         lines += ["", "## The descent from one seed", "",
                   "Each basket placement again, by RPROP from one seed (`--set map_seeds=1`: the "
-                  "map grasp nearest the map's centroid, no scoring of straight reaches), against "
+                  "map grasp nearest the map's centroid, no scoring of straight "
+                  "reaches), pulled to the nearest map grasp, and on the continuous map "
+                  f"(`--set map_surface={CONTINUUM_HALFWIDTH}`, then the nearest grasp), against "
                   "the run above from the scored start. Does the descent alone reach the scored "
                   "optimum?", "",
                   "| placement | one seed: cost | converged | first iterate's hand from the map [cm] "
-                  "| final hand's net move [cm] | grasp | scored start: cost | grasp |",
-                  "|---|---|---|---|---|---|---|---|"]
+                  "| final hand's net move [cm] | grasp | continuum: cost | its farthest move [cm] "
+                  "| grasp | scored start: cost | grasp |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in single:
             lines.append(f"| {r.placement} | {r.solution.cost:.4f} | "
                          f"{'yes' if r.solution.converged else 'no'} | {100 * r.start_gap_m:.1f} | "
                          f"{100 * r.travel_m:.1f} | "
-                         f"{fmt_grasp(r.solution)} | {r.scored.solution.cost:.4f} | "
-                         f"{fmt_grasp(r.scored.solution)} |")
+                         f"{fmt_grasp(r.solution)} | {r.continuum.cost:.4f} | "
+                         f"{100 * r.continuum_reach_m:.1f} | {fmt_grasp(r.continuum)} | "
+                         f"{r.scored.solution.cost:.4f} | {fmt_grasp(r.scored.solution)} |")
     lines += ["", "## What must be shown", ""]
     lines += [f"- [{'x' if ok else ' '}] {text}" for text, ok in checks]
     lines += ["", "## Figures", "",

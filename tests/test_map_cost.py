@@ -256,9 +256,9 @@ def basket_continuum():
 
 
 def test_the_continuous_map_projection_is_the_nearest_point_of_its_boxes(basket_continuum):
-    """Against scipy's bounded least squares in each candidate box: as near to 0.2 mm
-    (the active bounds cost the Gauss–Newton search a little), never farther than
-    the nearest learned grasp, and the point is the family's pose at the θ returned."""
+    """Against scipy's bounded least squares in each candidate box: as near to 1 µm,
+    never farther than the nearest learned grasp, and the point is the family's pose
+    at the θ returned, within the box of the grasp returned."""
     from scipy.optimize import least_squares
 
     pm = basket_continuum.placed_map
@@ -280,7 +280,7 @@ def test_the_continuous_map_projection_is_the_nearest_point_of_its_boxes(basket_
             fit = least_squares(lambda t: surface.embed(t[None])[0] - e, c, bounds=bounds,
                                 xtol=1e-12, ftol=1e-14, gtol=1e-14)
             best = min(best, float(np.linalg.norm(fit.fun)))
-        assert d <= best + 2e-4
+        assert d <= best + 1e-6
 
 
 def test_continuous_map_cost_gradient_matches_finite_differences(basket_continuum):
