@@ -1,7 +1,7 @@
 """Does the reach travel along the task map? The basket's three placements, pulled to the
 nearest map grasp and to the continuous map, from one seed and from the scored start.
 
-    python benchmarks/map_travel.py [--halfwidth 0.04] [--no-compile]
+    python benchmarks/map_travel.py [--halfwidth 0.04] [--no-compile] [--scan-y Y,Y,...]
 
 For each placement and start (``map_seeds=1``: the grasp nearest the map's centroid;
 ``map_seeds=256``: the cheapest scored straight reach), RPROP with
@@ -11,11 +11,12 @@ For each placement and start (``map_seeds=1``: the grasp nearest the map's centr
 - ``continuum+snap``: what ``reachgrasp solve --set map_surface=H`` does: the
   continuum, then the nearest learned grasp from its best iterate.
 
-It prints the start's and the end's cost, how far the final hand travelled in the
+It prints the start's and the end's cost, the verdict (converged or not), how far the final hand travelled in the
 basket's frame from the first iterate to the last (net, and along the handle as
 r |Δu| of the continuum's nearest point), the final grasp and `reachgrasp check`.
 Then, per stretch of the handle (u), the cheapest scored straight reach: where
-along the handle the cheap grasps are.
+along the handle the cheap grasps are; with ``--scan-y`` also for the basket at
+those ``basket_y`` [m] (placement 0's x), and nothing else.
 """
 
 from __future__ import annotations
@@ -47,11 +48,18 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--halfwidth", type=float, default=0.04, help="the continuum's map_surface")
     parser.add_argument("--no-compile", action="store_true", help="run on CasADi's virtual machine")
+    parser.add_argument("--scan-y", help="only the cheapest straight reaches per stretch, for the "
+                        "basket at these basket_y [m], comma-separated")
     args = parser.parse_args()
     compile_ = not args.no_compile and compiler() is not None
     module = load_problem_module("basket")
+    if args.scan_y:
+        graphs = {f"y = {float(y):+.2f}": module.make_problem(basket_y=float(y)).build(compile=compile_)
+                  for y in args.scan_y.split(",")}
+        print_landscape(graphs)
+        return
     print(f"{'placement':>9s} {'seeds':>5s} {'pull':>15s} {'its':>4s} {'start':>8s} {'end':>7s} "
-          f"{'net':>6s} {'along':>6s} {'grasp':>6s}  check")
+          f"{'conv':>4s} {'net':>6s} {'along':>6s} {'grasp':>6s}  check")
     landscape = {}
     counts = {"continuum": [0, 0]}
     with tempfile.TemporaryDirectory() as tmp:
@@ -84,17 +92,22 @@ def main() -> None:
                              if "map_parameters" in solution.grasp else f"#{solution.grasp['map_index']}")
                     print(f"{placement:9d} {seeds:5d} {pull:>15s} {solution.iterations:4d} "
                           f"{solution.history[0]['total']:8.4f} {solution.cost:7.4f} "
-                          f"{100 * net:5.1f}cm {100 * along:5.1f}cm {grasp:>6s}  {verdict}", flush=True)
+                          f"{'yes' if solution.converged else 'no':>4s} {100 * net:5.1f}cm {100 * along:5.1f}cm {grasp:>6s}  {verdict}", flush=True)
     total, failed = counts["continuum"]
     print(f"continuum alone: {failed} of {total} final poses (between learned grasps) fail check")
+    print_landscape({f"placement {k}": graph for k, graph in landscape.items()})
+
+
+def print_landscape(graphs: dict) -> None:
+    """Per stretch of the handle, the cheapest of each graph's scored straight reaches."""
     print("cheapest scored straight reach per stretch of the handle, u [rad]:")
-    print("placement " + " ".join(f"[{a:.2f},{b:.2f})" for a, b in zip(U_EDGES[:-1], U_EDGES[1:])))
-    for placement, graph in landscape.items():
+    print(f"{'':>12s} " + " ".join(f"[{a:.2f},{b:.2f})" for a, b in zip(U_EDGES[:-1], U_EDGES[1:])))
+    for label, graph in graphs.items():
         idx = np.array(list(graph.seed_costs))
         cost = np.array(list(graph.seed_costs.values()))
         u = graph.task_map.params[idx, 0]
         row = [cost[(u >= a) & (u < b)].min(initial=np.inf) for a, b in zip(U_EDGES[:-1], U_EDGES[1:])]
-        print(f"{placement:9d} " + " ".join(f"{v:11.4f}" for v in row))
+        print(f"{label:>12s} " + " ".join(f"{v:11.4f}" for v in row))
 
 
 if __name__ == "__main__":
