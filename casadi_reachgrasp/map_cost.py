@@ -6,9 +6,9 @@ p is the hand frame's position, a its grasp axis and n its approach direction
 (palm normal) at q_T, in the world; n is left out when the hand task does not
 control the roll about a. (p_map, a_map, n_map) is the nearest grasp of the
 map, placed at the object's pose, under the *same* metric: the Euclidean
-distance between embedded points e = (p, √w_a · a, √w_a · n). A
-``scipy.spatial.cKDTree`` on the embedded map therefore returns the exact
-nearest neighbour. The lookup is a ``casadi.Callback`` with a zero derivative
+distance between embedded points e = (p, √w_a · a, √w_a · n). A brute-force
+search over the embedded map (a few hundred points: microseconds, and no
+0.25 s import of scipy.spatial) therefore returns the exact nearest neighbour. The lookup is a ``casadi.Callback`` with a zero derivative
 (the neighbour is piecewise constant), so dC_map/de is exactly 2 (e − e_map)
 almost everywhere, as in the paper's eq. 19.
 
@@ -62,15 +62,22 @@ class PlacedMap:
             parts.append(np.sqrt(axis_weight) * self.approaches)
         self.points = np.hstack(parts)
         self.dim = self.points.shape[1]
-        from scipy.spatial import cKDTree  # here: scipy.spatial takes 0.1–0.3 s to import
-
-        self.tree = cKDTree(self.points[self.usable])
+        self._usable_points = self.points[self.usable]
         self.surface: MapSurface | None = None  # a continuous map: set by ReachGraph.place_map
+
+    def nearest_k(self, e: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """(distances, indices in the map) of the k usable grasps nearest to the embedded
+        pose e, nearest first."""
+        d2 = np.sum((self._usable_points - np.asarray(e, float).ravel()) ** 2, axis=1)
+        k = min(k, len(d2))
+        near = np.argpartition(d2, k - 1)[:k] if k < len(d2) else np.arange(len(d2))
+        near = near[np.argsort(d2[near], kind="stable")]
+        return np.sqrt(d2[near]), self.usable[near]
 
     def nearest(self, e: np.ndarray) -> tuple[float, int]:
         """(distance, index in the map) of the usable grasp nearest to the embedded pose e."""
-        d, i = self.tree.query(np.asarray(e, float).ravel())
-        return float(d), int(self.usable[i])
+        d, i = self.nearest_k(e, 1)
+        return float(d[0]), int(i[0])
 
     def pull_point(self, e: np.ndarray) -> np.ndarray:
         """The embedded point the cost pulls ``e`` to: the nearest grasp, or with a
@@ -127,8 +134,7 @@ class MapSurface:
         holds it) for the embedded pose ``e``."""
         pm = self.placed
         e = np.asarray(e, float).ravel()
-        _, near = pm.tree.query(e, k=self.candidates)
-        idx = pm.usable[np.atleast_1d(near)]
+        _, idx = pm.nearest_k(e, self.candidates)
         centre = pm.task_map.params[idx]
         lo = np.maximum(centre - self.half, self.lower)
         hi = np.minimum(centre + self.half, self.upper)

@@ -21,6 +21,7 @@ import numpy as np
 from .costs import ExactTarget
 from .exceptions import UnknownNameError, is_integer, is_number, require
 from .problem import ReachGraph
+from .task_map import matrix_quaternion
 
 IterationCallback = Callable[[int, float, dict[str, float]], None]
 
@@ -132,8 +133,6 @@ def _casadi_interrupt_warning_dropped() -> Iterator[None]:
 
 def grasp_report(graph: ReachGraph, q_T: np.ndarray) -> dict:
     """Where the final hand is relative to the mapped object, and its nearest map grasp."""
-    from scipy.spatial.transform import Rotation
-
     term, pm = graph.map_term, graph.placed_map
     obj = graph.problem.scene[term.scene_object]
     p, R = (np.array(v) for v in graph.tree.frame_pose(graph.problem.robot.hand_frame)(q_T))
@@ -142,7 +141,7 @@ def grasp_report(graph: ReachGraph, q_T: np.ndarray) -> dict:
     report = {"object": term.scene_object, "map": str(term.map_path),
               "object_position": obj.p.tolist(), "object_yaw": obj.yaw,
               "hand_position_in_object": (obj.R.T @ (p.ravel() - obj.p)).tolist(),
-              "hand_quaternion_in_object": Rotation.from_matrix(obj.R.T @ R).as_quat().tolist(),
+              "hand_quaternion_in_object": matrix_quaternion(obj.R.T @ R).tolist(),
               "map_index": index, "map_distance_m": distance,
               "map_grasp_position_in_object": pm.task_map.positions[index].tolist()}
     if pm.surface is not None:  # a continuous map: "on the map" is on its continuum

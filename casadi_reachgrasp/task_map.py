@@ -40,6 +40,36 @@ def maps_dir() -> Path:
     return Path(maps.__file__).parent
 
 
+def quaternion_matrices(q: np.ndarray) -> np.ndarray:
+    """(N, 3, 3) rotation matrices of unit quaternions (N, 4), x y z w. In numpy, as
+    scipy's Rotation would give them: importing scipy.spatial takes 0.25 s, most of a
+    map problem's build."""
+    x, y, z, w = np.asarray(q, float).T
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], axis=-1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], axis=-1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], axis=-1)],
+        axis=-2)
+
+
+def matrix_quaternion(R: np.ndarray) -> np.ndarray:
+    """The unit quaternion (x y z w) of a rotation matrix, by the largest of its four
+    candidate components (Shepperd's method, as scipy's Rotation.from_matrix)."""
+    R = np.asarray(R, float)
+    d = np.array([R[0, 0], R[1, 1], R[2, 2], np.trace(R)])
+    k = int(np.argmax(d))
+    if k == 3:
+        q = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1], 1 + d[3]])
+    else:
+        i, j, m = k, (k + 1) % 3, (k + 2) % 3
+        q = np.empty(4)
+        q[i] = 1 - d[3] + 2 * R[i, i]
+        q[j] = R[j, i] + R[i, j]
+        q[m] = R[m, i] + R[i, m]
+        q[3] = R[m, j] - R[j, m]
+    return q / np.linalg.norm(q)
+
+
 class MapError(ReachGraspError, ValueError):
     """A map file that is missing, malformed or inconsistent."""
 
@@ -65,9 +95,7 @@ class TaskMap:
 
     def rotations(self) -> np.ndarray:
         """(N, 3, 3) rotation matrices of the grasps."""
-        from scipy.spatial.transform import Rotation
-
-        return Rotation.from_quat(self.quaternions).as_matrix()
+        return quaternion_matrices(self.quaternions)
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write the map completely or not at all."""

@@ -106,7 +106,7 @@ def test_map_cost_gradient_matches_finite_differences(cylinder_problem_module):
         A = graph.x0 + rng.normal(0, 0.01, graph.x0.shape)
         # Away from Voronoi boundaries: the nearest grasp must not change within ±h.
         e = np.array(graph.final_embedding(A)).ravel()
-        d = np.sort(graph.placed_map.tree.query(e, k=2)[0])
+        d = graph.placed_map.nearest_k(e, 2)[0]
         if d[1] - d[0] < 1e-4:
             continue
         _, g, _, _ = graph.cost_grad(A)
@@ -272,9 +272,9 @@ def test_the_continuous_map_projection_is_the_nearest_point_of_its_boxes(basket_
         assert np.linalg.norm(point - e) == pytest.approx(d, abs=1e-12)
         centre = pm.task_map.params[index]
         assert np.all(np.abs(theta - centre) <= surface.half + 1e-12)
-        _, near = pm.tree.query(e, k=surface.candidates)
+        _, near = pm.nearest_k(e, surface.candidates)
         best = np.inf
-        for j in pm.usable[near]:
+        for j in near:
             c = pm.task_map.params[j]
             bounds = (np.maximum(c - surface.half, surface.lower), np.minimum(c + surface.half, surface.upper))
             fit = least_squares(lambda t: surface.embed(t[None])[0] - e, c, bounds=bounds,
