@@ -4,7 +4,7 @@ nearest map grasp and to the continuous map, from one seed and from the scored s
     python benchmarks/map_travel.py [--halfwidth 0.04] [--no-compile] [--scan-y Y,Y,...]
 
 For each placement and start (``map_seeds=1``: the grasp nearest the map's centroid;
-``map_seeds=256``: the cheapest scored straight reach), RPROP with
+``map_seeds=256``: the cheapest straight reach, every grasp scored), RPROP with
 
 - ``nearest``: the pull to the nearest learned grasp (the default, the paper's eq. 19);
 - ``continuum``: the pull to the continuous map (``--set map_surface=H``) alone;
@@ -54,7 +54,8 @@ def main() -> None:
     compile_ = not args.no_compile and compiler() is not None
     module = load_problem_module("basket")
     if args.scan_y:
-        graphs = {f"y = {float(y):+.2f}": module.make_problem(basket_y=float(y)).build(compile=compile_)
+        graphs = {f"y = {float(y):+.2f}": module.make_problem(basket_y=float(y), map_seeds=256)
+                  .build(compile=compile_)
                   for y in args.scan_y.split(",")}
         print_landscape(graphs)
         return

@@ -214,8 +214,9 @@ class MapTarget(CostTerm):
     ``map_path`` is the map file, ``map_object`` the object it was learned for
     (its meta must say so), ``scene_object`` the problem's object it is placed
     on. ``tolerance_m``: the largest embedded distance to the map that still
-    counts as "on the map". ``seeds``: how many map grasps the initial guess
-    compares (1: the grasp nearest the map's centroid). ``min_robustness``: with a
+    counts as "on the map". ``seeds``: how many map grasps, spread over the map, the
+    initial guess compares (1: the grasp nearest the map's centroid); ``refine``: then
+    the grasps nearest to each of the two cheapest (none with one seed). ``min_robustness``: with a
     map scored for robustness, only grasps that held in at least this share of
     their perturbed replays count (0: all). ``surface_halfwidth``: 0 pulls to the
     nearest grasp; > 0 makes the map a continuum (:class:`MapSurface`), the grasp
@@ -228,7 +229,8 @@ class MapTarget(CostTerm):
     scene_object: str = ""
     axis_weight: float = 0.01  # w_a [m²]
     tolerance_m: float = 0.01
-    seeds: int = 256  # map grasps scored for the initial guess (ReachGraph.initial_guess)
+    seeds: int = 64  # map grasps scored for the initial guess (ReachGraph.initial_guess)
+    refine: int = 24
     min_robustness: float = 0.75
     surface_halfwidth: float = 0.0
     name: str = "task_map"
@@ -240,6 +242,8 @@ class MapTarget(CostTerm):
                 f"{self.name}: axis_weight must be a number ≥ 0; got {self.axis_weight!r}")
         require(is_integer(self.seeds) and self.seeds >= 1,
                 f"{self.name}: seeds must be an integer ≥ 1; got {self.seeds!r}")
+        require(is_integer(self.refine) and self.refine >= 0,
+                f"{self.name}: refine must be an integer ≥ 0; got {self.refine!r}")
         require(is_number(self.min_robustness) and 0 <= self.min_robustness <= 1,
                 f"{self.name}: min_robustness must lie in [0, 1]; got {self.min_robustness!r}")
         require(is_number(self.surface_halfwidth) and 0 <= self.surface_halfwidth <= 0.5,

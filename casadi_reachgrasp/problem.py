@@ -20,6 +20,7 @@ Example::
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import casadi as ca
@@ -452,10 +453,14 @@ class ReachGraph:
         are scored with the full cost and the cheapest starts the descent.
         With a task map the goal is itself a choice: straight-line reaches to
         ``map_term.seeds`` map grasps spread over the map (farthest-point
-        sampling in the embedding) are scored with the full cost, and the
-        cheapest one starts the descent. The NN pull is sticky between
+        sampling in the embedding) are scored with the full cost, then the
+        ``map_term.refine`` grasps nearest to each of the two cheapest, and the
+        cheapest of all starts the descent. The NN pull is sticky between
         neighbouring grasps, so this coarse pass is what lets distant parts of
-        the map compete; ``seed_costs`` keeps every score.
+        the map compete; ``seed_costs`` keeps every score. (64 seeds and 24
+        neighbours pick the same grasp as scoring every grasp on 21 of 21 map
+        problems, with 76–92 reaches scored instead of 119–215:
+        ``benchmarks/seed_scoring.py``.)
 
         With a free stance the goals are scored from q0's stance first; then
         stances toward the best goal are scored with the reach to it
@@ -490,24 +495,35 @@ class ReachGraph:
             costs = np.array(self._cost_p.map(len(X), "thread", 2)(np.hstack(X))).ravel()
             best = int(np.argmin(costs))
             return X[best], goals[best], []
+        pm, term = self.placed_map, self.map_term
+        seeds = pm.usable[farthest_points(pm.points[pm.usable], term.seeds)]
+        costs = self._score_reaches(seeds, reach, "scoring map seeds")
+        if term.seeds > 1 and term.refine > 0:  # then around the two cheapest
+            near = {int(j) for i in sorted(costs, key=costs.get)[:2] for j in pm.nearest_k(pm.points[i], term.refine)[1]}
+            costs.update(self._score_reaches(np.array(sorted(near - set(costs)), dtype=int), reach,
+                                             "scoring their neighbours"))
+        self.seed_costs = costs
+        best = min(costs, key=costs.get)
+        return reach(self.map_task_point(best)), self.map_task_point(best), [pm.points[best]]
+
+    def _score_reaches(self, grasps: np.ndarray, reach: Callable[[np.ndarray], np.ndarray],
+                       description: str) -> dict[int, float]:
+        """The cost of the straight reach to each map grasp in ``grasps`` (batched, two
+        threads), with a progress bar on a terminal."""
         pm = self.placed_map
-        seeds = pm.usable[farthest_points(pm.points[pm.usable], self.map_term.seeds)]
-        X = [reach(self.map_task_point(i)) for i in seeds]
-        bar = progress_bar(len(seeds), "scoring map seeds", quiet=not self._verbose, unit="reach")
-        chunk = len(seeds) if bar is None else 32  # one batched call, unless a bar shows progress
-        costs = []
-        for start in range(0, len(seeds), chunk):
-            part = seeds[start:start + chunk]
+        X = [reach(self.map_task_point(i)) for i in grasps]
+        bar = progress_bar(len(grasps), description, quiet=not self._verbose, unit="reach")
+        chunk = max(len(grasps), 1) if bar is None else 32  # one batched call, unless a bar shows progress
+        costs: list[float] = []
+        for start in range(0, len(grasps), chunk):
+            part = grasps[start:start + chunk]
             batch = self._cost_p.map(len(part), "thread", 2)
             costs += np.array(batch(np.hstack(X[start:start + chunk]), pm.points[part].T)).ravel().tolist()
             if bar is not None:
                 bar.update(len(part))
         if bar is not None:
             bar.close()
-        costs = np.array(costs)
-        self.seed_costs = dict(zip(seeds.tolist(), costs.tolist()))
-        best = int(np.argmin(costs))
-        return X[best], self.map_task_point(int(seeds[best])), [pm.points[seeds[best]]]
+        return dict(zip(np.asarray(grasps).tolist(), costs))
 
     def goal_position(self) -> np.ndarray | None:
         """Where the reach goes [m, world]: the exact target, else the grasped object's

@@ -86,7 +86,12 @@ def test_farthest_points_spread_greedily_from_the_centroid():
 def test_initial_guess_is_the_cheapest_straight_reach_to_a_map_grasp(cylinder_problem_module):
     problem = cylinder_problem_module.make_problem(goal="map", steps=40, attractors=6, map_seeds=8)
     graph = problem.build()
-    assert len(graph.seed_costs) == 8
+    pm = graph.placed_map
+    spread = pm.usable[farthest_points(pm.points[pm.usable], 8)]
+    cheapest = sorted(spread, key=graph.seed_costs.get)[:2]
+    around = {int(j) for i in cheapest for j in pm.nearest_k(pm.points[i], graph.map_term.refine)[1]}
+    assert set(graph.seed_costs) == set(spread.tolist()) | around  # the 8, then around the best two
+    assert len(graph.seed_costs) > 8
     best = min(graph.seed_costs, key=graph.seed_costs.get)
     q0 = problem.q0
     np.testing.assert_allclose(graph.x0, graph.rollout.initial_attractors(q0, graph.map_task_point(best)))
