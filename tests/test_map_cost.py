@@ -321,3 +321,18 @@ def test_a_continuous_map_needs_the_grasp_parameters(cylinder_problem_module, tm
     path = bare.save(tmp_path / "bare.npz")
     with pytest.raises(MapError, match="parameters"):
         cylinder_problem_module.make_problem(goal="map", map=str(path), map_surface=0.04).build()
+
+
+def test_the_quaternion_conversions_equal_scipys_bit_for_bit():
+    """The solve path converts without scipy.spatial (its import is most of a map build),
+    bit for bit as scipy does: IPOPT's path and a Bullet replay can turn on the last bit."""
+    from scipy.spatial.transform import Rotation
+
+    from casadi_reachgrasp.task_map import matrix_quaternion, quaternion_matrices
+
+    rotations = Rotation.random(500, random_state=7)
+    q = rotations.as_quat() * np.random.default_rng(7).uniform(0.5, 2.0, (500, 1))  # not unit
+    assert np.array_equal(quaternion_matrices(q), Rotation.from_quat(q).as_matrix())
+    M = np.concatenate([rotations.as_matrix(), [np.eye(3), np.diag([1.0, -1, -1]),
+                                                np.diag([-1.0, 1, -1]), np.diag([-1.0, -1, 1])]])
+    assert np.array_equal(np.array([matrix_quaternion(m) for m in M]), Rotation.from_matrix(M).as_quat())
