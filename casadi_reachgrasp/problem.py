@@ -499,7 +499,8 @@ class ReachGraph:
         seeds = pm.usable[farthest_points(pm.points[pm.usable], term.seeds)]
         costs = self._score_reaches(seeds, reach, "scoring map seeds")
         if term.seeds > 1 and term.refine > 0:  # then around the two cheapest
-            near = {int(j) for i in sorted(costs, key=costs.get)[:2] for j in pm.nearest_k(pm.points[i], term.refine)[1]}
+            near = {int(j) for i in sorted(costs, key=costs.get)[:2]
+                    for j in pm.nearest_k(pm.points[i], term.refine)[1]}
             costs.update(self._score_reaches(np.array(sorted(near - set(costs)), dtype=int), reach,
                                              "scoring their neighbours"))
         self.seed_costs = costs

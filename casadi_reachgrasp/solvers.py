@@ -686,8 +686,8 @@ def solve_on_continuum(graph: ReachGraph, run: Callable[..., Solution], **option
     from its best iterate with the pull to the nearest learned grasp, so that the
     motion ends at a grasp the Bullet evaluator has tried: a pose between two valid
     grasps need not hold (3 of the 6 basket runs of ``benchmarks/map_travel.py`` that
-    ended between grasps fail ``reachgrasp check``). The Solution is the second run's, with both runs'
-    iterations, history and hand history, and both reasons."""
+    ended between grasps fail ``reachgrasp check``). The Solution is the second run's,
+    with both runs' iterations, history and hand history, and both reasons."""
     pm = graph.placed_map
     first = run(graph, **options)
     surface, pm.surface = pm.surface, None
