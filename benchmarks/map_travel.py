@@ -2,6 +2,7 @@
 nearest map grasp and to the continuous map, from one seed and from the scored start.
 
     python benchmarks/map_travel.py [--halfwidth 0.04] [--no-compile] [--scan-y Y,Y,...]
+                                    [--bottle H] [--seed-rule centroid|turned]
 
 For each placement and start (``map_seeds=1``: the grasp nearest the map's centroid;
 ``map_seeds=256``: the cheapest straight reach, every grasp scored), RPROP with
@@ -17,6 +18,11 @@ r |Δu| of the continuum's nearest point), the final grasp and `reachgrasp check
 Then, per stretch of the handle (u), the cheapest scored straight reach: where
 along the handle the cheap grasps are; with ``--scan-y`` also for the basket at
 those ``basket_y`` [m] (placement 0's x), and nothing else.
+
+``--bottle H`` puts a bottle of height H in the basket in front of the handle's
+middle (the basket problem's ``bottle``), so that the middle is blocked;
+``--seed-rule`` chooses the one seed (``map_seed``: ``turned``, a central grasp
+turned like the hand at the start, or ``centroid``).
 """
 
 from __future__ import annotations
@@ -50,9 +56,14 @@ def main() -> None:
     parser.add_argument("--no-compile", action="store_true", help="run on CasADi's virtual machine")
     parser.add_argument("--scan-y", help="only the cheapest straight reaches per stretch, for the "
                         "basket at these basket_y [m], comma-separated")
+    parser.add_argument("--bottle", type=float, default=0.0,
+                        help="height [m] of a bottle in front of the handle's middle (0: none)")
+    parser.add_argument("--seed-rule", choices=("centroid", "turned"), default="centroid",
+                        help="how the one seed is chosen (the problem's map_seed)")
     args = parser.parse_args()
     compile_ = not args.no_compile and compiler() is not None
     module = load_problem_module("basket")
+    scene = {"bottle": args.bottle, "map_seed": args.seed_rule}
     if args.scan_y:
         graphs = {f"y = {float(y):+.2f}": module.make_problem(basket_y=float(y), map_seeds=256)
                   .build(compile=compile_)
@@ -63,10 +74,11 @@ def main() -> None:
           f"{'conv':>4s} {'net':>6s} {'along':>6s} {'grasp':>6s}  check")
     landscape = {}
     counts = {"continuum": [0, 0]}
+    ends: dict[tuple[int, str], list[np.ndarray]] = {}  # final hands, basket frame, per start and pull
     with tempfile.TemporaryDirectory() as tmp:
         for placement in (0, 1, 2):
             for seeds in (1, 256):
-                graph = module.make_problem(placement=placement, map_seeds=seeds,
+                graph = module.make_problem(placement=placement, map_seeds=seeds, **scene,
                                             map_surface=args.halfwidth).build(compile=compile_)
                 if seeds > 1:
                     landscape[placement] = graph
@@ -78,6 +90,7 @@ def main() -> None:
                     graph.placed_map.surface = surface
                     local = (np.array(solution.hand_history)[:, :3] - obj.p) @ obj.R
                     net = np.linalg.norm(local[-1] - local[0])
+                    ends.setdefault((seeds, pull), []).append(local[-1])
                     along = obj.handle_radius * abs(handle_u(graph, solution.hand_history[-1])
                                                     - handle_u(graph, solution.hand_history[0]))
                     csv = Path(tmp) / f"{placement}_{seeds}_{pull}.csv"
@@ -96,6 +109,10 @@ def main() -> None:
                           f"{'yes' if solution.converged else 'no':>4s} {100 * net:5.1f}cm {100 * along:5.1f}cm {grasp:>6s}  {verdict}", flush=True)
     total, failed = counts["continuum"]
     print(f"continuum alone: {failed} of {total} final poses (between learned grasps) fail check")
+    for (seeds, pull), hands in ends.items():
+        gaps = [np.linalg.norm(hands[i] - hands[j]) for i in range(3) for j in range(i + 1, 3)]
+        print(f"final hands pairwise, {seeds} seed(s), {pull}: "
+              + ", ".join(f"{100 * d:.1f}" for d in gaps) + " cm (placements 0-1, 0-2, 1-2)")
     print_landscape({f"placement {k}": graph for k, graph in landscape.items()})
 
 

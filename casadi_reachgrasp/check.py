@@ -85,10 +85,29 @@ def _scene_from_meta(meta: dict) -> ExportedScene:
     return ExportedScene([obj, *fixtures], obj)
 
 
-def check_grasp(robot, q_T: np.ndarray, meta: dict) -> Verdict:
-    """Replay the final hand pose (Pinocchio's, from the trajectory's last row) relative
-    to the object to grasp in the Bullet evaluator, the other objects around it as they
-    stood. Skipped when the goal is no object's grasp, or the hand has no evaluator."""
+@dataclass
+class GraspReplay:
+    """The Bullet replay of a final hand pose: where the hand is in the object's frame, the
+    quality of the grasp there, and the share of ``samples`` perturbed replays that hold."""
+
+    object_name: str
+    position: np.ndarray
+    quality: float
+    robustness: float
+    samples: int
+    position_m: float
+    angle_deg: float
+
+    @property
+    def held(self) -> int:
+        return round(self.robustness * self.samples)
+
+
+def replay_grasp(robot, q_T: np.ndarray, meta: dict) -> GraspReplay | str:
+    """Replay the final hand pose (Pinocchio's, at ``q_T``) relative to the object to grasp
+    in the Bullet evaluator, the other objects around it as they stood (``meta``: a
+    sidecar's ``robot``, ``objects`` and ``target_object``), and 8 perturbed copies of it.
+    A string says why there is nothing to replay (no object to grasp, no evaluator)."""
     from scipy.spatial.transform import Rotation
 
     from .grasp_eval import GraspEvaluator, Perturbations, load_hand
@@ -97,12 +116,11 @@ def check_grasp(robot, q_T: np.ndarray, meta: dict) -> Verdict:
     scene = _scene_from_meta(meta)
     obj = scene.target
     if obj is None:
-        return Verdict("grasp", True, "the goal is a point, not a grasp of an object", skipped=True)
+        return "the goal is a point, not a grasp of an object"
     try:
         hand_model = load_hand(meta["robot"], robot.active_hand)
     except ProblemError:
-        return Verdict("grasp", True, f"no evaluator for this hand ({meta['robot']}, "
-                                      f"{robot.active_hand})", skipped=True)
+        return f"no evaluator for this hand ({meta['robot']}, {robot.active_hand})"
     data = robot.model.createData()
     pin.framesForwardKinematics(robot.model, data, robot.to_pinocchio(q_T))
     hand = data.oMf[robot.model.getFrameId(robot.hand_frame)]
@@ -115,13 +133,21 @@ def check_grasp(robot, q_T: np.ndarray, meta: dict) -> Verdict:
         robustness = evaluator.robustness(p, quat, shake)
     finally:
         evaluator.close()
-    where = ", ".join(f"{v:+.3f}" for v in p)
-    held = round(robustness * shake.samples)
-    return Verdict("grasp", quality > 0,
-                   f"Bullet replay of the final hand pose (at ({where}) m in the {obj.name}'s frame): "
-                   f"quality {quality:.3f}" + ("" if quality > 0 else " (the grasp fails)")
-                   + f"; {held} of {shake.samples} replays moved up to {1000 * shake.position_m:g} mm "
-                   f"and turned up to {shake.angle_deg:g}° hold (robustness {robustness:.2f})")
+    return GraspReplay(obj.name, p, quality, robustness, shake.samples, shake.position_m, shake.angle_deg)
+
+
+def check_grasp(robot, q_T: np.ndarray, meta: dict) -> Verdict:
+    """The grasp check: :func:`replay_grasp` must hold the final hand pose. Skipped when
+    the goal is no object's grasp, or the hand has no evaluator."""
+    replay = replay_grasp(robot, q_T, meta)
+    if isinstance(replay, str):
+        return Verdict("grasp", True, replay, skipped=True)
+    where = ", ".join(f"{v:+.3f}" for v in replay.position)
+    return Verdict("grasp", replay.quality > 0,
+                   f"Bullet replay of the final hand pose (at ({where}) m in the {replay.object_name}'s frame): "
+                   f"quality {replay.quality:.3f}" + ("" if replay.quality > 0 else " (the grasp fails)")
+                   + f"; {replay.held} of {replay.samples} replays moved up to {1000 * replay.position_m:g} mm "
+                   f"and turned up to {replay.angle_deg:g}° hold (robustness {replay.robustness:.2f})")
 
 
 def _primitive_shape(prim):

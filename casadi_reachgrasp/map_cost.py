@@ -207,6 +207,9 @@ class NearestGrasp(ca.Callback):
         return ca.Function(name, [e, out], [ca.MX(n, n)], inames, onames)
 
 
+SEED_RULES = ("centroid", "turned")  # MapTarget.seed_rule: how one seed is chosen
+
+
 @dataclass
 class MapTarget(CostTerm):
     """Terminal pull to the nearest grasp of a task map: C_map [m²].
@@ -215,8 +218,11 @@ class MapTarget(CostTerm):
     (its meta must say so), ``scene_object`` the problem's object it is placed
     on. ``tolerance_m``: the largest embedded distance to the map that still
     counts as "on the map". ``seeds``: how many map grasps, spread over the map, the
-    initial guess compares (1: the grasp nearest the map's centroid); ``refine``: then
-    the grasps nearest to each of the two cheapest (none with one seed). ``min_robustness``: with a
+    initial guess compares (1: one grasp, by ``seed_rule``); ``refine``: then
+    the grasps nearest to each of the two cheapest (none with one seed). ``seed_rule``,
+    with one seed: "centroid", the grasp nearest the map's centroid (in the embedding),
+    or "turned", of the 16 grasps nearest the centre of the map's positions the one
+    turned most like the hand at the start (no cost is scored). ``min_robustness``: with a
     map scored for robustness, only grasps that held in at least this share of
     their perturbed replays count (0: all). ``surface_halfwidth``: 0 pulls to the
     nearest grasp; > 0 makes the map a continuum (:class:`MapSurface`), the grasp
@@ -233,6 +239,7 @@ class MapTarget(CostTerm):
     refine: int = 24
     min_robustness: float = 0.75
     surface_halfwidth: float = 0.0
+    seed_rule: str = "centroid"
     name: str = "task_map"
     weight: float = 1e5
 
@@ -242,6 +249,8 @@ class MapTarget(CostTerm):
                 f"{self.name}: axis_weight must be a number ≥ 0; got {self.axis_weight!r}")
         require(is_integer(self.seeds) and self.seeds >= 1,
                 f"{self.name}: seeds must be an integer ≥ 1; got {self.seeds!r}")
+        require(self.seed_rule in SEED_RULES,
+                f"{self.name}: seed_rule must be one of {', '.join(SEED_RULES)}; got {self.seed_rule!r}")
         require(is_integer(self.refine) and self.refine >= 0,
                 f"{self.name}: refine must be an integer ≥ 0; got {self.refine!r}")
         require(is_number(self.min_robustness) and 0 <= self.min_robustness <= 1,

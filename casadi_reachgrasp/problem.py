@@ -68,7 +68,8 @@ def add_map_target(problem: "ReachProblem", o: dict, map_object: str, scene_obje
 
     hand = f"{problem.robot.name}_{problem.robot.active_hand}"
     extra = {key: o[name] for key, name in (("min_robustness", "min_robustness"),
-                                            ("surface_halfwidth", "map_surface")) if name in o}
+                                            ("surface_halfwidth", "map_surface"),
+                                            ("seed_rule", "map_seed")) if name in o}
     problem.add_cost(MapTarget(map_path=o["map"] or str(maps_dir() / f"{map_object}_{hand}.npz"),
                                map_object=map_object, scene_object=scene_object,
                                weight=o["w_map"], seeds=o["map_seeds"], **extra))
@@ -496,7 +497,10 @@ class ReachGraph:
             best = int(np.argmin(costs))
             return X[best], goals[best], []
         pm, term = self.placed_map, self.map_term
-        seeds = pm.usable[farthest_points(pm.points[pm.usable], term.seeds)]
+        if term.seeds == 1 and term.seed_rule == "turned":
+            seeds = np.array([self._turned_seed(q0)])
+        else:
+            seeds = pm.usable[farthest_points(pm.points[pm.usable], term.seeds)]
         costs = self._score_reaches(seeds, reach, "scoring map seeds")
         if term.seeds > 1 and term.refine > 0:  # then around the two cheapest
             near = {int(j) for i in sorted(costs, key=costs.get)[:2]
@@ -506,6 +510,22 @@ class ReachGraph:
         self.seed_costs = costs
         best = min(costs, key=costs.get)
         return reach(self.map_task_point(best)), self.map_task_point(best), [pm.points[best]]
+
+    TURNED_SEED_POOL = 16  # central grasps the "turned" seed rule chooses among
+
+    def _turned_seed(self, q0: np.ndarray) -> int:
+        """The one seed of ``seed_rule="turned"``: of the usable grasps nearest the centre of
+        the map's positions, the one whose grasp axis and approach direction are nearest
+        the hand's at ``q0``. The centroid rule's grasp may be turned far from the start
+        (a 2.9 rad roll on the basket), and its straight reach then ends off the map."""
+        pm = self.placed_map
+        P = pm.positions[pm.usable]
+        central = pm.usable[np.argsort(np.linalg.norm(P - P.mean(axis=0), axis=1))[:self.TURNED_SEED_POOL]]
+        hand = np.array(self.model.hand_pose(q0)).ravel()
+        turn = np.linalg.norm(pm.axes[central] - hand[3:6], axis=1) ** 2
+        if pm.approaches is not None:
+            turn += np.linalg.norm(pm.approaches[central] - hand[6:9], axis=1) ** 2
+        return int(central[np.argmin(turn)])
 
     def _score_reaches(self, grasps: np.ndarray, reach: Callable[[np.ndarray], np.ndarray],
                        description: str) -> dict[int, float]:

@@ -207,6 +207,27 @@ class Block(SceneObject):
 
 
 @dataclass(frozen=True)
+class Bottle(SceneObject):
+    """An upright cylinder (a bottle) standing on a surface; ``position`` is the centre of
+    its bottom face. Its SSV is the capsule over its axis from bottom to top, which
+    encloses it (a box's rectangle-swept sphere would cut its edges)."""
+
+    radius: float = 0.035
+    height: float = 0.3
+
+    def __post_init__(self) -> None:
+        if self.radius <= 0 or self.height <= 0:
+            raise ProblemError(f"bottle {self.name}: radius and height must be positive")
+
+    def ssvs(self) -> dict[str, Capsule]:
+        return {self.name: Capsule(self.to_world([0.0, 0.0, 0.0]), self.to_world([0.0, 0.0, self.height]),
+                                   self.radius)}
+
+    def primitives(self) -> list[Primitive]:
+        return [Primitive("cylinder", (self.radius, self.height), np.array([0.0, 0.0, 0.5 * self.height]))]
+
+
+@dataclass(frozen=True)
 class MeshObject(SceneObject):
     """An object given by a mesh file (OBJ, STL, GLB or PLY) or a URDF's mesh.
 
@@ -383,13 +404,28 @@ def arrangement(name: str) -> Arrangement:
     return ARRANGEMENTS[name]()
 
 
+def stands_inside(other: SceneObject, obj: SceneObject) -> bool:
+    """Whether ``other``'s base point lies within the footprint of ``obj``'s boxes and above
+    its lowest face: a load carried in it (a bottle in the basket), not a fixture. A
+    support's base (a table's top, where ``obj`` stands) is not above it."""
+    boxes = [p for p in obj.primitives() if p.kind == "box"]
+    if not boxes:
+        return False
+    lo = np.min([p.position - 0.5 * np.abs(p.rotation) @ np.array(p.size) for p in boxes], axis=0)
+    hi = np.max([p.position + 0.5 * np.abs(p.rotation) @ np.array(p.size) for p in boxes], axis=0)
+    local = obj.R.T @ (other.p - obj.p)
+    return bool(np.all(local[:2] > lo[:2]) and np.all(local[:2] < hi[:2]) and local[2] > lo[2] + 1e-3)
+
+
 def arrangement_around(obj: SceneObject, others: list[SceneObject]) -> Arrangement:
     """The arrangement a grasp evaluator simulates for ``obj`` in a scene: the object at
-    the origin, the ``others`` as fixtures in its frame."""
+    the origin, the ``others`` as fixtures in its frame. Objects standing inside ``obj``
+    (:func:`stands_inside`) are left out: held fixed they would stop the lift, and
+    carried they rise with it; the motion's mesh check keeps the hand off them."""
     R = obj.R
     local = replace(obj, position=(0.0, 0.0, 0.0), yaw=0.0)
     fixtures = tuple(replace(o, position=tuple(R.T @ (o.p - obj.p)), yaw=o.yaw - obj.yaw)
-                     for o in others)
+                     for o in others if not stands_inside(o, obj))
     return Arrangement(obj.name, local, fixtures)
 
 
@@ -400,7 +436,7 @@ def describe(obj: SceneObject) -> dict:
     return {"type": type(obj).__name__, **fields}
 
 
-OBJECT_TYPES = {cls.__name__: cls for cls in (Table, Cylinder, Basket, Block, MeshObject)}
+OBJECT_TYPES = {cls.__name__: cls for cls in (Table, Cylinder, Basket, Block, Bottle, MeshObject)}
 
 
 def from_description(description: dict) -> SceneObject:

@@ -687,7 +687,13 @@ def solve_on_continuum(graph: ReachGraph, run: Callable[..., Solution], **option
     motion ends at a grasp the Bullet evaluator has tried: a pose between two valid
     grasps need not hold (3 of the 6 basket runs of ``benchmarks/map_travel.py`` that
     ended between grasps fail ``reachgrasp check``). The Solution is the second run's,
-    with both runs' iterations, history and hand history, and both reasons."""
+    with both runs' iterations, history and hand history, and both reasons.
+
+    When the second run does not converge but the first did (the learned grasps nearest
+    the continuum's end are blocked, as beside an obstacle), the first run's final pose is
+    replayed in the Bullet evaluator with its perturbed copies; if it holds in at least
+    the map's ``min_robustness`` share of them, the first run is the Solution, converged,
+    and its reason says so."""
     pm = graph.placed_map
     first = run(graph, **options)
     surface, pm.surface = pm.surface, None
@@ -695,6 +701,20 @@ def solve_on_continuum(graph: ReachGraph, run: Callable[..., Solution], **option
         second = run(graph, **{**options, "x0": first.x})
     finally:
         pm.surface = surface
+    if first.converged and not second.converged:
+        t = time.perf_counter()
+        replay = _replay_final_pose(graph, first.Q[:, -1])
+        replay_s = time.perf_counter() - t
+        if not isinstance(replay, str) and replay.quality > 0 \
+                and replay.robustness >= graph.map_term.min_robustness:
+            first.timings["solve_s"] += second.timings["solve_s"] + replay_s
+            first.reason = (f"on the continuous map: {first.reason}; its final pose, between learned "
+                            f"grasps, holds in the Bullet replay (quality {replay.quality:.2f}, "
+                            f"{replay.held} of {replay.samples} perturbed replays); the pull to the "
+                            f"nearest learned grasp did not converge ({second.reason})")
+            first.grasp.update(bullet_quality=replay.quality, bullet_robustness=replay.robustness)
+            return first
+        second.timings["solve_s"] += replay_s
     second.reason = f"on the continuous map: {first.reason}; then on its grasps: {second.reason}"
     second.history = first.history + second.history
     second.hand_history = first.hand_history + second.hand_history
@@ -702,6 +722,17 @@ def solve_on_continuum(graph: ReachGraph, run: Callable[..., Solution], **option
     second.iterations += first.iterations
     second.timings["solve_s"] += first.timings["solve_s"]
     return second
+
+
+def _replay_final_pose(graph: ReachGraph, q_T: np.ndarray):
+    """:func:`check.replay_grasp` of the final posture ``q_T`` in the graph's scene."""
+    from .check import replay_grasp
+    from .scene import describe
+
+    problem = graph.problem
+    meta = {"robot": problem.robot.name, "target_object": problem.target_object,
+            "objects": [describe(o) for o in problem.scene.objects.values()]}
+    return replay_grasp(problem.robot, q_T, meta)
 
 
 # RPROP from a warm start: small first steps (the shifted attractors are close) and a

@@ -336,3 +336,50 @@ def test_the_quaternion_conversions_equal_scipys_bit_for_bit():
     M = np.concatenate([rotations.as_matrix(), [np.eye(3), np.diag([1.0, -1, -1]),
                                                 np.diag([-1.0, 1, -1]), np.diag([-1.0, -1, 1])]])
     assert np.array_equal(np.array([matrix_quaternion(m) for m in M]), Rotation.from_matrix(M).as_quat())
+
+
+def test_the_turned_seed_is_the_central_grasp_turned_most_like_the_start_hand():
+    from casadi_reachgrasp.problem_files import load_problem_module
+
+    graph = load_problem_module("basket").make_problem(placement=1, map_seeds=1,
+                                                        map_seed="turned").build()
+    pm = graph.placed_map
+    (seed,) = graph.seed_costs  # one seed, one straight reach scored, no choice
+    P = pm.positions[pm.usable]
+    central = pm.usable[np.argsort(np.linalg.norm(P - P.mean(axis=0), axis=1))[:16]]
+    assert seed in central
+    p, axis, approach = np.split(np.array(graph.model.hand_pose(graph.problem.q0)).ravel(), 3)
+    turn = (np.linalg.norm(pm.axes[central] - axis, axis=1) ** 2
+            + np.linalg.norm(pm.approaches[central] - approach, axis=1) ** 2)
+    assert turn[list(central).index(seed)] == turn.min()
+    # The centroid rule's seed is turned farther from the start hand.
+    centroid = pm.usable[farthest_points(pm.points[pm.usable], 1)[0]]
+    assert seed != centroid
+    with pytest.raises(ValueError, match="seed_rule must be one of centroid, turned"):
+        load_problem_module("basket").make_problem(map_seeds=1, map_seed="middle")
+
+
+def test_with_a_bottle_before_the_handle_the_descent_slides_along_the_continuous_map():
+    """The paper's Fig. 8 mechanism: the bottle blocks the handle's middle, and from one
+    seed there the hand slides along the map's continuum to a free stretch."""
+    from casadi_reachgrasp.problem_files import load_problem_module
+    from casadi_reachgrasp.solvers import solve_rprop
+
+    graph = load_problem_module("basket").make_problem(
+        placement=0, bottle=0.34, map_seeds=1, map_seed="turned", map_surface=0.04).build()
+    assert "bottle" in graph.problem.scene.objects
+    solution = solve_rprop(graph)
+    obj = graph.problem.scene[graph.map_term.scene_object]
+    local = (np.array(solution.hand_history)[:, :3] - obj.p) @ obj.R
+    assert solution.converged, solution.reason
+    assert solution.cost < 0.1 * solution.history[0]["total"]
+    assert np.linalg.norm(local[-1] - local[0]) >= 0.10
+    assert abs(local[-1][0]) >= 0.07  # off the handle's middle, past the bottle's radius
+    # The learned grasps nearest that end are blocked by the bottle: `solve` keeps the
+    # continuum's end because the Bullet replay holds it.
+    kept = solve(graph, "rprop")
+    assert kept.converged and "holds in the Bullet replay" in kept.reason, kept.reason
+    np.testing.assert_allclose(kept.attractors, solution.attractors)
+    assert kept.grasp["bullet_quality"] > 0 and kept.grasp["bullet_robustness"] >= 0.75
+    with pytest.raises(ValueError, match="bottle must be a height"):
+        load_problem_module("basket").make_problem(bottle=-0.1)

@@ -40,3 +40,21 @@ def test_bad_sizes_are_rejected():
         Cylinder("stick", position=(0, 0, 0), radius=-0.01)
     with pytest.raises(ProblemError, match="handle_links"):
         Basket("b", position=(0, 0, 0), handle_links=1)
+
+
+def test_a_load_inside_the_grasped_object_is_carried_not_a_fixture_of_its_replay():
+    """A bottle standing in the basket is left out of the Bullet replay's fixtures (held
+    fixed it would stop the lift); the table under the basket and a block beside it stay."""
+    from casadi_reachgrasp.scene import Block, arrangement_around, stands_inside
+
+    basket = Basket("basket", position=(0.42, -0.22, 0.40), yaw=np.pi / 2)
+    table = Table("table", position=tuple(basket.to_world([0.0, -0.12, 0.0])), yaw=np.pi / 2)
+    bottle = Block("bottle", position=tuple(basket.to_world([0.0, 0.05, 0.005])), yaw=np.pi / 2)
+    beside = Block("beside", position=tuple(basket.to_world([0.0, 0.2, 0.005])), yaw=np.pi / 2)
+    under = Table("under", position=tuple(basket.to_world([0.0, 0.0, 0.0])), yaw=np.pi / 2)
+    assert stands_inside(bottle, basket)
+    assert not any(stands_inside(o, basket) for o in (table, beside, under))
+    fixtures = arrangement_around(basket, [table, bottle, beside, under]).fixtures
+    assert [f.name for f in fixtures] == ["table", "beside", "under"]
+    np.testing.assert_allclose(fixtures[1].position, [0.0, 0.2, 0.005], atol=1e-12)
+    assert not stands_inside(bottle, Cylinder("stick", position=(0.42, -0.22, 0.45)))  # no boxes
