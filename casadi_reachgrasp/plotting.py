@@ -22,6 +22,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .export import atomic_write  # noqa: E402
+from .scene import Bottle  # noqa: E402
 from .ssv import Capsule, Rss, Sphere  # noqa: E402
 
 
@@ -190,8 +191,13 @@ def plot_pregrasp_travel(runs: Sequence[tuple[str, object, object]], path: str |
         pm, grasp = graph.placed_map, solution.grasp
         obj = graph.problem.scene[graph.map_term.scene_object]
         P = pm.task_map.positions
+        for other in graph.problem.scene.objects.values():
+            if isinstance(other, Bottle):  # an obstacle beside the map: its outline in this view
+                x, _, z = obj.R.T @ (other.p - obj.p)
+                ax.add_patch(plt.Rectangle((x - other.radius, z), 2 * other.radius, other.height,
+                                           color="0.55", alpha=0.35, label=other.name))
         ax.scatter(P[:, 0], P[:, 2], s=5, color="0.8", label="map grasps")
-        if graph.seed_costs:  # excess over the cheapest straight reach, in percent
+        if len(graph.seed_costs) > 1:  # excess over the cheapest straight reach, in percent
             idx = np.array(list(graph.seed_costs))
             cost = np.array(list(graph.seed_costs.values()))
             excess = 100 * (cost / cost.min() - 1)
@@ -205,8 +211,9 @@ def plot_pregrasp_travel(runs: Sequence[tuple[str, object, object]], path: str |
         ax.scatter(*H[0, [0, 2]], marker="o", s=50, facecolor="none", edgecolor="crimson", zorder=4,
                    label="iteration 1")
         g = grasp["map_grasp_position_in_object"]
+        between = "map_parameters" in grasp  # the hand ended on the continuum, between grasps
         ax.scatter([g[0]], [g[2]], marker="*", s=220, color="red", edgecolor="k", zorder=5,
-                   label=f"chosen grasp #{grasp['map_index']}")
+                   label=f"{'nearest learned' if between else 'chosen'} grasp #{grasp['map_index']}")
         ax.set(xlabel="x along the handle (basket frame) [m]", ylabel="z [m]", title=label,
                aspect="equal")
         ax.grid(alpha=0.3)

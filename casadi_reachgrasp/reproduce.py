@@ -6,12 +6,14 @@ Writes into an output folder (default ``plots/``):
   iterations, exact target against task map, with both final postures;
 - ``fig8_basket_pregrasp_travel.png``: the final hand pose over the
   iterations, in the basket's frame, over the handle's map;
+- ``fig8_basket_bottle_travel.png``: the same, from one seed, with a bottle
+  standing in the basket before the handle's middle;
 - ``fig9_basket_placements.png``: the three basket placements and the grasps
   chosen for them;
 - ``RESULTS.md``: every run as a table (iterations, times, joint-limit
   integrals, grasps, check verdicts), the basket's descents from one seed
-  against the scored start, and the claims of the paper, each marked as met
-  or not.
+  against the scored start, the descents with the bottle, and the claims of
+  the paper, each marked as met or not.
 
 Every solution is exported (CSV + sidecar) and checked by
 :func:`check.check_solution` exactly as ``reachgrasp check`` would.
@@ -171,6 +173,32 @@ def single_seed_descents(basket: list[Run], compile: bool,
     return out
 
 
+BOTTLE = {"bottle": 0.34, "map_seeds": 1, "map_seed": "turned", "map_surface": CONTINUUM_HALFWIDTH}
+
+
+def bottle_descents(csv_dir: Path, compile: bool, log: Callable[[str], None] = print) -> list[Run]:
+    """The basket's placements with a bottle before the handle's middle (:data:`BOTTLE`),
+    from one seed turned like the hand, on the continuous map: the middle is blocked, so
+    the descent has a reason to slide along the handle (paper Fig. 8)."""
+    from .problem_files import load_problem_module
+
+    make_problem = load_problem_module("basket").make_problem
+    runs = []
+    for placement in (0, 1, 2):
+        overrides = {"placement": placement, **BOTTLE}
+        graph = make_problem(**overrides).build(compile=compile)
+        runs.append(_solve_and_check(f"basket_bottle_placement{placement}_rprop", "basket", overrides,
+                                     graph, "rprop", csv_dir, log))
+    return runs
+
+
+def hand_travel_m(run: Run) -> float:
+    """How far the solution's final hand is from the first iterate's, in the object's frame."""
+    obj = run.graph.problem.scene[run.graph.map_term.scene_object]
+    first = np.array(run.solution.hand_history[0][:3])
+    return float(np.linalg.norm(obj.R.T @ (run.solution.hand[:3, -1] - first)))
+
+
 def claims(cylinder: list[Run], basket: list[Run]) -> list[tuple[str, bool]]:
     """The issue's "what must be shown", each with whether this run shows it."""
     out = []
@@ -224,7 +252,8 @@ def grasp_separation(a: Run, b: Run) -> float:
 
 
 def results_markdown(cylinder: list[Run], basket: list[Run], checks: list[tuple[str, bool]],
-                     *, compiled: bool, command: str, single: Sequence[SingleSeed] = ()) -> str:
+                     *, compiled: bool, command: str, single: Sequence[SingleSeed] = (),
+                     bottle: Sequence[Run] = ()) -> str:
     def fmt_grasp(s: Solution) -> str:
         if not s.grasp:
             return "exact target"
@@ -281,6 +310,29 @@ def results_markdown(cylinder: list[Run], basket: list[Run], checks: list[tuple[
                          f"{fmt_grasp(r.solution)} | {r.continuum.cost:.4f} | "
                          f"{100 * r.continuum_reach_m:.1f} | {fmt_grasp(r.continuum)} | "
                          f"{r.scored.solution.cost:.4f} | {fmt_grasp(r.scored.solution)} |")
+    if bottle:
+        lines += ["", "## With a bottle before the handle's middle, from one seed", "",
+                  f"The basket again with a bottle ({100 * BOTTLE['bottle']:.0f} cm high) standing in "
+                  "it before the handle's middle, from one seed (`--set map_seeds=1 --set "
+                  "map_seed=turned`: of the 16 grasps nearest the map's centre, the one turned most "
+                  "like the hand at the start; no straight reach is scored), on the continuous map "
+                  f"(`--set map_surface={CONTINUUM_HALFWIDTH}`). `fig8_basket_bottle_travel.png` "
+                  "shows the final hand at every iteration.", "",
+                  "| placement | first iterate: cost | end: cost | converged | final hand's net move "
+                  "[cm] | final hand along the handle, x [m] | nearest learned grasp | grasp check "
+                  "| collision check | robot check |",
+                  "|---|---|---|---|---|---|---|---|---|---|"]
+        for r in bottle:
+            s = r.solution
+            obj = r.graph.problem.scene[r.graph.map_term.scene_object]
+            x = float(obj.R.T @ (s.hand[:3, -1] - obj.p) @ np.array([1.0, 0.0, 0.0]))
+            verdicts = [("pass" if v.passed else "**FAIL**") + f": {v.detail}" for v in r.verdicts]
+            lines.append(f"| {r.overrides['placement']} | {s.history[0]['total']:.4f} | {s.cost:.4f} | "
+                         f"{'yes' if s.converged else '**no**'} | {100 * hand_travel_m(r):.1f} | "
+                         f"{x:+.3f} | {fmt_grasp(s)} | " + " | ".join(verdicts) + " |")
+        hands = [np.array(r.solution.grasp["hand_position_in_object"]) for r in bottle]
+        gaps = [f"{100 * np.linalg.norm(a - b):.1f}" for a, b in itertools.combinations(hands, 2)]
+        lines += ["", f"Final hands pairwise (placements 0–1, 0–2, 1–2): {', '.join(gaps)} cm."]
     lines += ["", "## What must be shown", ""]
     lines += [f"- [{'x' if ok else ' '}] {text}" for text, ok in checks]
     lines += ["", "## Figures", "",
@@ -289,6 +341,8 @@ def results_markdown(cylinder: list[Run], basket: list[Run], checks: list[tuple[
               "- `fig8_basket_pregrasp_travel.png`: the final hand position at every iteration "
               "in the basket's frame, over the handle map coloured by the cost of a straight "
               "reach to each grasp (the initial choice).",
+              "- `fig8_basket_bottle_travel.png`: the same for the runs with the bottle (its "
+              "outline in grey), from one seed.",
               "- `fig9_basket_placements.png`: the three placements and their chosen grasps.", ""]
     return "\n".join(lines)
 
@@ -305,6 +359,8 @@ def reproduce(out_dir: str | os.PathLike = "plots", *, solvers: Sequence[str] = 
     with tempfile.TemporaryDirectory() as tmp:
         # Into a temporary folder first: an interrupted run leaves no trajectories behind.
         cylinder, basket = run_cases(solvers, Path(tmp), compile=compile, log=log)
+        log("the basket with a bottle before the handle's middle, from one seed:")
+        bottle = bottle_descents(Path(tmp), compile, log)
         if csv_dir:
             for path in sorted(Path(tmp).iterdir()):
                 atomic_write(Path(csv_dir) / path.name, path.read_bytes())
@@ -321,6 +377,11 @@ def reproduce(out_dir: str | os.PathLike = "plots", *, solvers: Sequence[str] = 
     plot_pregrasp_travel([(f"placement {r.overrides['placement']}", r.graph, r.solution) for r in b],
                          out / "fig8_basket_pregrasp_travel.png",
                          title=f"Basket handle: the final hand over the {first} iterations (paper Fig. 8)")
+    plot_pregrasp_travel([(f"placement {r.overrides['placement']}, bottle, one seed: "
+                           f"{'converged' if r.solution.converged else 'NOT converged'}", r.graph, r.solution)
+                          for r in bottle], out / "fig8_basket_bottle_travel.png",
+                         title="A bottle before the handle's middle: the final hand over the "
+                               "RPROP iterations from one seed, on the continuous map")
     plot_postures([(f"placement {r.overrides['placement']}: grasp #{r.solution.grasp['map_index']}",
                     r.graph, r.solution) for r in b], out / "fig9_basket_placements.png",
                   title="Three basket placements and the chosen grasps (paper Fig. 9)",
@@ -329,8 +390,9 @@ def reproduce(out_dir: str | os.PathLike = "plots", *, solvers: Sequence[str] = 
     log("the basket from one seed (map_seeds=1):")
     single = single_seed_descents(basket, compile, log)
     atomic_write(out / "RESULTS.md", results_markdown(cylinder, basket, checks, compiled=compile,
-                                                      command=command, single=single))
+                                                      command=command, single=single, bottle=bottle))
     log(f"wrote {out}/fig7_cylinder_exact_vs_map.png, fig8_basket_pregrasp_travel.png, "
+        "fig8_basket_bottle_travel.png, "
         "fig9_basket_placements.png and RESULTS.md")
     for text, ok in checks:
         log(f"{'MET' if ok else 'NOT MET'}: {text}")

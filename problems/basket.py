@@ -39,7 +39,7 @@ DEFAULTS = dict(
     map_seed="centroid",  # with map_seeds=1: centroid (nearest the map's centroid) or turned (a central grasp turned like the hand)
     map_surface=0.0,  # 0: pull to the nearest map grasp; > 0: to the map as a continuum (0.04: ε/2)
     bottle=0.0,  # height [m] of a bottle in the basket, in front of the handle's middle (0: none)
-    bottle_radius=0.035,  # [m]
+    bottle_radius=0.035,  # the bottle's radius [m]
     bottle_offset=0.05,  # how far the bottle's axis stands from the handle's plane, toward the robot [m]
     margin_m=0.03,  # collision margin d_B [m]: pairs closer than this are penalised
     stance="fixed",  # fixed: stand where q0 stands; free: choose the base's x, y, yaw too
