@@ -324,8 +324,7 @@ def results_markdown(cylinder: list[Run], basket: list[Run], checks: list[tuple[
                   "|---|---|---|---|---|---|---|---|---|---|"]
         for r in bottle:
             s = r.solution
-            obj = r.graph.problem.scene[r.graph.map_term.scene_object]
-            x = float(obj.R.T @ (s.hand[:3, -1] - obj.p) @ np.array([1.0, 0.0, 0.0]))
+            x = s.grasp["hand_position_in_object"][0]  # along the handle
             verdicts = [("pass" if v.passed else "**FAIL**") + f": {v.detail}" for v in r.verdicts]
             lines.append(f"| {r.overrides['placement']} | {s.history[0]['total']:.4f} | {s.cost:.4f} | "
                          f"{'yes' if s.converged else '**no**'} | {100 * hand_travel_m(r):.1f} | "
