@@ -5,7 +5,7 @@ attractor rollout → costs → solver → solution.
 """
 
 from .controller import ControllerConfig, WholeBodyController
-from .costs import (Collision, CostTerm, ExactTarget, FinalHandVelocity, JointLimits, JointRange,
+from .costs import (Collision, CostTerm, SweptCollision, ExactTarget, FinalHandVelocity, JointLimits, JointRange,
                     PathLength)
 from .exceptions import (OutputPathError, ProblemError, ReachGraspError, ShapeError,
                          UnknownNameError)
@@ -17,7 +17,7 @@ from .scene import Cylinder, Scene, Table
 from .solvers import Solution, solve, solve_warm
 
 __all__ = [
-    "AttractorConfig", "Collision", "ControllerConfig", "CostTerm", "Cylinder", "ExactTarget",
+    "AttractorConfig", "Collision", "SweptCollision", "ControllerConfig", "CostTerm", "Cylinder", "ExactTarget",
     "FinalHandVelocity", "JointLimits", "JointRange", "KinematicTree", "OutputPathError", "PathLength",
     "ProblemError", "ReachGraph", "ReachGraspError", "ReachProblem", "Robot", "RobotSpec",
     "Rollout", "Scene", "ShapeError", "Solution", "Table", "UnknownNameError",

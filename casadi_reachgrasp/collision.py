@@ -289,6 +289,9 @@ class CollisionModel:
         self.env_dim = int(sum(sizes))
         offsets = np.cumsum([0] + sizes)
         scene_index = {name: i for i, name in enumerate(scene_ssvs)}
+        # Each scene SSV's kind and its slice of env.
+        self.scene_slots = {name: (type(s).__name__, int(offsets[i]), int(offsets[i + 1]))
+                            for i, (name, s) in enumerate(scene_ssvs.items())}
         index = {name: i for i, name in enumerate(self.capsules)}
 
         groups: dict[str, list[int]] = {}
@@ -335,3 +338,38 @@ class CollisionModel:
 
     def pair_names(self) -> list[str]:
         return [f"{p.robot_capsule}-{p.other}" for p in self.pairs]
+
+    def swept_penetration(self, capsule_names: list[str], ssv_names: list[str]) -> ca.Function:
+        """``swept_penetration: (q, q_next, env) -> Σ min(0, d)²`` [m²] over the paths that
+        the two ends and the middle of each named robot capsule take from q to q_next, each
+        a capsule of that capsule's radius, against the named scene SSVs.
+
+        A pose's own distances cannot see an obstacle crossed between steps, and inside an
+        obstacle their gradient points along the path (in at the front, out at the back),
+        so a descent pushes a reach through a thin obstacle rather than around it. Where a
+        path crosses the obstacle's core, the nearest points of the two are on the common
+        normal of path and core: the gradient points sideways."""
+        unknown = [n for n in ssv_names if n not in self.scene_slots]
+        if unknown:
+            raise ProblemError(f"swept penetration: no scene SSV named {unknown}; scene SSVs are: "
+                               f"{sorted(self.scene_slots)}")
+        names = list(self.capsules)
+        q, q_next = ca.MX.sym("q", self.world_capsules.size1_in(0)), ca.MX.sym("q_next", self.world_capsules.size1_in(0))
+        env = ca.MX.sym("env", self.env_dim)
+        E0, E1 = self.world_capsules(q), self.world_capsules(q_next)
+        starts, ends, radii = [], [], []
+        for name in capsule_names:
+            i = 2 * names.index(name)
+            for w in (0.0, 0.5, 1.0):  # the ends and the middle
+                starts.append((1 - w) * E0[:, i] + w * E0[:, i + 1])
+                ends.append((1 - w) * E1[:, i] + w * E1[:, i + 1])
+                radii.append(self.capsules[name].radius)
+        total = ca.MX(0)
+        for ssv in ssv_names:
+            kind, lo, hi = self.scene_slots[ssv]
+            n = len(starts)
+            d, _ = _pair_function(kind).map(n)(ca.horzcat(*starts), ca.horzcat(*ends), ca.DM([radii]),
+                                               ca.repmat(env[lo:hi], 1, n), ca.DM.zeros(1, n))
+            total += ca.sumsqr(ca.fmin(d, 0))
+        return ca.Function("swept_penetration", [q, q_next, env], [total], ["q", "q_next", "env"],
+                           ["penetration"])

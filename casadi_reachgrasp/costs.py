@@ -32,7 +32,8 @@ class BuildContext:
     hand_axis: ca.Function  # q -> grasp axis (unit vector, world)
     hand_embedding: ca.Function | None = None  # q -> (p, √w_a a), for a task map
     map_target: ca.MX | None = None  # the nearest map grasp, a parameter of the graph
-    env: ca.MX | None = None  # the scene's SSVs as one vector, an input of the step
+    env: ca.MX | None = None  # the scene's SSVs as one vector, an input of the step and the cost
+    scene_ssvs: dict[str, tuple[str, ...]] = field(default_factory=dict)  # object -> its SSVs' names
     # Numbers of one problem that a term's expression uses (a target pose): inputs
     # of the graph, not constants, so that a compiled graph serves any problem of
     # the same structure. name -> (symbol, value).
@@ -142,6 +143,40 @@ class Collision(CostTerm):
             raise ProblemError("the collision term needs collision pairs; add scene objects "
                                "or remove the term")
         return ctx.collision.penalty(q, ctx.env)
+
+
+@dataclass
+class SweptCollision(CostTerm):
+    """Σ_t Σ min(0, d)² Δt over the paths the reaching arm's and hand's capsules sweep
+    between consecutive steps, against the ``obstacles`` (scene objects) [m²·s].
+
+    :class:`Collision` prices each step's pose, so a hand that crosses a thin obstacle
+    (a bottle) in a few steps pays for those steps alone, and inside the obstacle its
+    gradient points along the path: the descent pushes the reach through, not around
+    it. A swept path's distance is least where the path crosses the obstacle's core,
+    and its gradient there points sideways (:meth:`CollisionModel.swept_penetration`).
+    Only penetration counts, so a motion that stays outside every obstacle pays nothing.
+    """
+
+    obstacles: tuple[str, ...] = ()
+    name: str = "swept_collision"
+    weight: float = 1000.0
+
+    def trajectory(self, ctx, Q, X):
+        if ctx.collision is None or not self.obstacles:
+            raise ProblemError("the swept-collision term needs scene objects: give it "
+                               "obstacles=(names of scene objects)")
+        unknown = [o for o in self.obstacles if o not in ctx.scene_ssvs]
+        if unknown:
+            raise ProblemError(f"swept collision: no scene object named {unknown}; the scene has "
+                               f"{sorted(ctx.scene_ssvs)}")
+        robot = ctx.tree.robot
+        roles = robot.segment_roles({c.name: c.frame for c in ctx.collision.capsules.values()})
+        capsules = [name for name, role in roles.items() if role in ("arm", "hand")]
+        ssvs = [name for o in self.obstacles for name in ctx.scene_ssvs[o]]
+        swept = ctx.collision.swept_penetration(capsules, ssvs)
+        T = Q.size2() - 1
+        return ctx.dt * ca.sum2(swept.map(T)(Q[:, :-1], Q[:, 1:], ca.repmat(ctx.env, 1, T)))
 
 
 @dataclass

@@ -158,7 +158,7 @@ class MotionModel:
             whole-body controller, the SSV collision model (None without pairs),
             the attractor rollout and the terms' build context.
         forward: ``(q0, attractors, env) -> (Q, X, S)``, the rollout.
-        trajectory_cost: ``(Q, X, S, weights, *parameters[, map_target]) -> (C, c, hand_T)``.
+        trajectory_cost: ``(Q, X, S, env, weights, *parameters[, map_target]) -> (C, c, hand_T)``.
         adjoint: ``(attractors, Q, X, S, q0, env, weights, *parameters[, map_target])
             -> (C, dC/dx*, c, hand_T, dC/dq0)``, the backward sweep.
         adjoint_from: the same from any state of the motion (:meth:`Rollout.adjoint_from`),
@@ -184,7 +184,8 @@ class MotionModel:
         # terms are MX expressions of q, so the collision pairs stay small functions.
         self.env_dim = collision.env_dim if has_pairs else 0
         env = ca.MX.sym("env", self.env_dim)
-        ctx = BuildContext(tree, controller, collision, problem.dt, hand_axis, env=env)
+        ctx = BuildContext(tree, controller, collision, problem.dt, hand_axis, env=env,
+                           scene_ssvs={name: tuple(obj.ssvs()) for name, obj in problem.scene.objects.items()})
         self.context = ctx
         map_terms = [t for t in problem.costs.terms if isinstance(t, MapTarget)]
         if len(map_terms) > 1:
@@ -245,8 +246,8 @@ class MotionModel:
         if ctx.map_target is not None:
             params.append(ctx.map_target)
         trajectory_cost = ca.Function(
-            "trajectory_cost", [Q_s, X_s, S_s, *params], [ca.dot(W_s, c_traj), c_traj, hand_T],
-            ["Q", "X", "S"] + [p.name() for p in params], ["C", "c", "hand_T"])
+            "trajectory_cost", [Q_s, X_s, S_s, env, *params], [ca.dot(W_s, c_traj), c_traj, hand_T],
+            ["Q", "X", "S", "env"] + [p.name() for p in params], ["C", "c", "hand_T"])
         self.forward = self.rollout.function
         self.trajectory_cost = compile_with([trajectory_cost])[0] if compile_with else trajectory_cost
         self.adjoint_from = self.rollout.adjoint_from(trajectory_cost, "adjoint_from")

@@ -349,12 +349,12 @@ class ReachGraph:
         P = [ca.MX.sym(p.name(), p.sparsity()) for p in
              ([self.context.map_target] if self.placed_map is not None else [])]
         # With the map target as an input: the initial guess scores seeds with it.
-        self._cost_p = ca.Function("cost_p", [x, *P], [model.trajectory_cost(Q, X, S, *fixed, *P)[0]])
+        self._cost_p = ca.Function("cost_p", [x, *P], [model.trajectory_cost(Q, X, S, env, *fixed, *P)[0]])
         params = []
         if self.placed_map is not None:
             self.nearest = NearestGrasp(self.placed_map)
             params = [self.nearest(self.context.hand_embedding(Q[:, -1]))]
-        C, c, _ = model.trajectory_cost(Q, X, S, *fixed, *params)
+        C, c, _ = model.trajectory_cost(Q, X, S, env, *fixed, *params)
         self.cost = ca.Function("cost", [x], [C], ["attractors"], ["C"])
         self.terms = ca.Function("cost_terms", [x], [c], ["attractors"], ["c"])
         self.final_embedding = None

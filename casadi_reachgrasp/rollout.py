@@ -62,6 +62,12 @@ class AttractorConfig:
         return W
 
 
+def _first_param(cost: ca.Function) -> int:
+    """The index of a cost's first parameter: after ``(Q, X, S)``, or after ``(Q, X, S,
+    env)`` when its fourth input is the scene (named "env")."""
+    return 4 if cost.n_in() > 3 and cost.name_in(3) == "env" else 3
+
+
 class Rollout:
     """The whole motion q_0..T, x_0..T as a function of the attractors.
 
@@ -142,13 +148,14 @@ class Rollout:
         the forward rollout, then :meth:`adjoint` on its trajectory, at start posture
         ``q0`` and scene ``env`` (constants here).
 
-        ``cost`` maps the rollout's ``(Q, X, S, *params)`` to ``(C, *extras)``;
+        ``cost`` maps the rollout's ``(Q, X, S, *params)``, or ``(Q, X, S, env, *params)``
+        when its fourth input is named "env", to ``(C, *extras)``;
         C must be scalar. Parameters (e.g. the task-map target) are inputs the
         gradient treats as constants.
         """
         env = ca.DM(np.zeros(self.env_dim) if env is None else env)
         A = ca.MX.sym("attractors", self.controller.TASK_DIM, self.config.attractors)
-        params = [ca.MX.sym(cost.name_in(i), cost.sparsity_in(i)) for i in range(3, cost.n_in())]
+        params = [ca.MX.sym(cost.name_in(i), cost.sparsity_in(i)) for i in range(_first_param(cost), cost.n_in())]
         adjoint = self.adjoint(cost)
         outputs = adjoint.call([A, *self.function(ca.DM(q0), A, env), ca.DM(q0), env, *params])
         return ca.Function(name, [A, *params], outputs, ["attractors"] + [p.name() for p in params],
@@ -167,7 +174,7 @@ class Rollout:
         from_state = from_state or self.adjoint_from(cost)  # :meth:`adjoint_from` of ``cost``
         A, Q, X, S = (ca.MX.sym(from_state.name_in(i), from_state.sparsity_in(i)) for i in range(4))
         q0, env = ca.MX.sym("q0", n), ca.MX.sym("env", self.env_dim)
-        params = [ca.MX.sym(cost.name_in(i), cost.sparsity_in(i)) for i in range(3, cost.n_in())]
+        params = [ca.MX.sym(cost.name_in(i), cost.sparsity_in(i)) for i in range(_first_param(cost), cost.n_in())]
         x0 = c.hand_task(q0)
         *outputs, g_q, g_x, g_xp, g_held = from_state.call(
             [A, Q, X, S, q0, x0, x0, c.held_targets(q0), ca.MX(ca.DM(self.weights.T)), env, *params])
@@ -192,18 +199,21 @@ class Rollout:
         q_s, x_s, xp_s = ca.MX.sym("q_start", n), ca.MX.sym("x_start", dim), ca.MX.sym("x_prev_start", dim)
         held, schedule = ca.MX.sym("held", c.held_dim), ca.MX.sym("schedule", K, T)
         env = ca.MX.sym("env", self.env_dim)
-        params = [ca.MX.sym(cost.name_in(i), cost.sparsity_in(i)) for i in range(3, cost.n_in())]
+        first = _first_param(cost)
+        scene = [env] if first == 4 else []
+        params = [ca.MX.sym(cost.name_in(i), cost.sparsity_in(i)) for i in range(first, cost.n_in())]
         R = A @ schedule
         H, E = ca.repmat(held, 1, T), ca.repmat(env, 1, T)
         Sn = S[:, :-1]
-        outputs = cost.call([Q, X, S, *params])
+        outputs = cost.call([Q, X, S, *scene, *params])
 
         # Seeds ∂C/∂(Q, X, S_steps); the terminal stage term is folded into ∂C/∂q_T.
         Q_s, X_s = ca.MX.sym("Q", n, T + 1), ca.MX.sym("X", dim, T + 1)
         S_s = ca.MX.sym("S", n_stage, T)
         env_s = ca.MX.sym("env", self.env_dim)
         P_s = [ca.MX.sym(p.name(), p.sparsity()) for p in params]
-        C_s = cost.call([Q_s, X_s, ca.horzcat(S_s, self.stage(Q_s[:, -1], env_s)), *P_s])[0]
+        C_s = cost.call([Q_s, X_s, ca.horzcat(S_s, self.stage(Q_s[:, -1], env_s)),
+                         *([env_s] if scene else []), *P_s])[0]
         seeds = ca.Function("cost_seeds", [Q_s, X_s, S_s, env_s, *P_s],
                             [ca.gradient(C_s, Q_s), ca.gradient(C_s, X_s), ca.gradient(C_s, S_s)])
         gQ, gX, gS = seeds(Q, X, Sn, env, *params)

@@ -164,7 +164,7 @@ class Tracker:
                                    [C, g, c, hand_T, Q, X])
         if graph.placed_map is not None:  # the forward cost of a plan pulled to a given grasp
             target = ca.MX.sym("map_target", model.map_dim)
-            C_p = model.trajectory_cost(Q, X, S, ca.DM(graph.weights), *params, target)[0]
+            C_p = model.trajectory_cost(Q, X, S, env, ca.DM(graph.weights), *params, target)[0]
             self._candidate_cost = ca.Function("candidate_cost", [A, q_s, x_s, xp_s, schedule, env,
                                                                   *params, target], [C_p])
             pm = graph.placed_map
@@ -351,7 +351,8 @@ class Tracker:
         S = graph.rollout.stage.map(Q.shape[1])(Q, np.repeat(graph.env_values[:, None], Q.shape[1], axis=1)
                                                 if graph.model.env_dim else np.zeros((0, Q.shape[1])))
         target = [graph.placed_map.points[grasp["map_index"]]] if grasp else []
-        C, c, _ = graph.model.trajectory_cost(Q, X, S, graph.weights, *graph.parameter_values, *target)
+        C, c, _ = graph.model.trajectory_cost(Q, X, S, graph.env_values, graph.weights,
+                                              *graph.parameter_values, *target)
         values = dict(zip(graph.term_names, np.array(c).ravel().tolist()))
         latencies = np.array([t.latency_s for t in self.ticks[1:]]) if len(self.ticks) > 1 else np.zeros(1)
         reason = (f"tracked the {self.object_name} in {len(self.ticks)} ticks at {self.rate_hz:g} Hz "

@@ -12,7 +12,7 @@ hand must grasp the handle off-centre (the scene of ``benchmarks/map_travel.py
 
 import numpy as np
 
-from casadi_reachgrasp import ReachProblem
+from casadi_reachgrasp import ReachProblem, SweptCollision
 from casadi_reachgrasp.scene import Bottle
 from casadi_reachgrasp.problem import add_map_target, add_motion_costs, add_stance, with_overrides
 
@@ -41,6 +41,7 @@ DEFAULTS = dict(
     bottle=0.0,  # height [m] of a bottle in the basket, in front of the handle's middle (0: none)
     bottle_radius=0.035,  # the bottle's radius [m]
     bottle_offset=0.05,  # how far the bottle's axis stands from the handle's plane, toward the robot [m]
+    w_swept=1e3,  # weight of the arm's and hand's swept paths inside the bottle (0: pose by pose only)
     margin_m=0.03,  # collision margin d_B [m]: pairs closer than this are penalised
     stance="fixed",  # fixed: stand where q0 stands; free: choose the base's x, y, yaw too
     w_stance=0.5,  # weight per metre walked to a free stance
@@ -69,6 +70,8 @@ def make_problem(**overrides) -> ReachProblem:
         problem.add_object(Bottle("bottle", position=tuple(basket.to_world([0.0, float(o["bottle_offset"]), 0.005])),
                                   yaw=o["yaw"], radius=float(o["bottle_radius"]), height=float(o["bottle"])))
     add_motion_costs(problem, o)
+    if o["bottle"] and o["w_swept"]:  # a thin obstacle: price crossing it, not just the poses in it
+        problem.add_cost(SweptCollision(obstacles=("bottle",), weight=float(o["w_swept"])))
     add_stance(problem, o)
     add_map_target(problem, o, "basket", basket.name)
     return problem

@@ -163,3 +163,60 @@ def test_gated_penalties_equal_the_full_ones_with_their_derivatives(kind):
     seed = rng.normal(size=ends.numel())
     for got, want in zip(gated(A, B, r, other, margin, seed), full(A, B, r, other, margin, seed)):
         np.testing.assert_allclose(np.array(got), np.array(want), rtol=1e-12, atol=1e-12)
+
+
+def _segment_distance_by_sampling(p0, p1, a, b, n=4001):
+    """The least distance between segments p0–p1 and a–b, by dense sampling (the reference)."""
+    s = np.linspace(0.0, 1.0, n)[:, None]
+    path, core = p0 + s * (p1 - p0), a + s * (b - a)
+    best = np.inf
+    for chunk in np.array_split(path, 40):
+        best = min(best, np.linalg.norm(chunk[:, None, :] - core[None, :, :], axis=2).min())
+    return best
+
+
+def test_a_thin_post_crossed_between_two_poses_is_seen_by_the_swept_paths(g1, g1_tree):
+    """Both poses clear a thin post that stands between them; the paths the palm sweeps
+    from one to the other go through it. The swept penetration is the sampled reference's,
+    and its gradient (with which a descent goes around the post) is the central
+    differences'."""
+    from casadi_reachgrasp.collision import CollisionModel, CollisionPair, fit_robot_capsules
+    from casadi_reachgrasp.scene import Bottle
+
+    capsules = fit_robot_capsules(g1)
+    palm = next(c for c in capsules if "palm" in c.name and "right" in c.name)
+    q = g1.q_default.copy()
+    q_next = q.copy()
+    q_next[g1.joint_index("right_shoulder_pitch_joint")] -= 1.0  # the palm moves about 0.4 m
+    probe = CollisionModel(g1_tree, capsules, {}, [])
+    E0, E1 = np.array(probe.world_capsules(q)), np.array(probe.world_capsules(q_next))
+    i = 2 * [c.name for c in capsules].index(palm.name)
+    mid0, mid1 = 0.5 * (E0[:, i] + E0[:, i + 1]), 0.5 * (E1[:, i] + E1[:, i + 1])
+    post = Bottle("post", position=tuple(0.5 * (mid0 + mid1) - [0, 0, 0.15]), radius=0.01, height=0.3)
+    ssv = post.ssvs()["post"]
+    model = CollisionModel(g1_tree, capsules, post.ssvs(), [CollisionPair(palm.name, "post", 0.01)])
+    env = np.concatenate([ssv.a, ssv.b, [ssv.radius]])
+    assert min(float(model.distances(q, env)[0]), float(model.distances(q_next, env)[0])) > 0
+
+    swept = model.swept_penetration([palm.name], ["post"])
+    value = float(swept(q, q_next, env))
+    want = 0.0
+    for w in (0.0, 0.5, 1.0):
+        p0, p1 = (1 - w) * E0[:, i] + w * E0[:, i + 1], (1 - w) * E1[:, i] + w * E1[:, i + 1]
+        d = _segment_distance_by_sampling(p0, p1, ssv.a, ssv.b) - palm.radius - ssv.radius
+        want += min(d, 0.0) ** 2
+    assert value > 1e-4
+    assert value == pytest.approx(want, rel=1e-3)
+
+    x = ca.MX.sym("q_next", q.size)
+    grad = ca.Function("g", [x], [ca.gradient(swept(q, x, env), x)])
+    got = np.array(grad(q_next)).ravel()
+    h, fd = 1e-6, np.zeros(q.size)
+    for k in range(q.size):
+        e = np.zeros(q.size)
+        e[k] = h
+        fd[k] = (float(swept(q, q_next + e, env)) - float(swept(q, q_next - e, env))) / (2 * h)
+    assert np.abs(got).max() > 1e-3
+    np.testing.assert_allclose(got, fd, rtol=1e-4, atol=1e-7)
+    with pytest.raises(Exception, match="no scene SSV named"):
+        model.swept_penetration([palm.name], ["bottle"])
