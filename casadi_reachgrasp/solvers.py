@@ -715,6 +715,9 @@ def solve_on_continuum(graph: ReachGraph, run: Callable[..., Solution], **option
             first.grasp.update(bullet_quality=replay.quality, bullet_robustness=replay.robustness)
             return first
         second.timings["solve_s"] += replay_s
+        held = (replay if isinstance(replay, str) else
+                f"quality {replay.quality:.2f}, {replay.held} of {replay.samples} perturbed replays hold")
+        first.reason += f"; its final pose, between learned grasps, fails the Bullet replay ({held})"
     second.reason = f"on the continuous map: {first.reason}; then on its grasps: {second.reason}"
     second.history = first.history + second.history
     second.hand_history = first.hand_history + second.hand_history

@@ -220,3 +220,25 @@ def test_a_thin_post_crossed_between_two_poses_is_seen_by_the_swept_paths(g1, g1
     np.testing.assert_allclose(got, fd, rtol=1e-4, atol=1e-7)
     with pytest.raises(Exception, match="no scene SSV named"):
         model.swept_penetration([palm.name], ["bottle"])
+
+
+def test_the_reach_gradient_with_the_swept_paths_matches_finite_differences():
+    """The swept term takes the scene as an input of the trajectory cost; through the
+    whole reach its gradient is still exact (the seed's straight reach crosses the bottle)."""
+    from casadi_reachgrasp.problem_files import load_problem_module
+
+    graph = load_problem_module("basket").make_problem(
+        placement=1, bottle=0.34, map_seeds=1, map_seed="turned", steps=40, attractors=6).build()
+    A = graph.x0
+    swept = graph.term_values(A).values["swept_collision"]
+    assert swept > 1e-5
+    e = np.array(graph.final_embedding(A)).ravel()
+    d = graph.placed_map.nearest_k(e, 2)[0]
+    assert d[1] - d[0] > 1e-4  # the nearest grasp stays the same within ±h
+    g = np.array(graph.cost_grad(A)[1])
+    for v in rng.normal(size=(3, *A.shape)):  # directional derivatives, by central differences
+        h = 1e-6
+        fd = (float(graph.cost(A + h * v)) - float(graph.cost(A - h * v))) / (2 * h)
+        assert float(np.sum(g * v)) == pytest.approx(fd, rel=1e-5)
+    without = load_problem_module("basket").make_problem(bottle=0.34, w_swept=0)
+    assert "swept_collision" not in [t.name for t in without.costs.terms]
