@@ -636,8 +636,10 @@ def build_parser() -> argparse.ArgumentParser:
         "reproduce", help="solve, check and plot the paper's scenarios (Figs. 7-9, RESULTS.md)",
         parents=[common],
         description="Solve the cylinder (exact target and task map) and the three basket "
-                    "placements, check every solution as `reachgrasp check` does, and write "
-                    "fig7_cylinder_exact_vs_map.png, fig8_basket_pregrasp_travel.png, "
+                    "placements, each basket placement also from one seed and with a bottle "
+                    "before the handle's middle; check every solution as `reachgrasp check` "
+                    "does, and write fig7_cylinder_exact_vs_map.png, "
+                    "fig8_basket_pregrasp_travel.png, fig8_basket_bottle_travel.png, "
                     "fig9_basket_placements.png and RESULTS.md. Exits 1 if a claim of the paper "
                     "is not met (RESULTS.md says which).")
     p.add_argument("--out", default="plots", metavar="DIR", help="output folder (default plots)")
