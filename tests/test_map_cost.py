@@ -359,27 +359,10 @@ def test_the_turned_seed_is_the_central_grasp_turned_most_like_the_start_hand():
         load_problem_module("basket").make_problem(map_seeds=1, map_seed="middle")
 
 
-def test_with_a_bottle_before_the_handle_the_descent_slides_along_the_continuous_map():
-    """The paper's Fig. 8 mechanism: the bottle blocks the handle's middle, and from one
-    seed there the hand slides along the map's continuum to a free stretch."""
+def test_a_bottle_needs_a_height_of_zero_or_more():
+    """(The descent with the bottle, Fig. 8's mechanism, is tested on reproduce's run of it:
+    tests/test_reproduce.py.)"""
     from casadi_reachgrasp.problem_files import load_problem_module
-    from casadi_reachgrasp.solvers import solve_rprop
 
-    graph = load_problem_module("basket").make_problem(
-        placement=0, bottle=0.34, map_seeds=1, map_seed="turned", map_surface=0.04).build()
-    assert "bottle" in graph.problem.scene.objects
-    solution = solve_rprop(graph)
-    obj = graph.problem.scene[graph.map_term.scene_object]
-    local = (np.array(solution.hand_history)[:, :3] - obj.p) @ obj.R
-    assert solution.converged, solution.reason
-    assert solution.cost < 0.1 * solution.history[0]["total"]
-    assert np.linalg.norm(local[-1] - local[0]) >= 0.10
-    assert abs(local[-1][0]) >= 0.07  # off the handle's middle, past the bottle's radius
-    # The learned grasps nearest that end are blocked by the bottle: `solve` keeps the
-    # continuum's end because the Bullet replay holds it.
-    kept = solve(graph, "rprop")
-    assert kept.converged and "holds in the Bullet replay" in kept.reason, kept.reason
-    np.testing.assert_allclose(kept.attractors, solution.attractors)
-    assert kept.grasp["bullet_quality"] > 0 and kept.grasp["bullet_robustness"] >= 0.75
     with pytest.raises(ValueError, match="bottle must be a height"):
         load_problem_module("basket").make_problem(bottle=-0.1)

@@ -1,6 +1,11 @@
 """`reachgrasp reproduce`: the paper's claims hold on this build, and its outputs are written."""
 
+import json
+
+import numpy as np
+
 from casadi_reachgrasp.cli import main
+from casadi_reachgrasp.scene import rotation_z
 
 
 def test_reproduce_meets_every_claim_and_writes_figures_and_table(tmp_path, capsys):
@@ -19,3 +24,16 @@ def test_reproduce_meets_every_claim_and_writes_figures_and_table(tmp_path, caps
     assert len(list(csv_dir.glob("*.csv"))) == 8 and len(list(csv_dir.glob("*.json"))) == 8
     # With the bottle, from one seed: each placement's row, and the final hands' distances.
     assert "## With a bottle" in results and "Final hands pairwise" in results
+    # Placement 0 with the bottle (paper Fig. 8's mechanism): the bottle blocks the
+    # handle's middle, and from one seed there the hand slides along the map's continuum
+    # to a free stretch. The learned grasps nearest that end are within the bottle's
+    # margin, so `solve` keeps the continuum's end because the Bullet replay holds it.
+    side = json.loads((csv_dir / "basket_bottle_placement0_rprop.json").read_text())
+    grasp = side["grasp"]
+    assert side["converged"] and "holds in the Bullet replay" in side["reason"], side["reason"]
+    assert grasp["bullet_quality"] > 0 and grasp["bullet_robustness"] >= 0.75
+    R = rotation_z(grasp["object_yaw"])
+    first = R.T @ (np.array(side["hand_history"][0][:3]) - grasp["object_position"])
+    final = np.array(grasp["hand_position_in_object"])
+    assert np.linalg.norm(final - first) >= 0.10
+    assert abs(final[0]) >= 0.07  # off the handle's middle, past the bottle's radius
