@@ -82,3 +82,9 @@ def cylinder_solutions(cylinder_graph):
     from casadi_reachgrasp import solve
 
     return {name: solve(cylinder_graph, name) for name in ("rprop", "ipopt")}
+
+
+def pytest_collection_modifyitems(items):
+    """The longest test (``reachgrasp reproduce``, about a third of the suite) first, so that
+    the other workers share the rest beside it rather than wait for it at the end."""
+    items.sort(key=lambda item: "test_reproduce" not in item.nodeid)
