@@ -20,7 +20,8 @@ along the handle the cheap grasps are; with ``--scan-y`` also for the basket at
 those ``basket_y`` [m] (placement 0's x), and nothing else.
 
 ``--bottle H`` puts a bottle of height H in the basket in front of the handle's
-middle (the basket problem's ``bottle``), so that the middle is blocked;
+middle (the basket problem's ``bottle``, with its swept term ``w_swept``), so that
+the middle is blocked;
 ``--seed-rule`` chooses the one seed (``map_seed``: ``turned``, a central grasp
 turned like the hand at the start, or ``centroid``).
 """

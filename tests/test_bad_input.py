@@ -335,6 +335,19 @@ def test_library_errors_name_the_argument():
         read_trajectory("/nonexistent/traj.csv")
 
 
+def test_a_swept_obstacle_not_in_the_scene_is_named_with_the_valid_ones(cylinder_problem_module):
+    from casadi_reachgrasp import SweptCollision
+
+    problem = cylinder_problem_module.make_problem()
+    problem.add_cost(SweptCollision(obstacles=("bottle",)))
+    with pytest.raises(ProblemError, match=r"no scene object named \['bottle'\]; the scene has \[.*'table'"):
+        problem.build()
+    problem = cylinder_problem_module.make_problem()
+    problem.add_cost(SweptCollision())
+    with pytest.raises(ProblemError, match="obstacles="):
+        problem.build()
+
+
 @pytest.mark.parametrize("content", [b"not xml", b"<robot name='talos'></robot", b"\xff\xfe\x00binary"])
 def test_a_malformed_urdf_is_named_and_refused(tmp_path, content):
     from casadi_reachgrasp.robot import load_robot
