@@ -162,10 +162,17 @@ class SweptCollision(CostTerm):
     name: str = "swept_collision"
     weight: float = 1000.0
 
+    def __post_init__(self) -> None:
+        require(isinstance(self.obstacles, (tuple, list)) and len(self.obstacles) > 0
+                and all(isinstance(o, str) for o in self.obstacles),
+                "SweptCollision needs obstacles=(names of scene objects), e.g. "
+                f'obstacles=("bottle",); got {self.obstacles!r}')
+        self.obstacles = tuple(self.obstacles)
+
     def trajectory(self, ctx, Q, X):
-        if ctx.collision is None or not self.obstacles:
-            raise ProblemError("the swept-collision term needs scene objects: give it "
-                               "obstacles=(names of scene objects)")
+        if ctx.collision is None:
+            raise ProblemError("the swept-collision term needs collision pairs: add the "
+                               "obstacles to the scene")
         unknown = [o for o in self.obstacles if o not in ctx.scene_ssvs]
         if unknown:
             raise ProblemError(f"swept collision: no scene object named {unknown}; the scene has "

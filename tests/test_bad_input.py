@@ -342,10 +342,9 @@ def test_a_swept_obstacle_not_in_the_scene_is_named_with_the_valid_ones(cylinder
     problem.add_cost(SweptCollision(obstacles=("bottle",)))
     with pytest.raises(ProblemError, match=r"no scene object named \['bottle'\]; the scene has \[.*'table'"):
         problem.build()
-    problem = cylinder_problem_module.make_problem()
-    problem.add_cost(SweptCollision())
-    with pytest.raises(ProblemError, match="obstacles="):
-        problem.build()
+    for obstacles in ((), "bottle", (3,)):
+        with pytest.raises(ProblemError, match="SweptCollision needs obstacles="):
+            SweptCollision(obstacles=obstacles)
 
 
 @pytest.mark.parametrize("content", [b"not xml", b"<robot name='talos'></robot", b"\xff\xfe\x00binary"])
