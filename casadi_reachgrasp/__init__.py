@@ -5,8 +5,8 @@ attractor rollout → costs → solver → solution.
 """
 
 from .controller import ControllerConfig, WholeBodyController
-from .costs import (Collision, CostTerm, SweptCollision, ExactTarget, FinalHandVelocity, JointLimits, JointRange,
-                    PathLength)
+from .costs import (Collision, CostTerm, ExactTarget, FinalHandVelocity, JointLimits, JointRange,
+                    PathLength, SweptCollision)
 from .exceptions import (OutputPathError, ProblemError, ReachGraspError, ShapeError,
                          UnknownNameError)
 from .kinematics import KinematicTree
@@ -17,9 +17,9 @@ from .scene import Cylinder, Scene, Table
 from .solvers import Solution, solve, solve_warm
 
 __all__ = [
-    "AttractorConfig", "Collision", "SweptCollision", "ControllerConfig", "CostTerm", "Cylinder", "ExactTarget",
+    "AttractorConfig", "Collision", "ControllerConfig", "CostTerm", "Cylinder", "ExactTarget",
     "FinalHandVelocity", "JointLimits", "JointRange", "KinematicTree", "OutputPathError", "PathLength",
     "ProblemError", "ReachGraph", "ReachGraspError", "ReachProblem", "Robot", "RobotSpec",
-    "Rollout", "Scene", "ShapeError", "Solution", "Table", "UnknownNameError",
+    "Rollout", "Scene", "ShapeError", "Solution", "SweptCollision", "Table", "UnknownNameError",
     "WholeBodyController", "load_robot", "solve", "solve_warm",
 ]

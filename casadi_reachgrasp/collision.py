@@ -354,8 +354,8 @@ class CollisionModel:
             raise ProblemError(f"swept penetration: no scene SSV named {unknown}; scene SSVs are: "
                                f"{sorted(self.scene_slots)}")
         names = list(self.capsules)
-        q, q_next = ca.MX.sym("q", self.world_capsules.size1_in(0)), ca.MX.sym("q_next", self.world_capsules.size1_in(0))
-        env = ca.MX.sym("env", self.env_dim)
+        nq = self.world_capsules.size1_in(0)
+        q, q_next, env = ca.MX.sym("q", nq), ca.MX.sym("q_next", nq), ca.MX.sym("env", self.env_dim)
         E0, E1 = self.world_capsules(q), self.world_capsules(q_next)
         starts, ends, radii = [], [], []
         for name in capsule_names:

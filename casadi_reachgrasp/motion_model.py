@@ -184,8 +184,9 @@ class MotionModel:
         # terms are MX expressions of q, so the collision pairs stay small functions.
         self.env_dim = collision.env_dim if has_pairs else 0
         env = ca.MX.sym("env", self.env_dim)
+        scene_ssvs = {name: tuple(obj.ssvs()) for name, obj in problem.scene.objects.items()}
         ctx = BuildContext(tree, controller, collision, problem.dt, hand_axis, env=env,
-                           scene_ssvs={name: tuple(obj.ssvs()) for name, obj in problem.scene.objects.items()})
+                           scene_ssvs=scene_ssvs)
         self.context = ctx
         map_terms = [t for t in problem.costs.terms if isinstance(t, MapTarget)]
         if len(map_terms) > 1:

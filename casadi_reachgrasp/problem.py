@@ -349,7 +349,8 @@ class ReachGraph:
         P = [ca.MX.sym(p.name(), p.sparsity()) for p in
              ([self.context.map_target] if self.placed_map is not None else [])]
         # With the map target as an input: the initial guess scores seeds with it.
-        self._cost_p = ca.Function("cost_p", [x, *P], [model.trajectory_cost(Q, X, S, env, *fixed, *P)[0]])
+        self._cost_p = ca.Function("cost_p", [x, *P],
+                                   [model.trajectory_cost(Q, X, S, env, *fixed, *P)[0]])
         params = []
         if self.placed_map is not None:
             self.nearest = NearestGrasp(self.placed_map)

@@ -155,7 +155,8 @@ class Rollout:
         """
         env = ca.DM(np.zeros(self.env_dim) if env is None else env)
         A = ca.MX.sym("attractors", self.controller.TASK_DIM, self.config.attractors)
-        params = [ca.MX.sym(cost.name_in(i), cost.sparsity_in(i)) for i in range(_first_param(cost), cost.n_in())]
+        params = [ca.MX.sym(cost.name_in(i), cost.sparsity_in(i))
+                  for i in range(_first_param(cost), cost.n_in())]
         adjoint = self.adjoint(cost)
         outputs = adjoint.call([A, *self.function(ca.DM(q0), A, env), ca.DM(q0), env, *params])
         return ca.Function(name, [A, *params], outputs, ["attractors"] + [p.name() for p in params],
@@ -174,7 +175,8 @@ class Rollout:
         from_state = from_state or self.adjoint_from(cost)  # :meth:`adjoint_from` of ``cost``
         A, Q, X, S = (ca.MX.sym(from_state.name_in(i), from_state.sparsity_in(i)) for i in range(4))
         q0, env = ca.MX.sym("q0", n), ca.MX.sym("env", self.env_dim)
-        params = [ca.MX.sym(cost.name_in(i), cost.sparsity_in(i)) for i in range(_first_param(cost), cost.n_in())]
+        params = [ca.MX.sym(cost.name_in(i), cost.sparsity_in(i))
+                  for i in range(_first_param(cost), cost.n_in())]
         x0 = c.hand_task(q0)
         *outputs, g_q, g_x, g_xp, g_held = from_state.call(
             [A, Q, X, S, q0, x0, x0, c.held_targets(q0), ca.MX(ca.DM(self.weights.T)), env, *params])

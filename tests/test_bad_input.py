@@ -340,7 +340,8 @@ def test_a_swept_obstacle_not_in_the_scene_is_named_with_the_valid_ones(cylinder
 
     problem = cylinder_problem_module.make_problem()
     problem.add_cost(SweptCollision(obstacles=("bottle",)))
-    with pytest.raises(ProblemError, match=r"no scene object named \['bottle'\]; the scene has \[.*'table'"):
+    named = r"no scene object named \['bottle'\]; the scene has \[.*'table'"
+    with pytest.raises(ProblemError, match=named):
         problem.build()
     for obstacles in ((), "bottle", (3,)):
         with pytest.raises(ProblemError, match="SweptCollision needs obstacles="):
