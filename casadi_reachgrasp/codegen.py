@@ -25,6 +25,10 @@ from .exceptions import ReachGraspError
 from .progress import progress_bar
 
 DEFAULT_FLAGS = ("-O2", "-march=native")
+# Partial-redundancy elimination and code hoisting find nothing to gain in CasADi's
+# straight-line code, whose common subexpressions are already shared, but took a
+# third of gcc's time on the adjoint step; without them it runs as fast.
+GCC_FLAGS = ("-O2", "-fno-tree-pre", "-fno-code-hoisting", "-march=native")
 
 
 def cache_dir() -> Path:
@@ -45,14 +49,30 @@ def compiler() -> str | None:
     return None
 
 
-def library_path(fn: ca.Function, flags: tuple[str, ...] = DEFAULT_FLAGS) -> Path:
+@functools.lru_cache(maxsize=4)
+def _flags_for(cc: str) -> tuple[str, ...]:
+    try:
+        version = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=10).stdout
+    except (OSError, subprocess.SubprocessError):
+        version = ""
+    return GCC_FLAGS if "Free Software Foundation" in version else DEFAULT_FLAGS
+
+
+def default_flags() -> tuple[str, ...]:
+    """The compiler's flags: :data:`GCC_FLAGS` for gcc, else :data:`DEFAULT_FLAGS`."""
+    cc = compiler()
+    return _flags_for(cc) if cc else DEFAULT_FLAGS
+
+
+def library_path(fn: ca.Function, flags: tuple[str, ...] | None = None) -> Path:
     """Where ``fn``'s compiled library is cached: keyed by its serialisation (so by its
     structure and every constant in it), the flags and the CasADi version."""
+    flags = default_flags() if flags is None else flags
     key = hashlib.sha256((fn.serialize() + " ".join(flags) + ca.__version__).encode()).hexdigest()[:20]
     return cache_dir() / f"{fn.name()}_{key}.so"
 
 
-def compile_functions(fns: list[ca.Function], *, flags: tuple[str, ...] = DEFAULT_FLAGS,
+def compile_functions(fns: list[ca.Function], *, flags: tuple[str, ...] | None = None,
                       verbose: bool = False) -> list[ca.Function]:
     """Each of ``fns`` compiled to C and loaded with ``casadi.external``; the ones not
     cached yet are compiled at the same time, one compiler process each.
@@ -63,6 +83,7 @@ def compile_functions(fns: list[ca.Function], *, flags: tuple[str, ...] = DEFAUL
     cc = compiler()
     if cc is None:
         raise ReachGraspError("no C compiler found (set $CC); run uncompiled (--no-compile)")
+    flags = _flags_for(cc) if flags is None else flags
     libs = [library_path(fn, flags) for fn in fns]
     todo = [(fn, lib) for fn, lib in zip(fns, libs) if not lib.is_file()]
     if todo:
@@ -123,7 +144,7 @@ def code_fingerprint() -> str:
 
 
 def compiled_by_structure(key: str, build: Callable[[], list[ca.Function]], *,
-                          flags: tuple[str, ...] = DEFAULT_FLAGS,
+                          flags: tuple[str, ...] | None = None,
                           verbose: bool = False) -> tuple[list[ca.Function], bool]:
     """The functions ``build()`` returns, compiled; and whether they came straight from
     the cache. ``key`` names everything the functions depend on (see
@@ -132,6 +153,7 @@ def compiled_by_structure(key: str, build: Callable[[], list[ca.Function]], *,
     """
     from .export import atomic_write
 
+    flags = default_flags() if flags is None else flags
     index = cache_dir() / f"structure_{hashlib.sha256((key + ' '.join(flags)).encode()).hexdigest()[:20]}.json"
     try:
         entries = json.loads(index.read_text())
@@ -150,7 +172,7 @@ def compiled_by_structure(key: str, build: Callable[[], list[ca.Function]], *,
     return compiled, False
 
 
-def compile_function(fn: ca.Function, *, flags: tuple[str, ...] = DEFAULT_FLAGS,
+def compile_function(fn: ca.Function, *, flags: tuple[str, ...] | None = None,
                      verbose: bool = False) -> ca.Function:
     """``fn`` compiled to C (:func:`compile_functions`)."""
     return compile_functions([fn], flags=flags, verbose=verbose)[0]

@@ -29,7 +29,6 @@ the joint range.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import casadi as ca
@@ -164,22 +163,41 @@ class WholeBodyController:
 
     def _core_step(self) -> ca.Function:
         """``controller_core: (q_t, x_next, held, g) -> q_{t+1}``, g the gradient of the
-        extra null-space potential (the collision avoidance), as an SX Function."""
-        tree, cfg = self.tree, self.config
-        robot = tree.robot
-        q = tree.q
-        x_next = ca.SX.sym("x_next", self.TASK_DIM)
-        held = ca.SX.sym("held", self.held_dim)
-        grad_avoidance = ca.SX.sym("grad_avoidance", robot.nq)
+        extra null-space potential (the collision avoidance).
 
-        # Driven task: error and Jacobian. The azimuth and roll errors are wrapped to (−π, π].
+        An MX composition of small SX functions: the task errors and Jacobians at
+        q_t, the joints free to move, the resolved-rate step, and the corrector's held
+        errors at q_{t+1} and correction. Its reverse is then as many small
+        SX functions, where one flat reverse was a single C function of 64k lines
+        whose register allocation took gcc most of the compile; the uncompiled path
+        expands the composition back into one SX function.
+        """
+        n = self.tree.robot.nq
+        kinematics, held_error = self._task_jacobians()
+        free_joints, rate = self._rate_step(kinematics)
+        q, x_next = ca.MX.sym("q", n), ca.MX.sym("x_next", self.TASK_DIM)
+        held, grad_avoidance = ca.MX.sym("held", self.held_dim), ca.MX.sym("grad_avoidance", n)
+        x_now, e_held, J = kinematics(q, held)
+        inputs = [q, x_next, x_now, e_held, J, grad_avoidance]
+        q_next, U, JW = rate(*inputs, free_joints(*inputs))
+        if self.config.corrector:
+            # Chord-Newton corrector: the feet and centre-of-mass errors left at q_next are
+            # O(|Δq|²). One more solve with the same factor removes most of them while the
+            # hand keeps its place (its rows ask for no motion), so the feet stay put in
+            # fast motions.
+            q_next = self._correction(U, JW)(q_next, U, JW, held_error(q_next, held))
+        return ca.Function("controller_core", [q, x_next, held, grad_avoidance], [q_next],
+                           ["q", "x_next", "held", "grad_avoidance"], ["q_next"])
+
+    def _task_jacobians(self) -> tuple[ca.Function, ca.Function]:
+        """``task_jacobians: (q, held) -> (x(q), e_held, J)``: the hand task, the held rows'
+        errors (feet position and rotation vector in world axes, centre of mass) and the
+        Jacobian of every controlled row, the hand's first; and ``held_error: (q, held)
+        -> e_held`` alone."""
+        tree, robot = self.tree, self.tree.robot
+        q, held = tree.q, ca.SX.sym("held", self.held_dim)
         x_now = self.hand_task(q)
-        err = x_next - x_now
-        for i in self.angle_rows:
-            err[i] = ca.atan2(ca.sin(err[i]), ca.cos(err[i]))
-        errors, jacobians = [err], [ca.jacobian(x_now, q)]
-
-        # Held feet: position error and rotation-vector error in world axes.
+        errors, jacobians = [], [ca.jacobian(x_now, q)]
         k = 0
         for foot in robot.feet_frames:
             p, R = tree.frame_pose_expr(foot)
@@ -191,9 +209,30 @@ class WholeBodyController:
         com = tree.com_expr()[self.com_idx]
         errors.append(held[k:] - com)
         jacobians.append(ca.jacobian(com, q))
+        e_held = ca.vertcat(*errors)
+        return (ca.Function("task_jacobians", [q, held], [x_now, e_held, ca.vertcat(*jacobians)],
+                            ["q", "held"], ["x", "e_held", "J"], {"cse": True}),
+                ca.Function("held_error", [q, held], [e_held], ["q", "held"], ["e_held"],
+                            {"cse": True}))
 
-        e = ca.vertcat(*errors)
-        J = ca.vertcat(*jacobians)
+    def _rate_step(self, kinematics: ca.Function) -> tuple[ca.Function, ca.Function]:
+        """``free_joints: (q, x_next, x(q), e_held, J, g) -> free``, the joints that the
+        step leaves inside their range (1, else 0); and ``rate_step: (…, free) ->
+        (q_{t+1}, U, J W⁻¹)``: the weighted, damped pseudo-inverse step of the free
+        joints and the factor U (J W⁻¹ Jᵀ + Λ = UᵀU) that the corrector reuses."""
+        cfg, robot = self.config, self.tree.robot
+        q = self.tree.q
+        x_next = ca.SX.sym("x_next", self.TASK_DIM)
+        x_now = ca.SX.sym("x", self.TASK_DIM)
+        e_held = ca.SX.sym("e_held", kinematics.sparsity_out(1))
+        J = ca.SX.sym("J", kinematics.sparsity_out(2))
+        grad_avoidance = ca.SX.sym("grad_avoidance", robot.nq)
+
+        # The azimuth and roll errors are wrapped to (−π, π].
+        err = x_next - x_now
+        for i in self.angle_rows:
+            err[i] = ca.atan2(ca.sin(err[i]), ca.cos(err[i]))
+        e = ca.vertcat(err, e_held)
         lo, hi = ca.DM(robot.lower[6:]), ca.DM(robot.upper[6:])
         w_inv = ca.DM(self.w_inv)
         if cfg.limit_margin > 0:
@@ -209,8 +248,8 @@ class WholeBodyController:
             damping = damping + ca.diag(ca.vertcat(ca.repmat(lam_hand, self.TASK_DIM, 1),
                                                    ca.DM.zeros(J.size1() - self.TASK_DIM, 1)))
 
-        def resolved_rate(w: ca.SX) -> tuple[ca.SX, Callable[[ca.SX], ca.SX]]:
-            """The step Δq for the weights W⁻¹ = diag(w), and a solver of J W⁻¹ Jᵀ + Λ."""
+        def resolved_rate(w: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+            """The step Δq for the weights W⁻¹ = diag(w), the factor U and J W⁻¹."""
             JW = J * ca.repmat(w.T, J.size1(), 1)  # J W⁻¹
             # A is symmetric positive definite: one Cholesky factor A = UᵀU serves every
             # right-hand side, solved by two triangular casadi.solve calls (a quarter of
@@ -219,27 +258,35 @@ class WholeBodyController:
             grad_H_w = w * grad_potential  # W⁻¹ ∇(H + β P)
             y = ca.solve(U, ca.solve(U.T, ca.horzcat(e, J @ grad_H_w)))
             dq = JW.T @ y[:, 0] - cfg.null_space_gain * (grad_H_w - JW.T @ y[:, 1])
-            return dq, lambda rhs: JW.T @ ca.solve(U, ca.solve(U.T, rhs))
+            return dq, U, JW
 
-        dq, _ = resolved_rate(w_inv)
+        inputs = [q, x_next, x_now, e_held, J, grad_avoidance]
+        names = ["q", "x_next", "x", "e_held", "J", "grad_avoidance"]
+        # A joint that the step would carry past a limit is held where it is, and the
+        # step is solved again without it: the other joints take over its share of the
+        # tasks, the feet's included, instead of the clamp cutting it off. The trial
+        # step that finds those joints is a function of its own: its output, a mask, has
+        # a zero derivative, so the reverse sweep skips all of it.
+        free = ca.SX.sym("free", robot.nq)
         if cfg.clamp_to_limits:
-            # A joint that the step would carry past a limit is held where it is, and the
-            # step is solved again without it: the other joints take over its share of
-            # the tasks, the feet's included, instead of the clamp cutting it off.
-            free = ca.vertcat(ca.DM.ones(6), ca.logic_and(q[6:] + dq[6:] >= lo, q[6:] + dq[6:] <= hi))
-            dq, correct = resolved_rate(w_inv * free)
+            dq, _, _ = resolved_rate(w_inv)
+            mask = ca.vertcat(ca.DM.ones(6), ca.logic_and(q[6:] + dq[6:] >= lo, q[6:] + dq[6:] <= hi))
         else:
-            dq, correct = resolved_rate(w_inv)
+            mask = ca.DM.ones(robot.nq)
+        free_joints = ca.Function("free_joints", inputs, [mask], names, ["free"], {"cse": True})
+        dq, U, JW = resolved_rate(w_inv * free)
         # Safety nets, inactive in an ordinary reach: a step larger than max_joint_step
         # is scaled down as a whole (its direction kept), and no joint leaves its range.
         q_next = self._within_limits(q + self._scaled(dq))
-        if cfg.corrector:
-            # Chord-Newton corrector: the feet and centre-of-mass errors left at q_next are
-            # O(|Δq|²). One more solve with the same factor removes most of them while the
-            # hand keeps its place (its rows ask for no motion), so the feet stay put in
-            # fast motions.
-            held_error = ca.Function("held_error", [q, held], [ca.vertcat(*errors[1:])])
-            rhs = ca.vertcat(ca.DM.zeros(self.TASK_DIM), held_error(q_next, held))
-            q_next = self._within_limits(q_next + correct(rhs))
-        return ca.Function("controller_core", [q, x_next, held, grad_avoidance], [q_next],
-                           ["q", "x_next", "held", "grad_avoidance"], ["q_next"], {"cse": True})
+        return free_joints, ca.Function("rate_step", inputs + [free], [q_next, U, JW],
+                                        names + ["free"], ["q_next", "U", "JW"], {"cse": True})
+
+    def _correction(self, U_like: ca.MX, JW_like: ca.MX) -> ca.Function:
+        """``held_correction: (q, U, J W⁻¹, e_held) -> q + J# [0; e_held]``, clamped."""
+        q = self.tree.q
+        U, JW = ca.SX.sym("U", U_like.sparsity()), ca.SX.sym("JW", JW_like.sparsity())
+        e_held = ca.SX.sym("e_held", U.size1() - self.TASK_DIM)
+        rhs = ca.vertcat(ca.DM.zeros(self.TASK_DIM), e_held)
+        q_next = self._within_limits(q + JW.T @ ca.solve(U, ca.solve(U.T, rhs)))
+        return ca.Function("held_correction", [q, U, JW, e_held], [q_next],
+                           ["q", "U", "JW", "e_held"], ["q_next"], {"cse": True})
