@@ -52,3 +52,22 @@ def test_a_new_placement_reuses_the_compiled_step_and_matches_the_virtual_machin
         np.testing.assert_allclose(hand, hand_vm, atol=1e-12)
     # The two placements really are different problems.
     assert abs(float(first.cost(first.x0)) - float(second.cost(first.x0))) > 1e-6
+
+
+def test_gcc_alone_gets_the_flags_that_skip_its_slow_passes(tmp_path, monkeypatch):
+    from casadi_reachgrasp import codegen
+
+    fake = tmp_path / "clang"
+    fake.write_text("#!/bin/sh\necho 'Debian clang version 14.0.6'\n")
+    fake.chmod(0o755)
+    monkeypatch.setenv("CC", str(fake))
+    assert codegen.default_flags() == codegen.DEFAULT_FLAGS
+    monkeypatch.setenv("CC", compiler_named("gcc") or pytest.skip("no gcc on this machine"))
+    assert codegen.default_flags() == codegen.GCC_FLAGS
+    assert "-fno-tree-pre" in codegen.GCC_FLAGS
+
+
+def compiler_named(name):
+    import shutil
+
+    return shutil.which(name)
