@@ -36,7 +36,8 @@ import numpy as np
 from .codegen import cache_dir
 from .exceptions import ProblemError, UnknownNameError
 from .robot import ROBOT_SPECS, example_robot_files, find_mesh
-from .scene import Arrangement, MeshObject, Primitive, SceneObject
+from .scene import (Arrangement, MeshObject, Primitive, SceneObject, matrix_quaternion,
+                    quaternion_matrices)
 
 
 @dataclass(frozen=True)
@@ -155,16 +156,14 @@ class EvaluatorConfig:
 
 
 def _quat_from_matrix(R: np.ndarray) -> np.ndarray:
-    """Unit quaternion (x, y, z, w) of a rotation matrix."""
-    from scipy.spatial.transform import Rotation
-
-    return Rotation.from_matrix(R).as_quat()
+    """Unit quaternion (x, y, z, w) of a rotation matrix. In numpy, bit for bit as
+    scipy's Rotation, whose per-call checks took a tenth of an evaluation (the hand
+    turns at every step of the rotate phase)."""
+    return matrix_quaternion(R)
 
 
 def _matrix_from_quat(q: np.ndarray) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
-
-    return Rotation.from_quat(q).as_matrix()
+    return quaternion_matrices(np.asarray(q, float)[None])[0]
 
 
 @dataclass(frozen=True)
@@ -319,6 +318,7 @@ class GraspEvaluator:
             pb.resetJointState(self.hand_id, self.joints[name][0], value, physicsClientId=c)
         inertial = pb.getDynamicsInfo(self.hand_id, -1, physicsClientId=c)
         self.inertial_pos, self.inertial_orn = np.array(inertial[3]), np.array(inertial[4])
+        self.inertial_R = _matrix_from_quat(self.inertial_orn)
         self.constraint = pb.createConstraint(self.hand_id, -1, -1, -1, pb.JOINT_FIXED, [0, 0, 0],
                                               [0, 0, 0], [0, 0, 0], physicsClientId=c)
         self.world_state = pb.saveState(physicsClientId=c)
@@ -348,7 +348,7 @@ class GraspEvaluator:
         pos = palm_pos + palm_R @ self.inertial_pos
         key = palm_R.tobytes()  # the palm keeps its orientation for most steps: convert once
         if key not in self._base_orn:
-            R = palm_R @ _matrix_from_quat(self.inertial_orn)
+            R = palm_R @ self.inertial_R
             self._base_orn = {key: list(_quat_from_matrix(R))}
         return list(pos), self._base_orn[key]
 

@@ -21,7 +21,7 @@ import numpy as np
 from .costs import ExactTarget
 from .exceptions import UnknownNameError, is_integer, is_number, require
 from .problem import ReachGraph
-from .task_map import matrix_quaternion
+from .scene import matrix_quaternion
 
 IterationCallback = Callable[[int, float, dict[str, float]], None]
 

@@ -328,7 +328,7 @@ def test_the_quaternion_conversions_equal_scipys_bit_for_bit():
     bit for bit as scipy does: IPOPT's path and a Bullet replay can turn on the last bit."""
     from scipy.spatial.transform import Rotation
 
-    from casadi_reachgrasp.task_map import matrix_quaternion, quaternion_matrices
+    from casadi_reachgrasp.scene import matrix_quaternion, quaternion_matrices
 
     rotations = Rotation.random(500, random_state=7)
     q = rotations.as_quat() * np.random.default_rng(7).uniform(0.5, 2.0, (500, 1))  # not unit
