@@ -18,10 +18,18 @@ half-width of a usable grasp's own. The pull goes to the nearest point of that
 set, so it is normal to the map and zero along it, and the hand may slide along
 the map during the descent (the paper's §V, Fig. 8). By the envelope theorem
 dC_map/de is still 2 (e − e*), e* the nearest point.
+
+``MapTarget.clear_of`` names obstacles the map was learned without. The pull to the
+nearest learned grasp skips the grasps at which the hand would cut one
+(:meth:`PlacedMap.clear_grasps_only`): a point pull to such a grasp fights the
+collision cost and stops short of it. The continuum keeps them, since the poses
+between them may be clear, and its slide is priced by the collision terms.
 """
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import casadi as ca
@@ -64,6 +72,33 @@ class PlacedMap:
         self.dim = self.points.shape[1]
         self._usable_points = self.points[self.usable]
         self.surface: MapSurface | None = None  # a continuous map: set by ReachGraph.place_map
+        # Grasps at which the hand would cut an obstacle of the scene that the map was
+        # learned without (MapTarget.clear_of): set by ReachGraph.place_map.
+        self.blocked = np.zeros(0, int)
+
+    def _use(self, grasps: np.ndarray) -> None:
+        self.usable, self._usable_points = grasps, self.points[grasps]
+
+    def _clear(self) -> np.ndarray:
+        keep = np.setdiff1d(self.usable, self.blocked)
+        if not keep.size:
+            raise MapError("the hand would cut an obstacle at every usable grasp of the map; "
+                           "move the object or the obstacle")
+        return keep
+
+    def drop_blocked(self) -> None:
+        """From now on the usable grasps are those not ``blocked``."""
+        self._use(self._clear())
+
+    @contextlib.contextmanager
+    def clear_grasps_only(self) -> Iterator[None]:
+        """Within the block, the usable grasps are those not ``blocked``."""
+        saved = self.usable
+        self._use(self._clear())
+        try:
+            yield
+        finally:
+            self._use(saved)
 
     def nearest_k(self, e: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
         """(distances, indices in the map) of the k usable grasps nearest to the embedded
@@ -227,7 +262,9 @@ class MapTarget(CostTerm):
     their perturbed replays count (0: all). ``surface_halfwidth``: 0 pulls to the
     nearest grasp; > 0 makes the map a continuum (:class:`MapSurface`), the grasp
     family's poses within that half-width (of the parameter box, normalised to unit
-    edges) of a usable grasp, so that the hand may slide along it.
+    edges) of a usable grasp, so that the hand may slide along it. ``clear_of``: scene
+    objects the map was learned without (an obstacle beside the object); the pull to
+    the nearest learned grasp skips those at which the hand would cut one.
     """
 
     map_path: str = ""
@@ -240,6 +277,7 @@ class MapTarget(CostTerm):
     min_robustness: float = 0.75
     surface_halfwidth: float = 0.0
     seed_rule: str = "centroid"
+    clear_of: tuple[str, ...] = ()
     name: str = "task_map"
     weight: float = 1e5
 
@@ -258,6 +296,9 @@ class MapTarget(CostTerm):
         require(is_number(self.surface_halfwidth) and 0 <= self.surface_halfwidth <= 0.5,
                 f"{self.name}: surface_halfwidth must lie in [0, 0.5] (of the parameter box); "
                 f"got {self.surface_halfwidth!r}")
+        require(isinstance(self.clear_of, (tuple, list))
+                and all(isinstance(o, str) and o for o in self.clear_of),
+                f"{self.name}: clear_of must be a tuple of scene object names; got {self.clear_of!r}")
         require(bool(self.map_path) and bool(self.map_object) and bool(self.scene_object),
                 f"{self.name}: map_path, map_object and scene_object are all needed")
 

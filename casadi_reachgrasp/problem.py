@@ -59,7 +59,8 @@ def add_motion_costs(problem: "ReachProblem", o: dict) -> None:
     problem.add_cost(FinalHandVelocity(weight=o["w_velocity"]))
 
 
-def add_map_target(problem: "ReachProblem", o: dict, map_object: str, scene_object: str) -> None:
+def add_map_target(problem: "ReachProblem", o: dict, map_object: str, scene_object: str,
+                   clear_of: tuple[str, ...] = ()) -> None:
     """The reference problems' task-map term: the pull (``w_map``) to the map of
     ``map_object`` (``o["map"]``, or the committed ``maps/<map_object>_<robot>_<hand>.npz``)
     placed on the scene's ``scene_object``, with ``map_seeds`` scored starts (and the
@@ -72,7 +73,8 @@ def add_map_target(problem: "ReachProblem", o: dict, map_object: str, scene_obje
                                             ("seed_rule", "map_seed")) if name in o}
     problem.add_cost(MapTarget(map_path=o["map"] or str(maps_dir() / f"{map_object}_{hand}.npz"),
                                map_object=map_object, scene_object=scene_object,
-                               weight=o["w_map"], seeds=o["map_seeds"], **extra))
+                               weight=o["w_map"], seeds=o["map_seeds"], clear_of=clear_of,
+                               **extra))
 
 
 def add_stance(problem: "ReachProblem", o: dict) -> None:
@@ -293,6 +295,8 @@ class ReachGraph:
         placed = PlacedMap(self.task_map, np.asarray(position, float), R, robot.grasp_axis,
                            term.axis_weight, robot.approach_axis if roll else None,
                            term.min_robustness)
+        if term.clear_of:
+            placed.blocked = self._grasps_blocked(placed, R, term.clear_of)
         if term.surface_halfwidth > 0:
             if self._map_family is None:  # the object's grasp family, as the map was learned
                 from .map_learning import grasp_family
@@ -301,7 +305,43 @@ class ReachGraph:
                 self._map_family = grasp_family(map_arrangement(self.task_map.meta))
             placed.surface = MapSurface(placed, self._map_family, term.surface_halfwidth, R,
                                         robot.grasp_axis, robot.approach_axis)
+        elif placed.blocked.size:  # no continuum: the pull is to the nearest clear grasp
+            placed.drop_blocked()
         return placed
+
+    def _grasps_blocked(self, placed: PlacedMap, R_obj: np.ndarray,
+                        obstacles: tuple[str, ...]) -> np.ndarray:
+        """Indices of the map's grasps at which one of the hand's capsules (rigid in the
+        hand frame: the fingers are not in q) would cut one of the ``obstacles``' SSVs."""
+        from .collision import _pair_function
+
+        ctx, robot, capsules = self.context, self.problem.robot, self.collision.capsules
+        unknown = [o for o in obstacles if o not in ctx.scene_ssvs]
+        if unknown:
+            raise ProblemError(f"{self.map_term.name}: clear_of names {unknown}, not in the scene; "
+                               f"its objects are: {sorted(ctx.scene_ssvs)}")
+        roles = robot.segment_roles({c.name: c.frame for c in capsules.values()})
+        hand = [capsules[name] for name, role in roles.items() if role == "hand"]
+        q0 = self.problem.q0
+        p_h, R_h = (np.array(v) for v in self.tree.frame_pose(robot.hand_frame)(q0))
+        ends = np.zeros((2, len(hand), 3))  # each capsule's two ends in the hand frame
+        for k, c in enumerate(hand):
+            p_l, R_l = (np.array(v) for v in self.tree.frame_pose(c.frame)(q0))
+            for j, end in enumerate((c.a, c.b)):
+                ends[j, k] = R_h.T @ (p_l.ravel() + R_l @ end - p_h.ravel())
+        rotations = np.einsum("ij,njk->nik", R_obj, placed.task_map.rotations())
+        n, m = len(rotations), len(hand)
+        # Every hand capsule at every grasp, in the world: 3 × (n·m) ends.
+        A, B = ((placed.positions[:, None, :] + np.einsum("nij,mj->nmi", rotations, e)).reshape(-1, 3).T
+                for e in ends)
+        radii = np.tile([c.radius for c in hand], n)[None, :]
+        blocked = np.zeros(n, bool)
+        for ssv in (name for o in obstacles for name in ctx.scene_ssvs[o]):
+            kind, lo, hi = self.collision.scene_slots[ssv]
+            other = np.repeat(self.env_values[lo:hi][:, None], n * m, axis=1)
+            d, _ = _pair_function(kind).map(n * m)(A, B, radii, other, np.zeros((1, n * m)))
+            blocked |= (np.array(d).reshape(n, m) < 0).any(axis=1)
+        return np.flatnonzero(blocked)
 
     def structure_key(self) -> str:
         """The key of the compiled step (:func:`motion_model.structure_key`)."""

@@ -687,7 +687,8 @@ def solve_on_continuum(graph: ReachGraph, run: Callable[..., Solution], **option
     motion ends at a grasp the Bullet evaluator has tried: a pose between two valid
     grasps need not hold (3 of the 6 basket runs of ``benchmarks/map_travel.py`` that
     ended between grasps fail ``reachgrasp check``). The Solution is the second run's,
-    with both runs' iterations, history and hand history, and both reasons.
+    with both runs' iterations, history and hand history, and both reasons. The second
+    run pulls only to grasps clear of the map term's ``clear_of`` obstacles.
 
     When the second run does not converge but the first did (the learned grasps nearest
     the continuum's end are blocked, as beside an obstacle), the first run's final pose is
@@ -698,7 +699,8 @@ def solve_on_continuum(graph: ReachGraph, run: Callable[..., Solution], **option
     first = run(graph, **options)
     surface, pm.surface = pm.surface, None
     try:
-        second = run(graph, **{**options, "x0": first.x})
+        with pm.clear_grasps_only():
+            second = run(graph, **{**options, "x0": first.x})
     finally:
         pm.surface = surface
     if first.converged and not second.converged:

@@ -73,5 +73,7 @@ def make_problem(**overrides) -> ReachProblem:
     if o["bottle"] and o["w_swept"]:  # a thin obstacle: price crossing it, not just the poses in it
         problem.add_cost(SweptCollision(obstacles=("bottle",), weight=float(o["w_swept"])))
     add_stance(problem, o)
-    add_map_target(problem, o, "basket", basket.name)
+    # The map was learned without the bottle: the pull to a learned grasp skips those
+    # at which the hand would cut it.
+    add_map_target(problem, o, "basket", basket.name, clear_of=("bottle",) if o["bottle"] else ())
     return problem

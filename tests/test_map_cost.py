@@ -366,3 +366,64 @@ def test_a_bottle_needs_a_height_of_zero_or_more():
 
     with pytest.raises(ValueError, match="bottle must be a height"):
         load_problem_module("basket").make_problem(bottle=-0.1)
+
+
+def test_grasps_where_the_hand_would_cut_the_bottle_are_left_out_of_the_pull():
+    """Against Pinocchio's link placements and a sampled capsule distance: a map grasp
+    is blocked exactly when one of the hand's capsules, carried rigidly to the grasp pose,
+    cuts the bottle's capsule. The continuum keeps the blocked grasps; inside
+    clear_grasps_only() (the pull to the nearest learned grasp) the nearest is clear."""
+    import pinocchio as pin
+
+    from casadi_reachgrasp.problem_files import load_problem_module
+
+    graph = load_problem_module("basket").make_problem(
+        placement=2, bottle=0.34, map_seeds=1, map_surface=0.04, steps=20, attractors=4).build()
+    pm, robot, problem = graph.placed_map, graph.problem.robot, graph.problem
+    assert 0 < pm.blocked.size < len(pm.task_map)
+    assert np.isin(pm.blocked, pm.usable).any()  # the continuum keeps them
+    bottle = problem.scene["bottle"].ssvs()["bottle"]
+    model, data = robot.model, robot.model.createData()
+    pin.framesForwardKinematics(model, data, robot.to_pinocchio(problem.q0))
+    hand_frame = data.oMf[model.getFrameId(robot.hand_frame)]
+    roles = robot.segment_roles({c.name: c.frame for c in graph.collision.capsules.values()})
+    hand = [c for c in graph.collision.capsules.values() if roles[c.name] == "hand"]
+    in_hand = [(hand_frame.inverse() * data.oMf[model.getFrameId(c.frame)], c) for c in hand]
+    s = np.linspace(0.0, 1.0, 400)
+    core = bottle.a[None, :] + s[:, None] * (bottle.b - bottle.a)[None, :]
+    rotations = np.einsum("ij,njk->nik", problem.scene["basket"].R, pm.task_map.rotations())
+
+    def cuts(i):  # (whether a hand capsule cuts the bottle, the smallest gap [m])
+        gaps = []
+        for M, c in in_hand:
+            a, b = (pm.positions[i] + rotations[i] @ (M.translation + M.rotation @ e) for e in (c.a, c.b))
+            seg = a[None, :] + s[:, None] * (b - a)[None, :]
+            gaps.append(np.min(np.linalg.norm(seg[:, None, :] - core[None, :, :], axis=2))
+                        - c.radius - bottle.radius)
+        return min(gaps) < 0, min(gaps)
+
+    # Grasps whose sampled gap is within 1 mm of zero could go either way.
+    verdicts = [cuts(i) for i in range(len(pm.task_map))]
+    clear_cut = [i for i, (_, gap) in enumerate(verdicts) if abs(gap) > 1e-3]
+    assert len(clear_cut) > 0.9 * len(pm.task_map)
+    for i in clear_cut:
+        assert (i in pm.blocked) == verdicts[i][0], i
+    e = pm.points[pm.blocked[0]]
+    assert pm.nearest(e)[1] == pm.blocked[0]
+    with pm.clear_grasps_only():
+        assert pm.nearest(e)[1] not in pm.blocked
+    assert pm.nearest(e)[1] == pm.blocked[0]  # restored
+
+
+def test_clear_of_names_objects_of_the_scene():
+    from casadi_reachgrasp.exceptions import ProblemError
+    from casadi_reachgrasp.map_cost import MapTarget
+    from casadi_reachgrasp.problem_files import load_problem_module
+
+    problem = load_problem_module("basket").make_problem(steps=20, attractors=4)
+    term = next(t for t in problem.costs.terms if isinstance(t, MapTarget))
+    term.clear_of = ("vase",)
+    with pytest.raises(ProblemError, match="clear_of names .*vase.*its objects are"):
+        problem.build()
+    with pytest.raises(ValueError, match="clear_of must be a tuple of scene object names"):
+        MapTarget(map_path="m.npz", map_object="basket", scene_object="basket", clear_of=("", 3))
