@@ -336,6 +336,17 @@ class CollisionModel:
         self.distances = ca.Function("ssv_distances", [q_m, env], [d_all], ["q", "env"], ["d"])
         self.penalty = ca.Function("collision_penalty", [q_m, env], [pen_all], ["q", "env"], ["penalty"])
 
+    def capsule_distances(self, A: np.ndarray, B: np.ndarray, radii: np.ndarray, ssv: str,
+                          env: np.ndarray) -> np.ndarray:
+        """Signed distances [m] of n capsules (ends A, B: 3 × n; ``radii``: n) to the scene
+        SSV named ``ssv``, its numbers read from the scene vector ``env``."""
+        kind, lo, hi = self.scene_slots[ssv]
+        n = A.shape[1]
+        d, _ = _pair_function(kind).map(n)(A, B, np.reshape(radii, (1, n)),
+                                           np.repeat(np.asarray(env)[lo:hi, None], n, axis=1),
+                                           np.zeros((1, n)))
+        return np.array(d).ravel()
+
     def pair_names(self) -> list[str]:
         return [f"{p.robot_capsule}-{p.other}" for p in self.pairs]
 

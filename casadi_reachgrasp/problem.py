@@ -313,8 +313,6 @@ class ReachGraph:
                         obstacles: tuple[str, ...]) -> np.ndarray:
         """Indices of the map's grasps at which one of the hand's capsules (rigid in the
         hand frame: the fingers are not in q) would cut one of the ``obstacles``' SSVs."""
-        from .collision import _pair_function
-
         ctx, robot, capsules = self.context, self.problem.robot, self.collision.capsules
         unknown = [o for o in obstacles if o not in ctx.scene_ssvs]
         if unknown:
@@ -334,13 +332,11 @@ class ReachGraph:
         # Every hand capsule at every grasp, in the world: 3 × (n·m) ends.
         A, B = ((placed.positions[:, None, :] + np.einsum("nij,mj->nmi", rotations, e)).reshape(-1, 3).T
                 for e in ends)
-        radii = np.tile([c.radius for c in hand], n)[None, :]
+        radii = np.tile([c.radius for c in hand], n)
         blocked = np.zeros(n, bool)
         for ssv in (name for o in obstacles for name in ctx.scene_ssvs[o]):
-            kind, lo, hi = self.collision.scene_slots[ssv]
-            other = np.repeat(self.env_values[lo:hi][:, None], n * m, axis=1)
-            d, _ = _pair_function(kind).map(n * m)(A, B, radii, other, np.zeros((1, n * m)))
-            blocked |= (np.array(d).reshape(n, m) < 0).any(axis=1)
+            d = self.collision.capsule_distances(A, B, radii, ssv, self.env_values)
+            blocked |= (d.reshape(n, m) < 0).any(axis=1)
         return np.flatnonzero(blocked)
 
     def structure_key(self) -> str:
