@@ -42,7 +42,7 @@ def main() -> None:
     rollout = Rollout(controller)
     q0 = robot.q_default
     A = ca.MX.sym("attractors", controller.TASK_DIM, rollout.config.attractors)
-    Q, _, S = rollout.function(q0, A, np.zeros(0))
+    Q, _, S, _ = rollout.function(q0, A, np.zeros(0))
     x0 = np.array(controller.hand_task(q0)).ravel()
     goal = x0 + np.array([0.15, 0.05, 0.08, 0.3, 0.2, -0.3][:x0.size])
     cost = ca.sumsqr(controller.tree.position_task(robot.hand_frame)(Q[:, -1]) - goal[:3]) \

@@ -144,22 +144,25 @@ class WholeBodyController:
         return ca.vertcat(q[:6], ca.fmin(ca.fmax(q[6:], ca.DM(robot.lower[6:])), ca.DM(robot.upper[6:])))
 
     def step_function(self) -> ca.Function:
-        """``controller_step: (q_t, x_next, held, env) -> q_{t+1}``.
-
-        The resolved-rate step is one SX function of the avoidance gradient; with an
-        avoidance potential, the step is a thin MX function that feeds it β ∇P(q, env),
-        so that P's pairs stay small functions of their own (see CollisionModel).
-        """
-        core = self._core_step()
+        """``controller_step: (q_t, x_next, held, env) -> q_{t+1}`` (:meth:`step_expression`)."""
         n = self.tree.robot.nq
         q, x_next = ca.MX.sym("q", n), ca.MX.sym("x_next", self.TASK_DIM)
         held, env = ca.MX.sym("held", self.held_dim), ca.MX.sym("env", self.env_dim)
+        return ca.Function("controller_step", [q, x_next, held, env],
+                           [self.step_expression(q, x_next, held, env)],
+                           ["q", "x_next", "held", "env"], ["q_next"])
+
+    def step_expression(self, q: ca.MX, x_next: ca.MX, held: ca.MX, env: ca.MX) -> ca.MX:
+        """q_{t+1} as an MX expression: calls of the resolved-rate core's small SX
+        functions (:meth:`_core_step`, inlined) fed β ∇P(q, env), so that P's pairs stay
+        small functions of their own (see CollisionModel). Inlined, every piece is a call
+        node of the caller's graph, whose outputs the rollout can store for its reverse
+        sweep (:meth:`Rollout.tape_nodes`)."""
         if self.avoidance is not None and self.config.avoidance_gain > 0:
             grad = self.config.avoidance_gain * ca.gradient(self.avoidance(q, env), q)
         else:
-            grad = ca.MX.zeros(n)
-        return ca.Function("controller_step", [q, x_next, held, env], [core(q, x_next, held, grad)],
-                           ["q", "x_next", "held", "env"], ["q_next"])
+            grad = ca.MX.zeros(self.tree.robot.nq)
+        return self._core_step().call([q, x_next, held, grad], True, False)[0]
 
     def _core_step(self) -> ca.Function:
         """``controller_core: (q_t, x_next, held, g) -> q_{t+1}``, g the gradient of the

@@ -157,9 +157,10 @@ class MotionModel:
         tree, controller, collision, rollout, context: the kinematic tree, the
             whole-body controller, the SSV collision model (None without pairs),
             the attractor rollout and the terms' build context.
-        forward: ``(q0, attractors, env) -> (Q, X, S)``, the rollout.
+        forward: ``(q0, attractors, env) -> (Q, X, S, tape)``, the rollout (the tape:
+            what the backward sweep reads of each step, :class:`.rollout.Rollout`).
         trajectory_cost: ``(Q, X, S, env, weights, *parameters[, map_target]) -> (C, c, hand_T)``.
-        adjoint: ``(attractors, Q, X, S, q0, env, weights, *parameters[, map_target])
+        adjoint: ``(attractors, Q, X, S, tape, q0, env, weights, *parameters[, map_target])
             -> (C, dC/dx*, c, hand_T, dC/dq0)``, the backward sweep.
         adjoint_from: the same from any state of the motion (:meth:`Rollout.adjoint_from`),
             for replanning mid-motion (:mod:`.tracking`).

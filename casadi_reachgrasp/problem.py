@@ -381,7 +381,7 @@ class ReachGraph:
         A, q0 = self.split(x)
         env = ca.DM(self.env_values)
         fixed = [ca.DM(self.weights), *(ca.DM(v) for v in self.parameter_values)]
-        Q, X, S = model.forward(q0, A, env)
+        Q, X, S, Z = model.forward(q0, A, env)
         P = [ca.MX.sym(p.name(), p.sparsity()) for p in
              ([self.context.map_target] if self.placed_map is not None else [])]
         # With the map target as an input: the initial guess scores seeds with it.
@@ -398,7 +398,7 @@ class ReachGraph:
         if self.placed_map is not None:
             self.final_embedding = ca.Function("final_embedding", [x],
                                                [self.context.hand_embedding(Q[:, -1])])
-        C, g, c, hand_T, g_q0 = model.adjoint.call([A, Q, X, S, q0, env, *fixed, *params])
+        C, g, c, hand_T, g_q0 = model.adjoint.call([A, Q, X, S, Z, q0, env, *fixed, *params])
         if self.stance_term is not None:  # the stance moves q0's base rows
             g = ca.horzcat(g, ca.vertcat(g_q0[list(STANCE_ROWS)], ca.MX.zeros(dim - 3)))
         self.cost_grad = ca.Function("cost_grad", [x], [C, g, c, hand_T],

@@ -11,13 +11,20 @@ unrolled with ``Function.mapaccum``: the graph holds one copy of the step, and
 its reverse-mode derivative is the paper's gradient network, exact and O(T).
 
 :meth:`Rollout.cost_gradient` writes that network out as one forward and one
-backward mapaccum: the backward sweep runs CasADi's reverse-mode derivative of
-the step (``step.reverse(1)``) on the stored states,
+backward mapaccum: the backward sweep runs the reverse-mode derivative of the
+step on the stored states,
 
     λ_t = (∂step/∂state_t)ᵀ (λ_{t+1} + ∂C/∂state_{t+1}),   ∂C/∂r_t = (∂step/∂r_t)ᵀ (...)
 
 which costs about 3.8 forward rollouts, where differentiating the nested
 mapaccum tower as a whole costs about 6.6 (``benchmarks/rollout.py``).
+
+Compiled, the step is a composition of small functions, and the forward sweep
+also stores the "tape": every output of every function the step calls (the
+task Jacobians, the Cholesky factor, the joints left free, the avoidance
+gradient, ...). The backward sweep then runs the pieces' reverse derivatives
+on the tape instead of running the step's forward pass again. Uncompiled, the
+step is one flat SX function, its tape is empty and its reverse reruns it.
 """
 
 from __future__ import annotations
@@ -68,12 +75,28 @@ def _first_param(cost: ca.Function) -> int:
     return 4 if cost.n_in() > 3 and cost.name_in(3) == "env" else 3
 
 
+def tape_nodes(exprs: Sequence[ca.MX]) -> list[ca.MX]:
+    """Every output of every function call in the graph of ``exprs``, in a fixed order:
+    the values a reverse sweep needs from the forward pass besides its inputs."""
+    seen, calls, stack = set(), [], list(exprs)
+    while stack:
+        e = stack.pop()
+        if hash(e) in seen:  # hash(MX) is the node's identity
+            continue
+        seen.add(hash(e))
+        if e.is_call():
+            calls.append(e)
+        stack.extend(e.dep(i) for i in range(e.n_dep()))
+    return [call.get_output(k) for call in calls for k in range(call.n_out())]
+
+
 class Rollout:
     """The whole motion q_0..T, x_0..T as a function of the attractors.
 
-    ``function`` is ``rollout: (q0, attractors 5×K, env) -> (Q nq×(T+1), X 5×(T+1), S)``
-    where S (n_stage × (T+1)) holds the stage terms of ``stage`` evaluated at
-    every q_t, and ``env`` is the scene's SSV vector (empty without a scene).
+    ``function`` is ``rollout: (q0, attractors 6×K, env) -> (Q nq×(T+1), X 6×(T+1), S,
+    tape)`` where S (n_stage × (T+1)) holds the stage terms of ``stage`` evaluated at
+    every q_t, ``tape`` (``tape_dim`` × T) what the backward sweep reads of each step,
+    and ``env`` is the scene's SSV vector (empty without a scene).
     ``stage`` is an SX Function ``(q, env) -> vector``; by default the joint-limit
     cost H alone. Nothing of a particular problem (start posture, scene) is a
     constant of these functions, so they can be compiled once per structure.
@@ -106,16 +129,15 @@ class Rollout:
         if compile_with is None:
             # On the virtual machine one flat SX step (and its flat adjoint) runs about
             # 2.5× faster than the MX composition of small functions that compiles fast.
-            self.step = self._step_function().expand("attractor_step", {"cse": True})
-            self.adjoint_step = self._adjoint_step(self.step)
+            ins, outs = self._step_expressions()
+            step = ca.Function("attractor_step", ins, [*outs, ca.MX(0, 1)], *self.STEP_NAMES)
+            self.step = step.expand("attractor_step", {"cse": True})
+            self.adjoint_step = self._flat_adjoint_step(self.step)
         else:
-            def build() -> list[ca.Function]:
-                step = self._step_function()
-                return [step, self._adjoint_step(step)]
-
-            (self.step, self.adjoint_step), self.steps_from_cache = compile_with(build)
+            (self.step, self.adjoint_step), self.steps_from_cache = compile_with(self._taped_steps)
         T, K, n = config.steps, config.attractors, controller.tree.robot.nq
         dim = controller.TASK_DIM
+        self.tape_dim = self.step.size1_out(4)  # per step; 0 uncompiled
         self.steps = self.step.mapaccum("rollout_steps", T, [0, 1, 2], [0, 1, 2])
 
         # From any state of the attractor dynamics (q, x, x_prev), with any schedule
@@ -125,14 +147,14 @@ class Rollout:
         schedule = ca.MX.sym("schedule", K, T)
         attractors = ca.MX.sym("attractors", dim, K)
         env = ca.MX.sym("env", self.env_dim)
-        Q, X, _, S = self.steps(q_s, x_s, xp_s, attractors @ schedule, ca.repmat(held, 1, T),
-                                ca.repmat(env, 1, T))
+        Q, X, _, S, Z = self.steps(q_s, x_s, xp_s, attractors @ schedule, ca.repmat(held, 1, T),
+                                   ca.repmat(env, 1, T))
         S_T = self.stage(Q[:, -1], env)
         self.function_from = ca.Function(
             "rollout_from", [q_s, x_s, xp_s, held, attractors, schedule, env],
-            [ca.horzcat(q_s, Q), ca.horzcat(x_s, X), ca.horzcat(S, S_T)],
+            [ca.horzcat(q_s, Q), ca.horzcat(x_s, X), ca.horzcat(S, S_T), Z],
             ["q_start", "x_start", "x_prev_start", "held", "attractors", "schedule", "env"],
-            ["Q", "X", "S"])
+            ["Q", "X", "S", "tape"])
         # From rest at q0, the feet and centre of mass held where q0 has them.
         q0 = ca.MX.sym("q0", n)
         x0 = controller.hand_task(q0)
@@ -140,7 +162,7 @@ class Rollout:
             "rollout", [q0, attractors, env],
             self.function_from(q0, x0, x0, controller.held_targets(q0), attractors,
                                ca.DM(self.weights.T), env),
-            ["q0", "attractors", "env"], ["Q", "X", "S"])
+            ["q0", "attractors", "env"], ["Q", "X", "S", "tape"])
 
     def cost_gradient(self, q0: np.ndarray, cost: ca.Function, name: str = "cost_grad",
                       env: np.ndarray | None = None) -> ca.Function:
@@ -164,32 +186,32 @@ class Rollout:
 
     def adjoint(self, cost: ca.Function, name: str = "rollout_adjoint",
                 from_state: ca.Function | None = None) -> ca.Function:
-        """``name: (attractors, Q, X, S, q0, env, *params) -> (C, dC/dx*, *extras, dC/dq0)``:
-        the cost of a rolled-out trajectory (Q, X, S from :attr:`function` at ``q0``,
-        ``env``) and its gradient by the backward sweep. Split from the forward pass so
+        """``name: (attractors, Q, X, S, tape, q0, env, *params) -> (C, dC/dx*, *extras,
+        dC/dq0)``: the cost of a rolled-out trajectory (Q, X, S, tape from :attr:`function`
+        at ``q0``, ``env``) and its gradient by the backward sweep. Split from the forward pass so
         that a caller can look at the trajectory (e.g. the task-map lookup at q_T) in
         between. dC/dq0 counts every path from the start posture: the first state, the
         hand task's start x_0 = x_{−1} = φ(q0) and the held targets (the stance's gradient)."""
         c = self.controller
         n, dim = c.tree.robot.nq, c.TASK_DIM
         from_state = from_state or self.adjoint_from(cost)  # :meth:`adjoint_from` of ``cost``
-        A, Q, X, S = (ca.MX.sym(from_state.name_in(i), from_state.sparsity_in(i)) for i in range(4))
+        A, Q, X, S, Z = (ca.MX.sym(from_state.name_in(i), from_state.sparsity_in(i)) for i in range(5))
         q0, env = ca.MX.sym("q0", n), ca.MX.sym("env", self.env_dim)
         params = [ca.MX.sym(cost.name_in(i), cost.sparsity_in(i))
                   for i in range(_first_param(cost), cost.n_in())]
         x0 = c.hand_task(q0)
         *outputs, g_q, g_x, g_xp, g_held = from_state.call(
-            [A, Q, X, S, q0, x0, x0, c.held_targets(q0), ca.MX(ca.DM(self.weights.T)), env, *params])
+            [A, Q, X, S, Z, q0, x0, x0, c.held_targets(q0), ca.MX(ca.DM(self.weights.T)), env, *params])
         q, v_x, v_held = c.tree.q, ca.SX.sym("v_x", dim), ca.SX.sym("v_held", c.held_dim)
         pullback = ca.Function("start_pullback", [q, v_x, v_held], [ca.gradient(
             ca.dot(c.hand_task(q), v_x) + ca.dot(c.held_targets(q), v_held), q)])
         g_q0 = g_q + pullback(q0, g_x + g_xp, g_held)
-        names = (["attractors", "Q", "X", "S", "q0", "env"] + [p.name() for p in params],
+        names = (["attractors", "Q", "X", "S", "tape", "q0", "env"] + [p.name() for p in params],
                  [from_state.name_out(i) for i in range(len(outputs))] + ["dC_dq0"])
-        return ca.Function(name, [A, Q, X, S, q0, env, *params], [*outputs, g_q0], *names)
+        return ca.Function(name, [A, Q, X, S, Z, q0, env, *params], [*outputs, g_q0], *names)
 
     def adjoint_from(self, cost: ca.Function, name: str = "rollout_adjoint_from") -> ca.Function:
-        """The backward sweep of :attr:`function_from`: ``name: (attractors, Q, X, S,
+        """The backward sweep of :attr:`function_from`: ``name: (attractors, Q, X, S, tape,
         q_start, x_start, x_prev_start, held, schedule, env, *params) -> (C, dC/dx*,
         *extras, dC/dq_start, dC/dx_start, dC/dx_prev_start, dC/dheld)``."""
         c = self.controller
@@ -198,6 +220,7 @@ class Rollout:
         A = ca.MX.sym("attractors", dim, K)
         Q, X = ca.MX.sym("Q", n, T + 1), ca.MX.sym("X", dim, T + 1)
         S = ca.MX.sym("S", n_stage, T + 1)
+        Z = ca.MX.sym("tape", self.tape_dim, T)
         q_s, x_s, xp_s = ca.MX.sym("q_start", n), ca.MX.sym("x_start", dim), ca.MX.sym("x_prev_start", dim)
         held, schedule = ca.MX.sym("held", c.held_dim), ca.MX.sym("schedule", K, T)
         env = ca.MX.sym("env", self.env_dim)
@@ -225,49 +248,75 @@ class Rollout:
         states = (Q[:, :-1], X[:, :-1], ca.horzcat(xp_s, X[:, :-2]))  # (q_t, x_t, x_{t-1})
         lam_q, lam_x, lam_xp, adj_R, adj_held = back(
             ca.DM.zeros(n), ca.DM.zeros(dim), ca.DM.zeros(dim), *(s[:, rev] for s in states),
-            R[:, rev], H, E, gQ[:, 1:][:, rev], gX[:, 1:][:, rev], gS[:, rev])
+            R[:, rev], H, E, Z[:, rev], gQ[:, 1:][:, rev], gX[:, 1:][:, rev], gS[:, rev])
         grad = adj_R[:, rev] @ schedule.T  # R = x* Wᵀ  =>  ∂C/∂x* = ∂C/∂R · W
         # The sweep's last λ is the adjoint of the start state; Q and X also hold it directly.
         start = [lam_q[:, -1] + gQ[:, 0], lam_x[:, -1] + gX[:, 0], lam_xp[:, -1], ca.sum2(adj_held)]
-        names = (["attractors", "Q", "X", "S", "q_start", "x_start", "x_prev_start", "held",
-                  "schedule", "env"] + [p.name() for p in params],
+        names = (["attractors", "Q", "X", "S", "tape", "q_start", "x_start", "x_prev_start",
+                  "held", "schedule", "env"] + [p.name() for p in params],
                  ["C", "dC_dx"] + [cost.name_out(i) for i in range(1, len(outputs))]
                  + ["dC_dq_start", "dC_dx_start", "dC_dx_prev_start", "dC_dheld"])
-        return ca.Function(name, [A, Q, X, S, q_s, x_s, xp_s, held, schedule, env, *params],
+        return ca.Function(name, [A, Q, X, S, Z, q_s, x_s, xp_s, held, schedule, env, *params],
                            [outputs[0], grad, *outputs[1:], *start], *names)
 
-    def _adjoint_step(self, step: ca.Function) -> ca.Function:
-        """``(λq, λx, λx_prev, q, x, x_prev, r, held, env, gq, gx, gs) -> (λq', λx', λx_prev',
-        ∂C/∂r, ∂C/∂held)``."""
-        flat = step.is_a("SXFunction")
-        Sym = ca.SX if flat else ca.MX
-        q, x, x_prev, r, held, env = step.sx_in() if flat else step.mx_in()
-        n, dim, n_stage = q.numel(), x.numel(), self.stage.numel_out()
-        lam_q, lam_x, lam_xp = Sym.sym("lam_q", n), Sym.sym("lam_x", dim), Sym.sym("lam_xp", dim)
-        g_q, g_x, g_s = Sym.sym("g_q", n), Sym.sym("g_x", dim), Sym.sym("g_s", n_stage)
-        no_outputs = [Sym(ca.Sparsity(*step.size_out(i))) for i in range(step.n_out())]
-        adj = step.reverse(1)(q, x, x_prev, r, held, env, *no_outputs,
-                              lam_q + g_q, lam_x + g_x, lam_xp, g_s)
-        return ca.Function("attractor_step_adjoint",
-                           [lam_q, lam_x, lam_xp, q, x, x_prev, r, held, env, g_q, g_x, g_s],
-                           [adj[0], adj[1], adj[2], adj[3], adj[4]], {"cse": True})
+    STEP_NAMES = (["q", "x", "x_prev", "r", "held", "env"],
+                  ["q_next", "x_next", "x_now", "stage", "tape"])
+    ADJOINT_NAMES = (["lam_q", "lam_x", "lam_xp", "q", "x", "x_prev", "r", "held", "env", "tape",
+                      "g_q", "g_x", "g_s"], ["lam_q_prev", "lam_x_prev", "lam_xp_prev", "dC_dr",
+                                             "dC_dheld"])
 
-    def _step_function(self) -> ca.Function:
-        """``attractor_step: (q_t, x_t, x_{t−1}, r_{t+1}, held, env) -> (q_{t+1}, x_{t+1}, x_t, s(q_t))``."""
+    def _step_expressions(self) -> tuple[list[ca.MX], list[ca.MX]]:
+        """The step's inputs ``(q_t, x_t, x_{t−1}, r_{t+1}, held, env)`` and outputs
+        ``(q_{t+1}, x_{t+1}, x_t, s(q_t))`` as MX expressions, the controller inlined."""
         c = self.controller
         a, b = self.config.stiffness, self.config.damping
         q = ca.MX.sym("q", c.tree.robot.nq)
-        dim = c.TASK_DIM
-        x, x_prev, r = (ca.MX.sym(n, dim) for n in ("x", "x_prev", "r"))
-        held = ca.MX.sym("held", c.held_dim)
-        env = ca.MX.sym("env", self.env_dim)
+        x, x_prev, r = (ca.MX.sym(n, c.TASK_DIM) for n in ("x", "x_prev", "r"))
+        held, env = ca.MX.sym("held", c.held_dim), ca.MX.sym("env", self.env_dim)
         x_next = x + a * (r - x) + b * (x - x_prev)
-        q_next = c.step_function()(q, x_next, held, env)
-        return ca.Function(
-            "attractor_step", [q, x, x_prev, r, held, env],
-            [q_next, x_next, x, self.stage(q, env)],
-            ["q", "x", "x_prev", "r", "held", "env"], ["q_next", "x_next", "x_now", "stage"],
-            {"cse": True})
+        q_next = c.step_expression(q, x_next, held, env)
+        return [q, x, x_prev, r, held, env], [q_next, x_next, x, self.stage(q, env)]
+
+    def _seeds(self, Sym) -> tuple[list, list, list]:
+        """The adjoint step's symbols (λq, λx, λx_prev), (g_q, g_x, g_s), and the step's
+        output seeds they make."""
+        c = self.controller
+        n, dim = c.tree.robot.nq, c.TASK_DIM
+        lam = [Sym.sym("lam_q", n), Sym.sym("lam_x", dim), Sym.sym("lam_xp", dim)]
+        g = [Sym.sym("g_q", n), Sym.sym("g_x", dim), Sym.sym("g_s", self.stage.numel_out())]
+        return lam, g, [lam[0] + g[0], lam[1] + g[1], lam[2], g[2]]
+
+    def _taped_steps(self) -> list[ca.Function]:
+        """The compiled path's step and adjoint step.
+
+        ``attractor_step: (q_t, x_t, x_{t−1}, r_{t+1}, held, env) -> (q_{t+1}, x_{t+1}, x_t,
+        s(q_t), tape)``, the tape the nonzeros of every called function's outputs; and
+        ``attractor_step_adjoint: (λq, λx, λx_prev, q, x, x_prev, r, held, env, tape, gq, gx,
+        gs) -> (λq', λx', λx_prev', ∂C/∂r, ∂C/∂held)``, the step's reverse derivative with
+        those outputs read from the tape, so that it calls only the pieces' reverses.
+        """
+        ins, outs = self._step_expressions()
+        tape = tape_nodes(outs)
+        step = ca.Function("attractor_step", ins, [*outs, ca.vertcat(*(t.nz[:] for t in tape))],
+                           *self.STEP_NAMES, {"cse": True})
+        lam, g, seeds = self._seeds(ca.MX)
+        z = ca.MX.sym("tape", step.size1_out(4))
+        read, offset = [], 0
+        for t in tape:
+            read.append(ca.MX(t.sparsity(), z[offset:offset + t.nnz()]))
+            offset += t.nnz()
+        adj = ca.graph_substitute(ca.reverse(outs, ins, [seeds])[0][:5], tape, read)
+        return [step, ca.Function("attractor_step_adjoint", [*lam, *ins, z, *g], adj,
+                                  *self.ADJOINT_NAMES, {"cse": True})]
+
+    def _flat_adjoint_step(self, step: ca.Function) -> ca.Function:
+        """The adjoint step of a flat SX ``step`` (its tape empty): its reverse reruns it."""
+        ins = step.sx_in()
+        lam, g, seeds = self._seeds(ca.SX)
+        outputs = [ca.SX(ca.Sparsity(*step.size_out(i))) for i in range(step.n_out())]
+        adj = step.reverse(1)(*ins, *outputs, *seeds, ca.SX(0, 1))
+        return ca.Function("attractor_step_adjoint", [*lam, *ins, ca.SX.sym("tape", 0), *g],
+                           adj[:5], *self.ADJOINT_NAMES, {"cse": True})
 
     def check_attractors(self, attractors: np.ndarray) -> np.ndarray:
         """Return the attractors as a (task dim, K) array, or raise a clear ShapeError."""
@@ -296,5 +345,5 @@ class Rollout:
                  env: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Numeric rollout: (Q, X, S) as numpy arrays."""
         env = np.zeros(self.env_dim) if env is None else env
-        Q, X, S = self.function(q0, self.check_attractors(attractors), env)
+        Q, X, S, _ = self.function(q0, self.check_attractors(attractors), env)
         return np.array(Q), np.array(X), np.array(S)

@@ -66,7 +66,7 @@ def test_null_space_term_lowers_joint_limit_cost_when_task_is_met(g1, g1_control
 def rollout_cost(g1, g1_tree, g1_rollout, goal):
     """C = ‖p_hand(q_T) − p_goal‖² + 0.1 Σ_t H(q_t), as a Function of the attractors."""
     A = ca.MX.sym("attractors", g1_rollout.controller.TASK_DIM, g1_rollout.config.attractors)
-    Q, _, S = g1_rollout.function(g1.q_default, A, np.zeros(0))
+    Q, _, S, _ = g1_rollout.function(g1.q_default, A, np.zeros(0))
     p_T = g1_tree.position_task(g1.hand_frame)(Q[:, -1])
     cost = ca.sumsqr(p_T - goal[:3]) + 0.1 * ca.sum2(S[0, :])
     return (ca.Function("cost", [A], [cost]),
@@ -115,7 +115,7 @@ def test_adjoint_sweep_equals_casadi_reverse_mode(g1, g1_tree, g1_controller, g1
     cost = ca.Function("c", [Q_s, X_s, S_s], [C])
     sweep = g1_rollout.cost_gradient(q0, cost)
     A = ca.MX.sym("A", 6, g1_rollout.config.attractors)
-    auto = ca.Function("auto", [A], [ca.gradient(cost(*g1_rollout.function(q0, A, np.zeros(0))), A)])
+    auto = ca.Function("auto", [A], [ca.gradient(cost(*g1_rollout.function(q0, A, np.zeros(0))[:3]), A)])
     rng = np.random.default_rng(2)
     for _ in range(3):
         x = g1_rollout.initial_attractors(q0, goal) + rng.normal(0, 0.02, (6, 12))
