@@ -414,6 +414,13 @@ def _stall_reason(rtol: float, window: int) -> str:
 
 
 FEASIBLE_VIOLATION = 1e-4  # IPOPT's default constr_viol_tol
+# The final attractor sets the final pose, on which the stiff terms act (the exact
+# target's weight 1e5, the map's pull): the cost's curvature along it is 10³–10⁵ times
+# that along the others. IPOPT's L-BFGS starts from a multiple of the identity and then
+# backtracks 10–15 times per early iteration; with the final attractor seen in units of
+# this scale, the reference problems need 30–60 % fewer evaluations and end as cheap or
+# cheaper (basket placement 2: 0.448 against 0.486).
+FINAL_ATTRACTOR_SCALE = 0.003
 
 
 class _IterationRecorder(ca.Callback):
@@ -566,6 +573,7 @@ def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
                 hard_collisions: bool = False, callback: IterationCallback | None = None,
                 x0: np.ndarray | None = None, print_level: int = 0,
                 trust_box: tuple[float, float] = (0.5, 1.5), hard_map: bool = False,
+                final_attractor_scale: float = FINAL_ATTRACTOR_SCALE,
                 options: dict | None = None) -> Solution:
     """IPOPT through ``casadi.nlpsol``: exact gradients, limited-memory Hessian.
 
@@ -581,18 +589,26 @@ def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
     returns that best iterate. A 30-pair L-BFGS memory was the most robust on the reference problems.
     ``trust_box`` bounds the attractors to ±(metres, radians) around the
     initial ones: far outside, the controller leaves its workspace and the
-    cost is not informative. ``options`` are passed to nlpsol as they are.
+    cost is not informative. IPOPT sees the final attractor's coordinates divided by
+    ``final_attractor_scale`` (see :data:`FINAL_ATTRACTOR_SCALE`). ``options`` are
+    passed to nlpsol as they are.
     """
     require(is_integer(max_iter) and max_iter >= 1, f"max_iter must be an integer ≥ 1; got {max_iter!r}")
     require(is_number(cost_rtol) and cost_rtol > 0, f"cost_rtol must be a positive number; got {cost_rtol!r}")
     require(is_integer(window) and window >= 1, f"window must be an integer ≥ 1; got {window!r}")
+    require(is_number(final_attractor_scale) and final_attractor_scale > 0,
+            f"final_attractor_scale must be a positive number; got {final_attractor_scale!r}")
     t0 = time.perf_counter()
     shape = graph.x0.shape
-    x_sym = ca.MX.sym("x", int(np.prod(shape)))
+    scale = np.ones(shape)
+    scale[:, graph.problem.attractor_config.attractors - 1] = final_attractor_scale
+    scale_vec = scale.ravel(order="F")
+    z_sym = ca.MX.sym("z", int(np.prod(shape)))  # IPOPT's variable: x = scale ⊙ z
+    x_sym = z_sym * ca.DM(scale_vec)
     A = ca.reshape(x_sym, *shape)
     evaluations = _Evaluations(graph)
     cost = _CostCallback(evaluations)
-    nlp = {"x": x_sym, "f": cost(x_sym)}
+    nlp = {"x": z_sym, "f": cost(x_sym)}
     if hard_collisions:
         nlp["g"] = ca.vec(graph.distances(A))
     if hard_map and graph.placed_map is not None:
@@ -611,7 +627,8 @@ def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
     feasible_costs: list[float] = []
     stall = [False]
 
-    def on_iterate(x_vec: np.ndarray, g: np.ndarray) -> bool:
+    def on_iterate(z_vec: np.ndarray, g: np.ndarray) -> bool:
+        x_vec = z_vec * scale_vec
         x_mat = x_vec.reshape(shape, order="F")
         violations.append(float(np.max(-g, initial=0.0)))  # every g must be ≥ 0
         _, _, c, hand = evaluations.everything(x_vec)
@@ -641,8 +658,8 @@ def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
     lower, upper = graph.x0 - box, graph.x0 + box
     if graph.bounds() is not None:
         lower, upper = np.maximum(lower, graph.bounds()[0]), np.minimum(upper, graph.bounds()[1])
-    args = {"x0": np.clip(start, lower, upper).ravel(order="F"), "lbx": lower.ravel(order="F"),
-            "ubx": upper.ravel(order="F")}
+    args = {"x0": np.clip(start, lower, upper).ravel(order="F") / scale_vec,
+            "lbx": lower.ravel(order="F") / scale_vec, "ubx": upper.ravel(order="F") / scale_vec}
     if ng:
         args.update(lbg=0.0, ubg=np.inf)
     with _interrupts_noted() as interrupted, _casadi_interrupt_warning_dropped():
@@ -660,7 +677,7 @@ def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
                                                         if feasible[k] else violations[k]))
     candidates = [(k + 1, history[k]["total"], iterates[k]) for k in order]
     if (converged and not stall[0]) or not candidates:
-        x_sol = np.array(sol["x"]).reshape(shape, order="F")
+        x_sol = (np.array(sol["x"]).ravel() * scale_vec).reshape(shape, order="F")
         candidates.insert(0, (int(stats.get("iter_count", len(history))), float(sol["f"]), x_sol))
     reason = f"IPOPT: {_stall_reason(cost_rtol, window) if stall[0] else status}"
     return _finish(graph, "ipopt", candidates, history, converged, reason,

@@ -8,7 +8,7 @@ import pytest
 from conftest import central_difference
 
 from casadi_reachgrasp import Collision, JointLimits, ReachProblem, Table, solve
-from casadi_reachgrasp.exceptions import UnknownNameError
+from casadi_reachgrasp.exceptions import ProblemError, UnknownNameError
 from casadi_reachgrasp.export import read_trajectory, write_solution
 from casadi_reachgrasp.solvers import COM_TOL_M, FEET_TOL_M, safety_failures
 
@@ -133,6 +133,25 @@ def test_unreachable_target_ends_unconverged_with_best_iterate(cylinder_problem_
     else:
         assert solution.cost == pytest.approx(min(h["total"] for h in solution.history), rel=1e-9)
     assert solution.Q.shape == (graph.problem.robot.nq, graph.problem.attractor_config.steps + 1)
+
+
+@pytest.mark.parametrize("scale", [1.0, 0.003])
+def test_ipopt_reports_its_iterates_in_attractor_units_at_any_final_scale(cylinder_graph, monkeypatch,
+                                                                           scale):
+    """IPOPT sees the final attractor divided by ``final_attractor_scale``; what it
+    reports is in the attractors' own units: its first iterate is the graph's start,
+    and each iterate costs one rollout with the gradient, shared by IPOPT's gradient
+    call and the iteration callback (the two see bit-equal points)."""
+    graph, calls = cylinder_graph, []
+    cost_grad = graph.cost_grad
+    monkeypatch.setattr(graph, "cost_grad", lambda x: calls.append(1) or cost_grad(x))
+    solution = solve(graph, "ipopt", max_iter=4, final_attractor_scale=scale)
+    assert solution.history[0]["total"] == pytest.approx(float(graph.cost(graph.x0)), rel=1e-12)
+    assert solution.cost == pytest.approx(solution.history[solution.iteration - 1]["total"], rel=1e-9)
+    assert solution.cost < solution.history[0]["total"]
+    assert len(calls) <= len(solution.history) + 1
+    with pytest.raises(ProblemError, match="final_attractor_scale must be a positive number"):
+        solve(graph, "ipopt", final_attractor_scale=0.0)
 
 
 def test_unknown_solver_lists_the_valid_ones(cylinder_graph):
