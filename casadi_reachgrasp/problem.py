@@ -225,6 +225,8 @@ class ReachGraph:
         motion: ``attractors -> (Q, X, H)``: joint and task trajectories and the
             actual hand task values φ(q_t).
         distances: ``attractors -> D`` (pairs × (T+1)) signed SSV distances [m].
+        outcome: ``attractors -> (Q, X, H, D, c)``: all of the above from one rollout,
+            for a solver's verdict.
         x0: the initial decision (:meth:`initial_guess`): the attractors, and with a
             free stance (a StanceStep term) one more column, the stance's move
             (:meth:`split`). Every function above takes the decision.
@@ -412,6 +414,8 @@ class ReachGraph:
         else:
             D = ca.MX.zeros(0, Q.size2())
         self.distances = ca.Function("ssv_distances_traj", [x], [D], ["attractors"], ["D"])
+        self.outcome = ca.Function("outcome", [x], [Q, X, hand, D, c], ["attractors"],
+                                   ["Q", "X", "hand", "D", "c"])
 
     # A free stance (a StanceStep term) adds one column to the decision: the stance's
     # move (Δx, Δy, Δψ) from q0's, then zeros. Every function of the graph takes the
@@ -647,5 +651,8 @@ class ReachGraph:
         return self.task_point(pm.positions[index], pm.axes[index], approach)
 
     def term_values(self, attractors: np.ndarray) -> TermValues:
-        c = np.array(self.terms(attractors)).ravel()
+        return self.values_of_terms(np.array(self.terms(attractors)).ravel())
+
+    def values_of_terms(self, c: np.ndarray) -> TermValues:
+        """The TermValues of the unweighted terms ``c`` (in ``term_names`` order)."""
         return TermValues(dict(zip(self.term_names, c.tolist())), float(self.weights @ c))

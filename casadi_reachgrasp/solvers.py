@@ -231,23 +231,24 @@ def _finish(graph: ReachGraph, solver: str, iterates: list[tuple[int, float, np.
     exported instead, so that a failed run never hands on a motion that breaks a
     limit, moves the feet or penetrates; the verdict still names what the best broke.
     """
-    def evaluate(x: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
-        return [np.array(v) for v in graph.motion(x)], np.array(graph.distances(x))
+    def evaluate(x: np.ndarray) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
+        Q, X, hand, D, c = (np.array(v) for v in graph.outcome(x))  # one rollout
+        return [Q, X, hand], D, c.ravel()
 
     iteration, _, x_best = iterates[0]
-    motion, D = evaluate(x_best)
+    motion, D, c = evaluate(x_best)
     unsafe = safety_failures(graph, motion[0], D)
     if unsafe:
         for k, _, x in iterates[1:SAFE_FALLBACK_TRIES + 1]:
-            motion_k, D_k = evaluate(x)
+            motion_k, D_k, c_k = evaluate(x)
             if not safety_failures(graph, motion_k[0], D_k):
                 reason = (f"{reason}; the cheapest iterate ({iteration}) is unsafe ("
                           + "; ".join(unsafe) + f"): iteration {k}, the cheapest safe one, "
                           "is exported")
-                converged, x_best, iteration, motion, D = False, x, k, motion_k, D_k
+                converged, x_best, iteration, motion, D, c = False, x, k, motion_k, D_k, c_k
                 break
     Q, X, hand = motion
-    values = graph.term_values(x_best)
+    values = graph.values_of_terms(c)
     grasp = grasp_report(graph, Q[:, -1]) if graph.placed_map is not None else {}
     failures = acceptance(graph, Q, grasp, D)
     if failures:
