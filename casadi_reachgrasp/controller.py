@@ -152,17 +152,35 @@ class WholeBodyController:
                            [self.step_expression(q, x_next, held, env)],
                            ["q", "x_next", "held", "env"], ["q_next"])
 
-    def step_expression(self, q: ca.MX, x_next: ca.MX, held: ca.MX, env: ca.MX) -> ca.MX:
+    def step_expression(self, q: ca.MX, x_next: ca.MX, held: ca.MX, env: ca.MX,
+                        avoidance_gradient: ca.MX | None = None) -> ca.MX:
         """q_{t+1} as an MX expression: calls of the resolved-rate core's small SX
         functions (:meth:`_core_step`, inlined) fed β ∇P(q, env), so that P's pairs stay
         small functions of their own (see CollisionModel). Inlined, every piece is a call
         node of the caller's graph, whose outputs the rollout can store for its reverse
-        sweep (:meth:`Rollout.tape_nodes`)."""
-        if self.avoidance is not None and self.config.avoidance_gain > 0:
-            grad = self.config.avoidance_gain * ca.gradient(self.avoidance(q, env), q)
+        sweep (:meth:`Rollout.tape_nodes`). ``avoidance_gradient``: ∇P(q, env) when the
+        caller has it already (:meth:`avoidance_value_gradient`)."""
+        if self.avoids:
+            if avoidance_gradient is None:
+                avoidance_gradient = ca.gradient(self.avoidance(q, env), q)
+            grad = self.config.avoidance_gain * avoidance_gradient
         else:
             grad = ca.MX.zeros(self.tree.robot.nq)
         return self._core_step().call([q, x_next, held, grad], True, False)[0]
+
+    @property
+    def avoids(self) -> bool:
+        """Whether the null space descends a collision potential."""
+        return self.avoidance is not None and self.config.avoidance_gain > 0
+
+    def avoidance_value_gradient(self) -> ca.Function:
+        """``avoidance_value_gradient: (q, env) -> (P, ∇P)`` in one function, P inlined so
+        that its gradient reuses its forward values: a caller that needs both (a step
+        whose stage terms price the same pairs) evaluates the pairs once."""
+        q, env = ca.MX.sym("q", self.tree.robot.nq), ca.MX.sym("env", self.env_dim)
+        P = self.avoidance.call([q, env], True, False)[0]
+        return ca.Function("avoidance_value_gradient", [q, env], [P, ca.gradient(P, q)],
+                           ["q", "env"], ["P", "grad_P"], {"cse": True})
 
     def _core_step(self) -> ca.Function:
         """``controller_core: (q_t, x_next, held, g) -> q_{t+1}``, g the gradient of the

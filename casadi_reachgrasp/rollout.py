@@ -75,9 +75,8 @@ def _first_param(cost: ca.Function) -> int:
     return 4 if cost.n_in() > 3 and cost.name_in(3) == "env" else 3
 
 
-def tape_nodes(exprs: Sequence[ca.MX]) -> list[ca.MX]:
-    """Every output of every function call in the graph of ``exprs``, in a fixed order:
-    the values a reverse sweep needs from the forward pass besides its inputs."""
+def _calls(*exprs: ca.MX) -> list[ca.MX]:
+    """The function-call nodes in the graph of ``exprs``, in a fixed order."""
     seen, calls, stack = set(), [], list(exprs)
     while stack:
         e = stack.pop()
@@ -87,7 +86,13 @@ def tape_nodes(exprs: Sequence[ca.MX]) -> list[ca.MX]:
         if e.is_call():
             calls.append(e)
         stack.extend(e.dep(i) for i in range(e.n_dep()))
-    return [call.get_output(k) for call in calls for k in range(call.n_out())]
+    return calls
+
+
+def tape_nodes(exprs: Sequence[ca.MX]) -> list[ca.MX]:
+    """Every output of every function call in the graph of ``exprs``, in a fixed order:
+    the values a reverse sweep needs from the forward pass besides its inputs."""
+    return [call.get_output(k) for call in _calls(*exprs) for k in range(call.n_out())]
 
 
 class Rollout:
@@ -267,15 +272,29 @@ class Rollout:
 
     def _step_expressions(self) -> tuple[list[ca.MX], list[ca.MX]]:
         """The step's inputs ``(q_t, x_t, x_{t−1}, r_{t+1}, held, env)`` and outputs
-        ``(q_{t+1}, x_{t+1}, x_t, s(q_t))`` as MX expressions, the controller inlined."""
+        ``(q_{t+1}, x_{t+1}, x_t, s(q_t))`` as MX expressions, the controller inlined.
+
+        When the stage terms price the pairs the controller avoids (the Collision
+        term's P(q_t, env) is the avoidance potential), P and ∇P come from one call,
+        and the stage reads that P: the pairs are evaluated once a step, and the
+        backward sweep differentiates them once."""
         c = self.controller
         a, b = self.config.stiffness, self.config.damping
         q = ca.MX.sym("q", c.tree.robot.nq)
         x, x_prev, r = (ca.MX.sym(n, c.TASK_DIM) for n in ("x", "x_prev", "r"))
         held, env = ca.MX.sym("held", c.held_dim), ca.MX.sym("env", self.env_dim)
         x_next = x + a * (r - x) + b * (x - x_prev)
-        q_next = c.step_expression(q, x_next, held, env)
-        return [q, x, x_prev, r, held, env], [q_next, x_next, x, self.stage(q, env)]
+        stage = self.stage.call([q, env], True, False)[0]  # inlined: its calls are nodes here
+        penalties = [call.get_output(0) for call in _calls(stage) if c.avoids
+                     and call.which_function().name() == c.avoidance.name()
+                     and hash(call.dep(0)) == hash(q) and hash(call.dep(1)) == hash(env)]
+        if penalties:
+            P, grad_P = c.avoidance_value_gradient()(q, env)
+            stage = ca.graph_substitute(stage, penalties, [P] * len(penalties))
+            q_next = c.step_expression(q, x_next, held, env, avoidance_gradient=grad_P)
+        else:
+            q_next = c.step_expression(q, x_next, held, env)
+        return [q, x, x_prev, r, held, env], [q_next, x_next, x, stage]
 
     def _seeds(self, Sym) -> tuple[list, list, list]:
         """The adjoint step's symbols (λq, λx, λx_prev), (g_q, g_x, g_s), and the step's

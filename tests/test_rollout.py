@@ -131,3 +131,42 @@ def test_five_row_task_without_the_roll_still_reaches_and_holds_the_feet(g1, g1_
     x_final = np.array(controller.hand_task(Q[:, -1])).ravel()
     assert np.abs(x_final - goal).max() < 1e-3
     assert held_drift(g1, g1_tree, Q)[0] <= 1e-4
+
+
+def _called(fn: ca.Function) -> list[str]:
+    return [fn.instruction_MX(k).which_function().name() for k in range(fn.n_instructions())
+            if fn.instruction_id(k) == ca.OP_CALL]
+
+
+def test_the_taped_adjoint_step_calls_only_reverses_and_equals_the_flat_one(cylinder_graph):
+    """The compiled path's adjoint step reads the forward's tape: it calls no forward
+    piece (not even the free-joint trial solve, whose derivative is zero), the pairs
+    are priced once a step for the stage and the avoidance, and it gives the flat
+    step's reverse derivative."""
+    graph = cylinder_graph
+    rollout = graph.rollout
+    step, adjoint = rollout._taped_steps()
+    step_calls, adjoint_calls = _called(step), _called(adjoint)
+    assert step_calls.count("avoidance_value_gradient") == 1
+    assert "collision_penalty" not in step_calls and "adj1_collision_penalty" not in step_calls
+    # The adjoint calls the reverse of each piece the step calls, and nothing else.
+    assert set(adjoint_calls) == {f"adj1_{name}" for name in step_calls if name != "free_joints"}
+
+    A = graph.attractors_of(graph.x0)
+    Q, X, _ = rollout(graph.problem.q0, A, graph.env_values)
+    rng = np.random.default_rng(3)
+    n, dim = Q.shape[0], X.shape[0]
+    for t in (5, 40, 90):
+        state = [Q[:, t], X[:, t], X[:, t - 1], A[:, min(t // 8, A.shape[1] - 1)],
+                 np.array(graph.controller.held_targets(graph.problem.q0)).ravel(), graph.env_values]
+        lam = [rng.normal(size=n), rng.normal(size=dim), rng.normal(size=dim)]
+        seeds = [rng.normal(size=n), rng.normal(size=dim), rng.normal(size=rollout.stage.numel_out())]
+        taped_out = step(*state)
+        flat_out = rollout.step(*state)
+        for a, b in zip(taped_out[:4], flat_out[:4]):
+            np.testing.assert_allclose(np.array(a), np.array(b), rtol=0, atol=1e-12)
+        taped = adjoint(*lam, *state, taped_out[4], *seeds)
+        flat = rollout.adjoint_step(*lam, *state, np.zeros(0), *seeds)
+        for a, b in zip(taped, flat):
+            a, b = np.array(a), np.array(b)
+            assert np.abs(a - b).max() <= 1e-9 * max(1.0, np.abs(b).max())
