@@ -419,8 +419,8 @@ FEASIBLE_VIOLATION = 1e-4  # IPOPT's default constr_viol_tol
 # target's weight 1e5, the map's pull): the cost's curvature along it is 10³–10⁵ times
 # that along the others. IPOPT's L-BFGS starts from a multiple of the identity and then
 # backtracks 10–15 times per early iteration; with the final attractor seen in units of
-# this scale, the reference problems need 30–60 % fewer evaluations and end as cheap or
-# cheaper (basket placement 2: 0.448 against 0.486).
+# this scale, six of seven reference runs took 31–67 % fewer evaluations, the seventh 15 %
+# more (basket placement 2, which ends at 0.448 against 0.486); the costs end within 1.1 %.
 FINAL_ATTRACTOR_SCALE = 0.003
 
 
