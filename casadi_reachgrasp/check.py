@@ -85,6 +85,15 @@ def _scene_from_meta(meta: dict) -> ExportedScene:
     return ExportedScene([obj, *fixtures], obj)
 
 
+# The grasp check passes a final pose when most of its replays hold, its own and its
+# perturbed copies' alike. The pose's own replay alone is no verdict: near a grasp that
+# holds in only some of its neighbours, Bullet's outcome flips with round-off (2 of the
+# 242 basket map grasps, replayed from their stored poses with the code that learned
+# them, failed on a later machine though they held when learned), and a robot never
+# reaches a pose to 0.1 mm anyway.
+GRASP_PASS_SHARE = 0.5
+
+
 @dataclass
 class GraspReplay:
     """The Bullet replay of a final hand pose: where the hand is in the object's frame, the
@@ -100,7 +109,18 @@ class GraspReplay:
 
     @property
     def held(self) -> int:
+        """How many of the perturbed replays hold."""
         return round(self.robustness * self.samples)
+
+    @property
+    def replays_held(self) -> int:
+        """How many of all the replays hold: the pose's own and its perturbed copies'."""
+        return int(self.quality > 0) + self.held
+
+    @property
+    def passes(self) -> bool:
+        """More than :data:`GRASP_PASS_SHARE` of all the replays hold."""
+        return self.replays_held > GRASP_PASS_SHARE * (self.samples + 1)
 
 
 def replay_grasp(robot, q_T: np.ndarray, meta: dict) -> GraspReplay | str:
@@ -137,17 +157,21 @@ def replay_grasp(robot, q_T: np.ndarray, meta: dict) -> GraspReplay | str:
 
 
 def check_grasp(robot, q_T: np.ndarray, meta: dict) -> Verdict:
-    """The grasp check: :func:`replay_grasp` must hold the final hand pose. Skipped when
-    the goal is no object's grasp, or the hand has no evaluator."""
+    """The grasp check: most of the Bullet replays of the final hand pose and of its
+    perturbed copies must hold (:func:`replay_grasp`, :attr:`GraspReplay.passes`). Skipped
+    when the goal is no object's grasp, or the hand has no evaluator."""
     replay = replay_grasp(robot, q_T, meta)
     if isinstance(replay, str):
         return Verdict("grasp", True, replay, skipped=True)
     where = ", ".join(f"{v:+.3f}" for v in replay.position)
-    return Verdict("grasp", replay.quality > 0,
-                   f"Bullet replay of the final hand pose (at ({where}) m in the {replay.object_name}'s frame): "
-                   f"quality {replay.quality:.3f}" + ("" if replay.quality > 0 else " (the grasp fails)")
-                   + f"; {replay.held} of {replay.samples} replays moved up to {1000 * replay.position_m:g} mm "
-                   f"and turned up to {replay.angle_deg:g}° hold (robustness {replay.robustness:.2f})")
+    return Verdict("grasp", replay.passes,
+                   f"Bullet replays of the final hand pose (at ({where}) m in the {replay.object_name}'s "
+                   f"frame): {replay.replays_held} of {replay.samples + 1} hold"
+                   + ("" if replay.passes else ", not a majority")
+                   + f" (the pose itself: quality {replay.quality:.3f}"
+                   + ("" if replay.quality > 0 else ", the grasp fails")
+                   + f"; {replay.held} of {replay.samples} moved up to {1000 * replay.position_m:g} mm "
+                   f"and turned up to {replay.angle_deg:g}°: robustness {replay.robustness:.2f})")
 
 
 def _primitive_shape(prim):

@@ -1,11 +1,13 @@
 """The Bullet grasp evaluator, map learning (a few evaluations) and map files."""
 
 import json
+from functools import partial
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
+from casadi_reachgrasp.check import GraspReplay
 from casadi_reachgrasp.grasp_eval import GraspEvaluator, load_hand
 from casadi_reachgrasp.map_learning import grasp_family, learn_rrt
 from casadi_reachgrasp.scene import arrangement
@@ -90,6 +92,17 @@ def test_robustness_of_a_firm_and_of_a_failing_grasp(stick_evaluator):
     shake = Perturbations(samples=4)
     assert stick_evaluator.robustness(*top_grasp((0.0, 0.05, 0.012)), shake) == 1.0
     assert stick_evaluator.robustness(*top_grasp((0.0, 0.0, 0.15)), shake) == 0.0  # 15 cm above
+
+
+def test_the_grasp_check_passes_a_pose_when_most_of_its_replays_hold():
+    # Its own replay and 8 perturbed ones: 5 of 9 is a majority, whichever of them fail.
+    replay = partial(GraspReplay, "stick", np.zeros(3), samples=8, position_m=0.002, angle_deg=2.0)
+    assert replay(quality=0.0, robustness=7 / 8).passes  # the pose itself fails: 7 of 9
+    assert replay(quality=0.0, robustness=5 / 8).passes
+    assert replay(quality=0.75, robustness=4 / 8).passes
+    assert not replay(quality=0.75, robustness=3 / 8).passes  # holds itself: 4 of 9
+    assert not replay(quality=0.0, robustness=4 / 8).passes
+    assert replay(quality=0.5, robustness=1.0).replays_held == 9
 
 
 def test_scoring_a_map_stores_each_grasps_share_and_how(tmp_path):
