@@ -204,6 +204,32 @@ def farthest_points(points: np.ndarray, n: int) -> np.ndarray:
 ROLL_SEEDS = 8  # rolls about an exact target's grasp axis tried for the initial guess
 
 
+class Evaluation:
+    """The cost of one decision x from one rollout (:meth:`ReachGraph.evaluate`): C, the
+    unweighted terms c and the final hand pose; the gradient and the solver's verdict
+    (:meth:`outcome`) are computed from the stored rollout when first asked for."""
+
+    def __init__(self, graph: ReachGraph, x: np.ndarray, out: list) -> None:
+        self.graph, self.x = graph, x
+        self.C = float(out[0])
+        self.c, self.hand_T = np.array(out[1]).ravel(), np.array(out[2]).ravel()
+        self._rolled, self._looked_up = out[3:7], out[7:]
+        self._gradient: np.ndarray | None = None
+
+    def gradient(self) -> np.ndarray:
+        """dC/dx, by the backward sweep along the stored rollout."""
+        if self._gradient is None:
+            self._gradient = np.array(self.graph.gradient_along(self.x, *self._rolled, *self._looked_up))
+        return self._gradient
+
+    def outcome(self) -> tuple[np.ndarray, ...]:
+        """(Q, X, hand, D, c, held) for a solver's verdict, without another rollout (held:
+        the feet's and the centre of mass's held values along the motion)."""
+        Q = self._rolled[0]
+        hand, D, held = self.graph.verdict_along(Q)
+        return np.array(Q), np.array(self._rolled[1]), np.array(hand), np.array(D), self.c, np.array(held)
+
+
 class ReachGraph:
     """The transcribed problem: C(x*), dC/dx* and the motion, as CasADi Functions.
 
@@ -225,8 +251,8 @@ class ReachGraph:
         motion: ``attractors -> (Q, X, H)``: joint and task trajectories and the
             actual hand task values φ(q_t).
         distances: ``attractors -> D`` (pairs × (T+1)) signed SSV distances [m].
-        outcome: ``attractors -> (Q, X, H, D, c)``: all of the above from one rollout,
-            for a solver's verdict.
+        trajectory, gradient_along, verdict_along: cost_grad and the verdict's
+            (Q, X, H, D, c, held) in halves, one rollout shared (:meth:`evaluate`).
         x0: the initial decision (:meth:`initial_guess`): the attractors, and with a
             free stance (a StanceStep term) one more column, the stance's move
             (:meth:`split`). Every function above takes the decision.
@@ -393,9 +419,9 @@ class ReachGraph:
         if self.placed_map is not None:
             self.nearest = NearestGrasp(self.placed_map)
             params = [self.nearest(self.context.hand_embedding(Q[:, -1]))]
-        C, c, _ = model.trajectory_cost(Q, X, S, env, *fixed, *params)
-        self.cost = ca.Function("cost", [x], [C], ["attractors"], ["C"])
-        self.terms = ca.Function("cost_terms", [x], [c], ["attractors"], ["c"])
+        priced = model.trajectory_cost(Q, X, S, env, *fixed, *params)  # (C, c, hand_T)
+        self.cost = ca.Function("cost", [x], [priced[0]], ["attractors"], ["C"])
+        self.terms = ca.Function("cost_terms", [x], [priced[1]], ["attractors"], ["c"])
         self.final_embedding = None
         if self.placed_map is not None:
             self.final_embedding = ca.Function("final_embedding", [x],
@@ -407,15 +433,41 @@ class ReachGraph:
                                      ["attractors"], ["C", "dC_dx", "c", "hand_T"])
         self.final_hand = ca.Function("final_hand", [x], [model.hand_pose(Q[:, -1])],
                                       ["attractors"], ["hand_T"])
-        hand = self.controller.hand_task.map(Q.size2())(Q)
+
+        def along(Q_t: ca.MX) -> tuple[ca.MX, ca.MX]:  # φ(q_t) and the SSV distances D
+            n = Q_t.size2()
+            return (self.controller.hand_task.map(n)(Q_t),
+                    model.trajectory_distances(Q_t, env) if model.trajectory_distances is not None
+                    else ca.MX.zeros(0, n))
+
+        hand, D = along(Q)
         self.motion = ca.Function("motion", [x], [Q, X, hand], ["attractors"], ["Q", "X", "hand"])
-        if self.collision is not None and self.collision.pairs:
-            D = self.collision.distances.map(Q.size2())(Q, ca.repmat(env, 1, Q.size2()))
-        else:
-            D = ca.MX.zeros(0, Q.size2())
         self.distances = ca.Function("ssv_distances_traj", [x], [D], ["attractors"], ["D"])
-        self.outcome = ca.Function("outcome", [x], [Q, X, hand, D, c], ["attractors"],
-                                   ["Q", "X", "hand", "D", "c"])
+
+        # cost_grad and outcome in halves, so that a solver pays for the backward sweep
+        # only where it wants the gradient, and for no second rollout for its verdict:
+        # ``trajectory`` rolls the motion out and prices it (the map target looked up on
+        # the way), ``gradient_along`` and ``verdict_along`` start from that rollout.
+        rolled = [ca.MX.sym(name, e.sparsity()) for name, e in zip(("Q", "X", "S", "tape"), (Q, X, S, Z))]
+        looked_up = [ca.MX.sym(P_k.name(), P_k.sparsity()) for P_k in P]
+        self.trajectory = ca.Function("trajectory", [x], [*priced, Q, X, S, Z, *params],
+                                      ["attractors"], ["C", "c", "hand_T", "Q", "X", "S", "tape"]
+                                      + [P_k.name() for P_k in P])
+        _, g, *_, g_q0 = model.adjoint.call([A, *rolled, q0, env, *fixed, *looked_up])
+        if self.stance_term is not None:
+            g = ca.horzcat(g, ca.vertcat(g_q0[list(STANCE_ROWS)], ca.MX.zeros(dim - 3)))
+        self.gradient_along = ca.Function("gradient_along", [x, *rolled, *looked_up], [g])
+        held = self.controller.held_targets.map(rolled[0].size2())(rolled[0])
+        self.verdict_along = ca.Function("verdict_along", rolled[:1], [*along(rolled[0]), held],
+                                         ["Q"], ["hand", "D", "held"])
+
+    def evaluate(self, x: np.ndarray) -> Evaluation:
+        """One rollout of decision ``x``, priced; its gradient and verdict on demand."""
+        return Evaluation(self, np.array(x, dtype=float), self.trajectory(x))
+
+    def outcome(self, x: np.ndarray) -> tuple[np.ndarray, ...]:
+        """(Q, X, hand, D, c, held) of decision ``x`` from one rollout, for a solver's verdict."""
+        return self.evaluate(x).outcome()
 
     # A free stance (a StanceStep term) adds one column to the decision: the stance's
     # move (Δx, Δy, Δψ) from q0's, then zeros. Every function of the graph takes the

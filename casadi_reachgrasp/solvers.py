@@ -20,7 +20,7 @@ import numpy as np
 
 from .costs import ExactTarget
 from .exceptions import UnknownNameError, is_integer, is_number, require
-from .problem import ReachGraph
+from .problem import Evaluation, ReachGraph
 from .scene import matrix_quaternion
 
 IterationCallback = Callable[[int, float, dict[str, float]], None]
@@ -178,10 +178,11 @@ def goal_failures(graph: ReachGraph, Q: np.ndarray, grasp: dict) -> list[str]:
     return failures
 
 
-def safety_failures(graph: ReachGraph, Q: np.ndarray, D: np.ndarray) -> list[str]:
+def safety_failures(graph: ReachGraph, Q: np.ndarray, D: np.ndarray,
+                    held: np.ndarray | None = None) -> list[str]:
     """The conditions that make the motion Q unsafe to run, in words with their figures:
     joints past their limits, feet or centre of mass that drift, SSV penetration
-    (D: the SSV distances, pairs × steps)."""
+    (D: the SSV distances, pairs × steps; held: the held targets along Q, if known)."""
     failures = []
     robot = graph.problem.robot
     dt = graph.problem.dt
@@ -191,7 +192,8 @@ def safety_failures(graph: ReachGraph, Q: np.ndarray, D: np.ndarray) -> list[str
         count = int(np.sum(over.max(axis=1) > JOINT_TOL_RAD))
         failures.append(f"{count} joint(s) leave their limits, most {robot.joint_names[j]} by "
                         f"{over[j, t]:.4f} rad at t = {t * dt:.2f} s")
-    held = np.array(graph.controller.held_targets.map(Q.shape[1])(Q))  # [p_lf, R_lf, p_rf, R_rf, com]
+    if held is None:  # [p_lf, R_lf, p_rf, R_rf, com] at every step
+        held = np.array(graph.controller.held_targets.map(Q.shape[1])(Q))
     feet = max(float(np.linalg.norm(held[k:k + 3] - held[k:k + 3, :1], axis=0).max()) for k in (0, 12))
     com = float(np.linalg.norm(held[24:] - held[24:, :1], axis=0).max())
     if feet > FEET_TOL_M:
@@ -211,10 +213,10 @@ def safety_failures(graph: ReachGraph, Q: np.ndarray, D: np.ndarray) -> list[str
 
 
 def acceptance(graph: ReachGraph, Q: np.ndarray, grasp: dict,
-               D: np.ndarray) -> list[str]:
+               D: np.ndarray, held: np.ndarray | None = None) -> list[str]:
     """Every condition of "converged" beyond the solver's own criterion that the motion
     Q breaks: :func:`goal_failures` and :func:`safety_failures`."""
-    return goal_failures(graph, Q, grasp) + safety_failures(graph, Q, D)
+    return goal_failures(graph, Q, grasp) + safety_failures(graph, Q, D, held)
 
 
 SAFE_FALLBACK_TRIES = 20  # iterates, cheapest first, tried for a safe one when the best is not
@@ -222,7 +224,8 @@ SAFE_FALLBACK_TRIES = 20  # iterates, cheapest first, tried for a safe one when 
 
 def _finish(graph: ReachGraph, solver: str, iterates: list[tuple[int, float, np.ndarray]],
             history: list[dict[str, float]], converged: bool, reason: str, iterations: int,
-            solve_s: float, stats: dict | None = None, hand_history: list | None = None) -> Solution:
+            solve_s: float, stats: dict | None = None, hand_history: list | None = None,
+            evaluations: _Evaluations | None = None) -> Solution:
     """The Solution of the best iterate: converged only if the solver met its criterion
     and :func:`acceptance` finds nothing wrong with the motion.
 
@@ -231,26 +234,24 @@ def _finish(graph: ReachGraph, solver: str, iterates: list[tuple[int, float, np.
     exported instead, so that a failed run never hands on a motion that breaks a
     limit, moves the feet or penetrates; the verdict still names what the best broke.
     """
-    def evaluate(x: np.ndarray) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
-        Q, X, hand, D, c = (np.array(v) for v in graph.outcome(x))  # one rollout
-        return [Q, X, hand], D, c.ravel()
+    evaluations = evaluations or _Evaluations(graph)
 
     iteration, _, x_best = iterates[0]
-    motion, D, c = evaluate(x_best)
-    unsafe = safety_failures(graph, motion[0], D)
+    outcome = evaluations.at(x_best).outcome()  # (Q, X, hand, D, c, held): at most one rollout
+    unsafe = safety_failures(graph, outcome[0], outcome[3], outcome[5])
     if unsafe:
         for k, _, x in iterates[1:SAFE_FALLBACK_TRIES + 1]:
-            motion_k, D_k, c_k = evaluate(x)
-            if not safety_failures(graph, motion_k[0], D_k):
+            outcome_k = evaluations.at(x).outcome()
+            if not safety_failures(graph, outcome_k[0], outcome_k[3], outcome_k[5]):
                 reason = (f"{reason}; the cheapest iterate ({iteration}) is unsafe ("
                           + "; ".join(unsafe) + f"): iteration {k}, the cheapest safe one, "
                           "is exported")
-                converged, x_best, iteration, motion, D, c = False, x, k, motion_k, D_k, c_k
+                converged, x_best, iteration, outcome = False, x, k, outcome_k
                 break
-    Q, X, hand = motion
+    Q, X, hand, D, c, held = outcome
     values = graph.values_of_terms(c)
     grasp = grasp_report(graph, Q[:, -1]) if graph.placed_map is not None else {}
-    failures = acceptance(graph, Q, grasp, D)
+    failures = acceptance(graph, Q, grasp, D, held)
     if failures:
         converged = False
         reason = f"{reason}; but " + "; ".join(failures)
@@ -343,9 +344,12 @@ def rprop(cost_grad: Callable[[np.ndarray], tuple], x: np.ndarray, term_names: l
           max_iter: int = 100, initial_step: float = 0.02, step_tol: float = 1e-4,
           cost_rtol: float = 1e-2, window: int = 10, eta_plus: float = 1.2, eta_minus: float = 0.5,
           max_step: float = 0.1, bounds: tuple[np.ndarray, np.ndarray] | None = None,
-          callback: IterationCallback | None = None) -> RpropRun:
+          callback: IterationCallback | None = None,
+          cost_first: Callable[[np.ndarray], tuple] | None = None) -> RpropRun:
     """iRprop+ (Igel & Hüsken 2000) on ``x``, given ``cost_grad: x -> (C, dC/dx, c, *extras)``
-    (c: the unweighted terms, in ``term_names`` order). The loop of :func:`solve_rprop`,
+    (c: the unweighted terms, in ``term_names`` order). ``cost_first``, if given, is
+    used instead where an iterate may be the last: the same, with dC/dx a callable that
+    is called only if the iteration goes on. The loop of :func:`solve_rprop`,
     also run by the tracker (:mod:`.tracking`) on its own functions."""
     require(is_integer(max_iter) and max_iter >= 1, f"max_iter must be an integer ≥ 1; got {max_iter!r}")
     for name, value in (("initial_step", initial_step), ("step_tol", step_tol),
@@ -363,22 +367,32 @@ def rprop(cost_grad: Callable[[np.ndarray], tuple], x: np.ndarray, term_names: l
     reason, converged = f"reached the iteration cap ({max_iter})", False
     it = 0
     for it in range(1, max_iter + 1):
-        C, g, c, *extras = cost_grad(x)
-        C, g = float(C), np.array(g)
+        # Where this iterate may be the last (the cap, or the stall rule could fire whatever
+        # its cost), price it first and sweep back only if the iteration goes on.
+        last = cost_first is not None and (it == max_iter or stalled(
+            [h["total"] for h in history] + [np.inf], window, cost_rtol))
+        C, g, c, *extras = (cost_first if last else cost_grad)(x)
+        C = float(C)
         values = dict(zip(term_names, np.array(c).ravel().tolist()))
         history.append({**values, "total": C})
         if callback:
             callback(it, C, values)
-        if not (np.isfinite(C) and np.isfinite(g).all()):
-            reason = f"the cost or its gradient is not finite at iteration {it}"
+        if not np.isfinite(C):
+            reason = f"the cost is not finite at iteration {it}"
             break
         iterates.append((it, C, x.copy(), tuple(extras)))
+        if stalled([h["total"] for h in history], window, cost_rtol):
+            reason, converged = _stall_reason(cost_rtol, window), True
+            break  # before the gradient: the last iterate needs none
+        if it == max_iter:
+            break
+        g = np.array(g() if last else g)
+        if not np.isfinite(g).all():
+            reason = f"the gradient is not finite at iteration {it}"
+            break
         x = state.update(x, C, g)
         if state.delta.max() < step_tol:
             reason, converged = f"every step below {step_tol:g}", True
-            break
-        if stalled([h["total"] for h in history], window, cost_rtol):
-            reason, converged = _stall_reason(cost_rtol, window), True
             break
     iterates.sort(key=lambda item: item[1])
     return RpropRun(iterates, history, converged, reason, it)
@@ -398,8 +412,9 @@ def solve_rprop(graph: ReachGraph, *, callback: IterationCallback | None = None,
     """
     t0 = time.perf_counter()
     start = _start(graph, x0)
+    evaluations = _Evaluations(graph)
     run = rprop(graph.cost_grad, start, graph.term_names, bounds=graph.bounds(),
-                callback=callback, **options)
+                callback=callback, cost_first=evaluations.cost_first, **options)
     iterates = [(it, C, x) for it, C, x, _ in run.iterates]
     if not iterates:  # the first cost was not finite
         iterates = [(1, np.inf, start)]
@@ -407,7 +422,8 @@ def solve_rprop(graph: ReachGraph, *, callback: IterationCallback | None = None,
     by_iteration = sorted(run.iterates, key=lambda item: item[0])
     hand_history = [np.array(extras[0]).ravel().tolist() for *_, extras in by_iteration]
     return _finish(graph, "rprop", iterates, run.history, run.converged, run.reason,
-                   run.iterations, time.perf_counter() - t0, hand_history=hand_history)
+                   run.iterations, time.perf_counter() - t0, hand_history=hand_history,
+                   evaluations=evaluations)
 
 
 def _stall_reason(rtol: float, window: int) -> str:
@@ -462,42 +478,40 @@ class _IterationRecorder(ca.Callback):
 
 
 class _Evaluations:
-    """The graph's values at the last few points IPOPT asked about.
-
-    IPOPT asks for C at a point, then ∇C there, and the iteration callback wants the
-    terms and the final hand there too: one forward rollout (C alone) or one
-    rollout and adjoint sweep (everything) serves them all.
-    """
+    """The graph's evaluations of one solve (:meth:`ReachGraph.evaluate`), the last few
+    kept by decision: the cost, the gradient and the verdict asked for at the same x
+    share its one rollout. IPOPT asks for C at a trial point, then ∇C there, and its
+    iteration callback wants the terms and the final hand; RPROP's last iterate needs
+    no gradient; the verdict of an iterate kept here needs no rollout of its own."""
 
     KEEP = 8
 
     def __init__(self, graph: ReachGraph) -> None:
         self.graph = graph
         self.shape = graph.x0.shape
-        self.costs: dict[bytes, float] = {}
-        self.full: dict[bytes, tuple] = {}
+        self.kept: dict[bytes, Evaluation] = {}
 
-    def _remember(self, table: dict, key: bytes, value) -> None:
-        table[key] = value
-        while len(table) > self.KEEP:
-            table.pop(next(iter(table)))
+    def at(self, x: np.ndarray) -> Evaluation:
+        key = np.asarray(x, float).tobytes()
+        evaluation = self.kept.pop(key, None) or self.graph.evaluate(x)
+        self.kept[key] = evaluation  # the most recently used last
+        while len(self.kept) > self.KEEP:
+            self.kept.pop(next(iter(self.kept)))
+        return evaluation
+
+    def cost_first(self, x: np.ndarray) -> tuple:
+        """``(C, dC/dx, c, hand_T)``, dC/dx a callable: the sweep runs when it is called.
+        (Split, the gradient costs 7 % more than ``graph.cost_grad``'s fused one.)"""
+        evaluation = self.at(x)
+        return evaluation.C, evaluation.gradient, evaluation.c, evaluation.hand_T
 
     def cost(self, x_vec: np.ndarray) -> float:
-        key = x_vec.tobytes()
-        if key in self.full:
-            return self.full[key][0]
-        if key not in self.costs:
-            self._remember(self.costs, key, float(self.graph.cost(x_vec.reshape(self.shape, order="F"))))
-        return self.costs[key]
+        return self.at(x_vec.reshape(self.shape, order="F")).C
 
     def everything(self, x_vec: np.ndarray) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
         """(C, dC/dx* as a flat vector, the unweighted terms, the final hand pose)."""
-        key = x_vec.tobytes()
-        if key not in self.full:
-            C, g, c, hand = self.graph.cost_grad(x_vec.reshape(self.shape, order="F"))
-            self._remember(self.full, key, (float(C), np.array(g).ravel(order="F"),
-                                            np.array(c).ravel(), np.array(hand).ravel()))
-        return self.full[key]
+        evaluation = self.at(x_vec.reshape(self.shape, order="F"))
+        return evaluation.C, evaluation.gradient().ravel(order="F"), evaluation.c, evaluation.hand_T
 
 
 class _CostCallback(ca.Callback):
@@ -632,7 +646,8 @@ def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
         x_vec = z_vec * scale_vec
         x_mat = x_vec.reshape(shape, order="F")
         violations.append(float(np.max(-g, initial=0.0)))  # every g must be ≥ 0
-        _, _, c, hand = evaluations.everything(x_vec)
+        evaluation = evaluations.at(x_mat)
+        c, hand = evaluation.c, evaluation.hand_T
         values = dict(zip(graph.term_names, c.tolist()))
         total = float(graph.weights @ c)
         iterates.append(x_mat)
@@ -683,7 +698,7 @@ def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
     reason = f"IPOPT: {_stall_reason(cost_rtol, window) if stall[0] else status}"
     return _finish(graph, "ipopt", candidates, history, converged, reason,
                    int(stats.get("iter_count", len(history))), time.perf_counter() - t0,
-                   {"return_status": status}, hand_history)
+                   {"return_status": status}, hand_history, evaluations)
 
 
 SOLVERS: dict[str, Callable[..., Solution]] = {"rprop": solve_rprop, "ipopt": solve_ipopt}

@@ -339,14 +339,9 @@ class Tracker:
         final = moved_problem(self.problem, np.asarray(final_position, float) - self.origin)
         graph = final.build(compile=compile, scored_start=False)
         Q, X = self.trajectory()
-        hand = np.array(graph.controller.hand_task.map(Q.shape[1])(Q))
-        if graph.collision is not None and graph.collision.pairs:
-            D = np.array(graph.collision.distances.map(Q.shape[1])(Q, np.repeat(
-                graph.env_values[:, None], Q.shape[1], axis=1)))
-        else:
-            D = np.zeros((0, Q.shape[1]))
+        hand, D, held = (np.array(v) for v in graph.verdict_along(Q))  # Q: T + 1 columns, as planned
         grasp = grasp_report(graph, Q[:, -1]) if graph.placed_map is not None else {}
-        failures = acceptance(graph, Q, grasp, D)
+        failures = acceptance(graph, Q, grasp, D, held)
         # The executed motion's own cost, by the model's terms (not the last plan's).
         S = graph.rollout.stage.map(Q.shape[1])(Q, np.repeat(graph.env_values[:, None], Q.shape[1], axis=1)
                                                 if graph.model.env_dim else np.zeros((0, Q.shape[1])))

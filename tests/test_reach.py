@@ -140,16 +140,16 @@ def test_ipopt_reports_its_iterates_in_attractor_units_at_any_final_scale(cylind
                                                                            scale):
     """IPOPT sees the final attractor divided by ``final_attractor_scale``; what it
     reports is in the attractors' own units: its first iterate is the graph's start,
-    and each iterate costs one rollout with the gradient, shared by IPOPT's gradient
-    call and the iteration callback (the two see bit-equal points)."""
+    and each iterate costs at most one backward sweep, shared by IPOPT's gradient call
+    and the iteration callback (the two see bit-equal points)."""
     graph, calls = cylinder_graph, []
-    cost_grad = graph.cost_grad
-    monkeypatch.setattr(graph, "cost_grad", lambda x: calls.append(1) or cost_grad(x))
+    sweep = graph.gradient_along
+    monkeypatch.setattr(graph, "gradient_along", lambda *a: calls.append(1) or sweep(*a))
     solution = solve(graph, "ipopt", max_iter=4, final_attractor_scale=scale)
     assert solution.history[0]["total"] == pytest.approx(float(graph.cost(graph.x0)), rel=1e-12)
     assert solution.cost == pytest.approx(solution.history[solution.iteration - 1]["total"], rel=1e-9)
     assert solution.cost < solution.history[0]["total"]
-    assert len(calls) <= len(solution.history) + 1
+    assert 1 <= len(calls) <= len(solution.history) + 1
     with pytest.raises(ProblemError, match="final_attractor_scale must be a positive number"):
         solve(graph, "ipopt", final_attractor_scale=0.0)
 
