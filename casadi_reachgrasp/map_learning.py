@@ -377,8 +377,9 @@ class RayEvaluations:
 
     ``address`` joins a running cluster (``HOST:PORT``, as ``ray start --head``
     prints); without it a local Ray instance with ``workers`` CPUs is started on
-    127.0.0.1 and stopped on exit. Each batch is split in order over the actors,
-    so the results, and a map learned from them, are those of the local executor.
+    127.0.0.1 and stopped on exit. A batch goes out in small chunks, each to the
+    next actor free; an evaluation does not depend on the ones before it, so the
+    results, and a map learned from them, are those of the local executor.
     """
 
     def __init__(self, object_name: str, workers: int, config: EvaluatorConfig,
@@ -403,19 +404,40 @@ class RayEvaluations:
         actor = ray.remote(num_cpus=1)(_RayWorker)
         self.actors = [actor.remote(object_name, config, side) for _ in range(self.workers)]
 
+    CHUNK = 4  # grasps a task; each actor has two tasks in flight
+
     def __call__(self, thetas: list[np.ndarray]) -> list[float]:
-        self.count += len(thetas)
-        parts = np.array_split(np.arange(len(thetas)), len(self.actors))
-        futures = [a.evaluate.remote([thetas[i] for i in part])
-                   for a, part in zip(self.actors, parts) if len(part)]
-        return [q for chunk in self.ray.get(futures) for q in chunk]
+        return self._run("evaluate", thetas)
 
     def poses(self, poses: list[tuple[np.ndarray, np.ndarray]]) -> list[float]:
-        self.count += len(poses)
-        parts = np.array_split(np.arange(len(poses)), len(self.actors))
-        futures = [a.evaluate_poses.remote([poses[i] for i in part])
-                   for a, part in zip(self.actors, parts) if len(part)]
-        return [q for chunk in self.ray.get(futures) for q in chunk]
+        return self._run("evaluate_poses", poses)
+
+    def _run(self, method: str, items: list) -> list[float]:
+        """The items' qualities, in order. An actor gets its next chunk as soon as it
+        returns one: an evaluation takes 5–60 ms, so halves split in advance left one
+        actor idle while the other finished (1.44× with 2 actors against 1.86× for
+        the local pool on the same 200 stick grasps)."""
+        self.count += len(items)
+        size = max(1, min(self.CHUNK, -(-len(items) // (2 * len(self.actors)))))
+        chunks = iter([range(i, min(i + size, len(items))) for i in range(0, len(items), size)])
+        results: list[float] = [0.0] * len(items)
+        pending: dict = {}
+
+        def submit(actor) -> None:
+            chunk = next(chunks, None)
+            if chunk is not None:
+                pending[getattr(actor, method).remote([items[i] for i in chunk])] = (actor, chunk)
+
+        for actor in self.actors:
+            submit(actor)
+            submit(actor)
+        while pending:
+            (done,), _ = self.ray.wait(list(pending), num_returns=1)
+            actor, chunk = pending.pop(done)
+            for i, quality in zip(chunk, self.ray.get(done)):
+                results[i] = quality
+            submit(actor)
+        return results
 
     def __enter__(self) -> "RayEvaluations":
         return self

@@ -160,8 +160,8 @@ class MotionModel:
         forward: ``(q0, attractors, env) -> (Q, X, S, tape)``, the rollout (the tape:
             what the backward sweep reads of each step, :class:`.rollout.Rollout`).
         trajectory_cost: ``(Q, X, S, env, weights, *parameters[, map_target]) -> (C, c, hand_T)``.
-        trajectory_distances: ``(Q, env) -> D``, every pair's SSV distance at every step
-            (None without pairs).
+        trajectory_verdict: ``(Q, env) -> (hand, D, held)``: the hand task, every pair's SSV
+            distance and the held targets at every step of a motion Q (T + 1 columns).
         adjoint: ``(attractors, Q, X, S, tape, q0, env, weights, *parameters[, map_target])
             -> (C, dC/dx*, c, hand_T, dC/dq0)``, the backward sweep.
         adjoint_from: the same from any state of the motion (:meth:`Rollout.adjoint_from`),
@@ -253,14 +253,16 @@ class MotionModel:
             "trajectory_cost", [Q_s, X_s, S_s, env, *params], [ca.dot(W_s, c_traj), c_traj, hand_T],
             ["Q", "X", "S", "env"] + [p.name() for p in params], ["C", "c", "hand_T"])
         self.forward = self.rollout.function
-        fns = [trajectory_cost]
-        if has_pairs:  # the verdict's SSV distances along a motion: 18 ms a reach uncompiled
-            Q_d, env_d = ca.MX.sym("Q", robot.nq, T + 1), ca.MX.sym("env", self.env_dim)
-            fns.append(ca.Function("trajectory_distances", [Q_d, env_d], [collision.distances.map(T + 1)(
-                Q_d, ca.repmat(env_d, 1, T + 1))], ["Q", "env"], ["D"]))
-        fns = compile_with(fns) if compile_with else fns
-        self.trajectory_cost = fns[0]
-        self.trajectory_distances = fns[1] if has_pairs else None
+        # A solver's verdict on a motion: the hand task, every pair's SSV distance and the
+        # held targets at every step (the distances took 18 ms a reach uncompiled).
+        Q_v = ca.MX.sym("Q", robot.nq, T + 1)
+        D_v = (collision.distances.map(T + 1)(Q_v, ca.repmat(env, 1, T + 1)) if has_pairs
+               else ca.MX(0, T + 1))
+        verdict = ca.Function("trajectory_verdict", [Q_v, env], [
+            controller.hand_task.map(T + 1)(Q_v), D_v, controller.held_targets.map(T + 1)(Q_v)],
+            ["Q", "env"], ["hand", "D", "held"])
+        self.trajectory_cost, self.trajectory_verdict = (compile_with([trajectory_cost, verdict])
+                                                         if compile_with else (trajectory_cost, verdict))
         self.adjoint_from = self.rollout.adjoint_from(trajectory_cost, "adjoint_from")
         self.adjoint = self.rollout.adjoint(trajectory_cost, "adjoint", from_state=self.adjoint_from)
 

@@ -433,14 +433,7 @@ class ReachGraph:
                                      ["attractors"], ["C", "dC_dx", "c", "hand_T"])
         self.final_hand = ca.Function("final_hand", [x], [model.hand_pose(Q[:, -1])],
                                       ["attractors"], ["hand_T"])
-
-        def along(Q_t: ca.MX) -> tuple[ca.MX, ca.MX]:  # φ(q_t) and the SSV distances D
-            n = Q_t.size2()
-            return (self.controller.hand_task.map(n)(Q_t),
-                    model.trajectory_distances(Q_t, env) if model.trajectory_distances is not None
-                    else ca.MX.zeros(0, n))
-
-        hand, D = along(Q)
+        hand, D, _ = model.trajectory_verdict(Q, env)
         self.motion = ca.Function("motion", [x], [Q, X, hand], ["attractors"], ["Q", "X", "hand"])
         self.distances = ca.Function("ssv_distances_traj", [x], [D], ["attractors"], ["D"])
 
@@ -457,8 +450,7 @@ class ReachGraph:
         if self.stance_term is not None:
             g = ca.horzcat(g, ca.vertcat(g_q0[list(STANCE_ROWS)], ca.MX.zeros(dim - 3)))
         self.gradient_along = ca.Function("gradient_along", [x, *rolled, *looked_up], [g])
-        held = self.controller.held_targets.map(rolled[0].size2())(rolled[0])
-        self.verdict_along = ca.Function("verdict_along", rolled[:1], [*along(rolled[0]), held],
+        self.verdict_along = ca.Function("verdict_along", rolled[:1], model.trajectory_verdict(rolled[0], env),
                                          ["Q"], ["hand", "D", "held"])
 
     def evaluate(self, x: np.ndarray) -> Evaluation:

@@ -154,6 +154,36 @@ def test_ipopt_reports_its_iterates_in_attractor_units_at_any_final_scale(cylind
         solve(graph, "ipopt", final_attractor_scale=0.0)
 
 
+def test_an_evaluation_shares_one_rollout_with_the_gradient_and_the_verdict(cylinder_graph):
+    """ReachGraph.evaluate: the cost from one rollout, then the backward sweep and the
+    verdict's trajectories along that rollout, equal to the fused functions."""
+    graph = cylinder_graph
+    x = graph.x0 + 0.01 * np.random.default_rng(3).standard_normal(graph.x0.shape)
+    C, g, c, hand_T = (np.array(v) for v in graph.cost_grad(x))
+    evaluation = graph.evaluate(x)
+    assert evaluation.C == pytest.approx(C.item(), rel=1e-12)
+    np.testing.assert_allclose(evaluation.gradient(), g, rtol=1e-10, atol=1e-12 * np.abs(g).max())
+    np.testing.assert_allclose(evaluation.c, c.ravel(), rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(evaluation.hand_T, hand_T.ravel(), rtol=1e-12, atol=1e-15)
+    Q, X, hand, D, c_v, held = evaluation.outcome()
+    for mine, fused in zip((Q, X, hand), graph.motion(x)):
+        np.testing.assert_array_equal(mine, np.array(fused))
+    np.testing.assert_allclose(D, np.array(graph.distances(x)), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(held, np.array(graph.controller.held_targets.map(Q.shape[1])(Q)),
+                               rtol=0, atol=1e-15)
+    assert D.shape == (len(graph.collision.pairs), Q.shape[1]) and c_v is evaluation.c
+
+
+def test_rprop_sweeps_back_from_every_iterate_but_its_last(cylinder_graph, monkeypatch):
+    graph, sweeps = cylinder_graph, []
+    fused, along = graph.cost_grad, graph.gradient_along
+    monkeypatch.setattr(graph, "cost_grad", lambda x: sweeps.append("fused") or fused(x))
+    monkeypatch.setattr(graph, "gradient_along", lambda *a: sweeps.append("along") or along(*a))
+    solution = solve(graph, "rprop", window=3, max_iter=8)
+    assert solution.iterations >= 4 and len(sweeps) == solution.iterations - 1
+    assert sweeps[:3] == ["fused"] * 3  # the stall rule cannot fire before iteration 4
+
+
 def test_unknown_solver_lists_the_valid_ones(cylinder_graph):
     with pytest.raises(UnknownNameError, match=r"\['ipopt', 'rprop'\]"):
         solve(cylinder_graph, "lbfgs")
