@@ -253,16 +253,22 @@ class MotionModel:
             "trajectory_cost", [Q_s, X_s, S_s, env, *params], [ca.dot(W_s, c_traj), c_traj, hand_T],
             ["Q", "X", "S", "env"] + [p.name() for p in params], ["C", "c", "hand_T"])
         self.forward = self.rollout.function
-        # A solver's verdict on a motion: the hand task, every pair's SSV distance and the
-        # held targets at every step (the distances took 18 ms a reach uncompiled).
-        Q_v = ca.MX.sym("Q", robot.nq, T + 1)
-        D_v = (collision.distances.map(T + 1)(Q_v, ca.repmat(env, 1, T + 1)) if has_pairs
-               else ca.MX(0, T + 1))
-        verdict = ca.Function("trajectory_verdict", [Q_v, env], [
-            controller.hand_task.map(T + 1)(Q_v), D_v, controller.held_targets.map(T + 1)(Q_v)],
-            ["Q", "env"], ["hand", "D", "held"])
-        self.trajectory_cost, self.trajectory_verdict = (compile_with([trajectory_cost, verdict])
-                                                         if compile_with else (trajectory_cost, verdict))
+        self.trajectory_cost = compile_with([trajectory_cost])[0] if compile_with else trajectory_cost
+
+        def verdict() -> list[ca.Function]:
+            """A solver's verdict on a motion: the hand task, every pair's SSV distance and
+            the held targets at every step (the distances took 18 ms a reach uncompiled)."""
+            Q_v = ca.MX.sym("Q", robot.nq, T + 1)
+            D_v = (collision.distances.map(T + 1)(Q_v, ca.repmat(env, 1, T + 1)) if has_pairs
+                   else ca.MX(0, T + 1))
+            return [ca.Function("trajectory_verdict", [Q_v, env], [
+                controller.hand_task.map(T + 1)(Q_v), D_v, controller.held_targets.map(T + 1)(Q_v)],
+                ["Q", "env"], ["hand", "D", "held"])]
+
+        # Compiled, it is found by the structure's key, as the steps are: a new process
+        # neither builds nor serialises it.
+        self.trajectory_verdict = (compile_steps(verdict, " verdict")[0] if compile_steps
+                                   else verdict())[0]
         self.adjoint_from = self.rollout.adjoint_from(trajectory_cost, "adjoint_from")
         self.adjoint = self.rollout.adjoint(trajectory_cost, "adjoint", from_state=self.adjoint_from)
 
@@ -299,8 +305,8 @@ class MotionModel:
         def compile_all(fns: list[ca.Function]) -> list[ca.Function]:
             return timed(lambda: compile_functions(fns, verbose=verbose), lambda: fns)
 
-        def compile_steps(build):
-            return timed(lambda: compiled_by_structure(self._structure_key, build, verbose=verbose),
+        def compile_steps(build, part: str = ""):
+            return timed(lambda: compiled_by_structure(self._structure_key + part, build, verbose=verbose),
                          lambda: (build(), False))
 
         return compile_all, compile_steps

@@ -234,8 +234,8 @@ def _finish(graph: ReachGraph, solver: str, iterates: list[tuple[int, float, np.
     exported instead, so that a failed run never hands on a motion that breaks a
     limit, moves the feet or penetrates; the verdict still names what the best broke.
     """
+    t_verdict = time.perf_counter()
     evaluations = evaluations or _Evaluations(graph)
-
     iteration, _, x_best = iterates[0]
     outcome = evaluations.at(x_best).outcome()  # (Q, X, hand, D, c, held): at most one rollout
     unsafe = safety_failures(graph, outcome[0], outcome[3], outcome[5])
@@ -255,7 +255,9 @@ def _finish(graph: ReachGraph, solver: str, iterates: list[tuple[int, float, np.
     if failures:
         converged = False
         reason = f"{reason}; but " + "; ".join(failures)
-    timings = {"build_s": graph.build_s, "compile_s": graph.compile_s, "solve_s": solve_s}
+    # The solve's time includes its verdict: a caller waits for it too.
+    timings = {"build_s": graph.build_s, "compile_s": graph.compile_s,
+               "solve_s": solve_s + time.perf_counter() - t_verdict}
     d_min = closest = None
     if D.size:
         pair, step = np.unravel_index(int(np.argmin(D)), D.shape)
