@@ -615,6 +615,11 @@ def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
     require(is_integer(window) and window >= 1, f"window must be an integer ≥ 1; got {window!r}")
     require(is_number(final_attractor_scale) and final_attractor_scale > 0,
             f"final_attractor_scale must be a positive number; got {final_attractor_scale!r}")
+    # IPOPT differentiates a hard constraint through CasADi's graph of the motion; the
+    # compiled step and verdict are external code without those derivatives.
+    require(not ((hard_collisions or hard_map) and graph.compiled),
+            "hard constraints (hard_collisions, hard_map; --hard-collisions, --hard-map) need the "
+            "uncompiled graph: build it with compile=False (--no-compile)")
     t0 = time.perf_counter()
     shape = graph.x0.shape
     scale = np.ones(shape)

@@ -184,6 +184,14 @@ def test_rprop_sweeps_back_from_every_iterate_but_its_last(cylinder_graph, monke
     assert sweeps[:3] == ["fused"] * 3  # the stall rule cannot fire before iteration 4
 
 
+def test_hard_constraints_on_a_compiled_graph_say_to_run_uncompiled(cylinder_graph, monkeypatch):
+    # The compiled step has no CasADi derivatives for IPOPT's constraint Jacobian.
+    monkeypatch.setattr(cylinder_graph, "compiled", True)
+    for option in ("hard_collisions", "hard_map"):
+        with pytest.raises(ProblemError, match=r"need the uncompiled graph.*--no-compile"):
+            solve(cylinder_graph, "ipopt", **{option: True})
+
+
 def test_unknown_solver_lists_the_valid_ones(cylinder_graph):
     with pytest.raises(UnknownNameError, match=r"\['ipopt', 'rprop'\]"):
         solve(cylinder_graph, "lbfgs")
