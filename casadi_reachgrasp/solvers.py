@@ -673,7 +673,13 @@ def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
             "ipopt.tol": tol, "ipopt.acceptable_tol": 1e3, "ipopt.acceptable_iter": 10,
             "ipopt.acceptable_obj_change_tol": obj_change_rtol,
             "ipopt.print_level": print_level, "print_time": False, "ipopt.sb": "yes",
-            "iteration_callback": recorder, **(options or {})}
+            "iteration_callback": recorder}
+    if not ng:
+        # IPOPT tries a second-order correction after a rejected trial step whose
+        # infeasibility did not fall; with bounds alone it is always 0, so each one is a
+        # wasted rollout (13–17 of the 58–82 per reference solve; the same iterates).
+        opts["ipopt.max_soc"] = 0
+    opts.update(options or {})
     solver = ca.nlpsol("reach_ipopt", "ipopt", nlp, opts)
     start = _start(graph, x0)
     box = np.repeat(np.array([trust_box[0]] * 3 + [trust_box[1]] * (shape[0] - 3))[:, None],

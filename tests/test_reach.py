@@ -192,6 +192,19 @@ def test_hard_constraints_on_a_compiled_graph_say_to_run_uncompiled(cylinder_gra
             solve(cylinder_graph, "ipopt", **{option: True})
 
 
+def test_ipopt_with_bounds_alone_skips_second_order_corrections(cylinder_graph, monkeypatch):
+    """They would only re-solve for constraints, which a bound-constrained reach has none
+    of: the same iterates from fewer rollouts."""
+    graph, rollouts = cylinder_graph, []
+    trajectory = graph.trajectory
+    monkeypatch.setattr(graph, "trajectory", lambda x: rollouts.append(1) or trajectory(x))
+    with_soc = solve(graph, "ipopt", max_iter=8, options={"ipopt.max_soc": 4})
+    with_soc_rollouts, rollouts[:] = len(rollouts), []
+    without = solve(graph, "ipopt", max_iter=8)
+    np.testing.assert_array_equal(without.x, with_soc.x)
+    assert without.iterations == with_soc.iterations and len(rollouts) < with_soc_rollouts
+
+
 def test_unknown_solver_lists_the_valid_ones(cylinder_graph):
     with pytest.raises(UnknownNameError, match=r"\['ipopt', 'rprop'\]"):
         solve(cylinder_graph, "lbfgs")
