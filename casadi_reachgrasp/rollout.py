@@ -39,6 +39,11 @@ from .controller import WholeBodyController
 from .exceptions import ShapeError
 
 
+# mapaccum nests its T calls in blocks of ``base``: the default 10 took 47–49 ms to build
+# per sweep (every new process pays it), blocks of 4 take 7.5 ms and run as fast.
+MAPACCUM_OPTIONS = {"base": 4}
+
+
 @dataclass(frozen=True)
 class AttractorConfig:
     """Discretisation of the motion."""
@@ -143,7 +148,7 @@ class Rollout:
         T, K, n = config.steps, config.attractors, controller.tree.robot.nq
         dim = controller.TASK_DIM
         self.tape_dim = self.step.size1_out(4)  # per step; 0 uncompiled
-        self.steps = self.step.mapaccum("rollout_steps", T, [0, 1, 2], [0, 1, 2])
+        self.steps = self.step.mapaccum("rollout_steps", T, [0, 1, 2], [0, 1, 2], MAPACCUM_OPTIONS)
 
         # From any state of the attractor dynamics (q, x, x_prev), with any schedule
         # Wᵀ (K × T: r_t = x* Wᵀ[:, t]) and held targets: a replan mid-motion starts here.
@@ -248,7 +253,7 @@ class Rollout:
                             [ca.gradient(C_s, Q_s), ca.gradient(C_s, X_s), ca.gradient(C_s, S_s)])
         gQ, gX, gS = seeds(Q, X, Sn, env, *params)
 
-        back = self.adjoint_step.mapaccum("adjoint_sweep", T, [0, 1, 2], [0, 1, 2])
+        back = self.adjoint_step.mapaccum("adjoint_sweep", T, [0, 1, 2], [0, 1, 2], MAPACCUM_OPTIONS)
         rev = list(range(T - 1, -1, -1))
         states = (Q[:, :-1], X[:, :-1], ca.horzcat(xp_s, X[:, :-2]))  # (q_t, x_t, x_{t-1})
         lam_q, lam_x, lam_xp, adj_R, adj_held = back(
