@@ -12,6 +12,7 @@ d_B, the penalty is 0 for d ≥ d_B, (d_B − d)² below, and linear for d < 0.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 from dataclasses import dataclass
@@ -311,7 +312,7 @@ class CollisionModel:
         q_m, env = ca.MX.sym("q", q.numel()), ca.MX.sym("env", self.env_dim)
         E = self.world_capsules(q_m)
         radius = {name: c.radius for name, c in self.capsules.items()}
-        d_parts, pen_parts, order = [], [], []
+        d_parts, groups_in, order = [], [], []
         for kind, members in sorted(groups.items()):
             ps = [pairs[k] for k in members]
             ia = [2 * index[p.robot_capsule] for p in ps]
@@ -326,15 +327,23 @@ class CollisionModel:
                                          int(offsets[scene_index[p.other] + 1])] for p in ps])
             d, _ = _pair_function(kind).map(len(ps))(A, B, r, other, margin)
             d_parts.append(d.T)
-            pen_parts.append(_gated_penalties(kind, len(ps))(A, B, r, other, margin))
+            groups_in.append((kind, A, B, r, other, margin))
             order += members
-        if order:
-            d_all = ca.vertcat(*d_parts)[[order.index(k) for k in range(len(pairs))]]
-            pen_all = sum(pen_parts[1:], pen_parts[0])
-        else:
-            d_all, pen_all = ca.MX.zeros(0, 1), ca.MX(0)
+        d_all = (ca.vertcat(*d_parts)[[order.index(k) for k in range(len(pairs))]] if order
+                 else ca.MX.zeros(0, 1))
         self.distances = ca.Function("ssv_distances", [q_m, env], [d_all], ["q", "env"], ["d"])
-        self.penalty = ca.Function("collision_penalty", [q_m, env], [pen_all], ["q", "env"], ["penalty"])
+        self._penalty_inputs = (q_m, env, groups_in)
+
+    @functools.cached_property
+    def penalty(self) -> ca.Function:
+        """``collision_penalty: (q, env) ->`` Σ_pairs penalty(d), the pairs gated
+        (:func:`_gated_penalties`). Built when first asked for: a model whose compiled
+        step and stage terms come from the cache never needs it (0.1 s of SX work)."""
+        q_m, env, groups = self._penalty_inputs
+        parts = [_gated_penalties(kind, A.size2())(A, B, r, other, margin)
+                 for kind, A, B, r, other, margin in groups]
+        total = sum(parts[1:], parts[0]) if parts else ca.MX(0)
+        return ca.Function("collision_penalty", [q_m, env], [total], ["q", "env"], ["penalty"])
 
     def capsule_distances(self, A: np.ndarray, B: np.ndarray, radii: np.ndarray, ssv: str,
                           env: np.ndarray) -> np.ndarray:

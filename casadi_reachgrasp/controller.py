@@ -29,11 +29,13 @@ the joint range.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
+from .exceptions import require
 from .kinematics import KinematicTree, angular_jacobian, vee
 
 # Polar reference frame: pole along world +x (the hand rarely points its grasp
@@ -80,14 +82,20 @@ class WholeBodyController:
     """
 
     def __init__(self, tree: KinematicTree, config: ControllerConfig | None = None,
-                 avoidance: ca.Function | None = None) -> None:
+                 avoidance: ca.Function | Callable[[], ca.Function] | None = None,
+                 env_dim: int | None = None) -> None:
         """``avoidance``: a potential P(q, env) (the SSV collision penalty, ``env`` the
-        scene's SSV vector); with ``config.avoidance_gain`` β > 0 the null-space term
-        descends H + β P."""
+        scene's SSV vector, ``env_dim`` long); with ``config.avoidance_gain`` β > 0 the
+        null-space term descends H + β P. It may be given as a function that builds P,
+        called only when a step is built (a step loaded compiled needs no P)."""
         self.tree = tree
         self.config = config = config or ControllerConfig()
-        self.avoidance = avoidance
-        self.env_dim = avoidance.size1_in(1) if avoidance is not None else 0
+        self._avoidance = avoidance
+        if env_dim is None:
+            require(avoidance is None or isinstance(avoidance, ca.Function),
+                    "env_dim must be given with an avoidance potential that is built later")
+            env_dim = avoidance.size1_in(1) if avoidance is not None else 0
+        self.env_dim = int(env_dim)
         robot = tree.robot
         if not config.com_axes or set(config.com_axes) - {"x", "y", "z"}:
             raise ValueError(f'com_axes must be made of "x", "y", "z"; got "{config.com_axes}"')
@@ -169,9 +177,16 @@ class WholeBodyController:
         return self._core_step().call([q, x_next, held, grad], True, False)[0]
 
     @property
+    def avoidance(self) -> ca.Function | None:
+        """P(q, env), built now if it was given as its builder."""
+        if self._avoidance is not None and not isinstance(self._avoidance, ca.Function):
+            self._avoidance = self._avoidance()
+        return self._avoidance
+
+    @property
     def avoids(self) -> bool:
         """Whether the null space descends a collision potential."""
-        return self.avoidance is not None and self.config.avoidance_gain > 0
+        return self._avoidance is not None and self.config.avoidance_gain > 0
 
     def avoidance_value_gradient(self) -> ca.Function:
         """``avoidance_value_gradient: (q, env) -> (P, ∇P)`` in one function, P inlined so

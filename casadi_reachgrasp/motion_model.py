@@ -17,6 +17,7 @@ libraries outright; across processes the libraries come from the disk cache
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import time
@@ -32,7 +33,7 @@ from .costs import BuildContext, Collision, CostTerm, default_collision_pairs
 from .exceptions import ProblemError, ReachGraspError
 from .kinematics import KinematicTree
 from .map_cost import MapTarget
-from .rollout import Rollout
+from .rollout import Rollout, stage_pullback
 from .ssv import SSV, segment_segment_distance, ssv_values
 
 
@@ -181,8 +182,10 @@ class MotionModel:
         axis = tree.frame_pose_expr(robot.hand_frame)[1] @ ca.DM(robot.grasp_axis)
         hand_axis = ca.Function("hand_axis", [q], [axis], ["q"], ["a"])
         has_pairs = collision is not None and bool(collision.pairs)
-        avoidance = collision.penalty if has_pairs else None
-        self.controller = controller = WholeBodyController(tree, problem.controller_config, avoidance)
+        # P is built only if a step is (not when the compiled step comes from the cache).
+        avoidance = (lambda: collision.penalty) if has_pairs else None
+        self.controller = controller = WholeBodyController(
+            tree, problem.controller_config, avoidance, env_dim=collision.env_dim if has_pairs else 0)
         # The scene enters the graph as one input vector (empty without pairs). Stage
         # terms are MX expressions of q, so the collision pairs stay small functions.
         self.env_dim = collision.env_dim if has_pairs else 0
@@ -207,25 +210,35 @@ class MotionModel:
             ctx.map_target = ca.MX.sym("map_target", self.map_dim)
 
         terms = problem.costs.terms
-        q_m = ca.MX.sym("q", robot.nq)
-        stage_exprs = [(i, t.stage(ctx, q_m)) for i, t in enumerate(terms)]
-        stage_exprs = [(i, e) for i, e in stage_exprs if e is not None]
-        stage = ca.Function("stage_terms", [q_m, env], [ca.vertcat(*[e for _, e in stage_exprs])
-                                                        if stage_exprs else ca.MX.zeros(0, 1)],
-                            ["q", "env"], ["terms"])
+        stage_rows = [i for i, t in enumerate(terms) if _is_stage_term(t)]
+
+        @functools.cache
+        def stage() -> ca.Function:
+            q_m = ca.MX.sym("q", robot.nq)
+            exprs = [terms[i].stage(ctx, q_m) for i in stage_rows]
+            return ca.Function("stage_terms", [q_m, env], [ca.vertcat(*exprs) if exprs else ca.MX.zeros(0, 1)],
+                               ["q", "env"], ["terms"])
+
         self.compile_s = 0.0
         self.compiled = False
         compile_with, compile_steps = self._compiler(verbose) if compile else (None, None)
-        self.rollout = Rollout(controller, problem.attractor_config, stage=stage,
-                               compile_with=compile_steps)
+        if compile_steps:
+            # The stage terms outside the step (at q_T, and their pullback in the sweep),
+            # compiled and found by the structure's key: a model loaded from the cache
+            # builds neither them nor the collision penalty they price.
+            built = compile_steps(lambda: [stage(), stage_pullback(stage())], " stage")[0]
+            self.rollout = Rollout(controller, problem.attractor_config, stage=stage,
+                                   compile_with=compile_steps, compiled_stage=tuple(built))
+        else:
+            self.rollout = Rollout(controller, problem.attractor_config, stage=stage())
 
         # Every term is a function of the rolled-out trajectories (Q, X, S).
         T = problem.attractor_config.steps
         Q_s = ca.MX.sym("Q", robot.nq, T + 1)
         X_s = ca.MX.sym("X", controller.TASK_DIM, T + 1)
-        S_s = ca.MX.sym("S", len(stage_exprs), T + 1)
+        S_s = ca.MX.sym("S", len(stage_rows), T + 1)
         values: list[ca.MX | None] = [None] * len(terms)
-        for row, (i, _) in enumerate(stage_exprs):
+        for row, i in enumerate(stage_rows):
             values[i] = problem.dt * ca.sum2(S_s[row, :])
         for i, t in enumerate(terms):
             if values[i] is None:

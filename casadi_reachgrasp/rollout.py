@@ -100,6 +100,14 @@ def tape_nodes(exprs: Sequence[ca.MX]) -> list[ca.MX]:
     return [call.get_output(k) for call in _calls(*exprs) for k in range(call.n_out())]
 
 
+def stage_pullback(stage: ca.Function) -> ca.Function:
+    """``stage_pullback: (q, env, seed) -> ∂(seed · s(q, env))/∂q`` of a stage function s."""
+    q, env = ca.MX.sym("q", stage.size1_in(0)), ca.MX.sym("env", stage.size1_in(1))
+    seed = ca.MX.sym("seed", stage.size1_out(0))
+    return ca.Function("stage_pullback", [q, env, seed], [ca.gradient(ca.dot(stage(q, env), seed), q)],
+                       ["q", "env", "seed"], ["dq"])
+
+
 class Rollout:
     """The whole motion q_0..T, x_0..T as a function of the attractors.
 
@@ -121,10 +129,11 @@ class Rollout:
         self,
         controller: WholeBodyController,
         config: AttractorConfig | None = None,
-        stage: ca.Function | None = None,
+        stage: ca.Function | Callable[[], ca.Function] | None = None,
         *,
         compile_with: Callable[[Callable[[], list[ca.Function]]], tuple[list[ca.Function], bool]]
         | None = None,
+        compiled_stage: tuple[ca.Function, ca.Function] | None = None,
     ) -> None:
         self.controller = controller
         self.config = config = config or AttractorConfig()
@@ -134,7 +143,13 @@ class Rollout:
             q, env = controller.tree.q, ca.SX.sym("env", self.env_dim)
             stage = ca.Function("stage_terms", [q, env], [controller.joint_limit_cost(q)],
                                 ["q", "env"], ["terms"])
-        self.stage = stage
+        self._stage = stage
+        # Outside the step the stage terms are needed at q_T, with their pullback.
+        if compiled_stage is not None:
+            self.stage, self.stage_pullback = compiled_stage
+        else:
+            self.stage = self.symbolic_stage
+            self.stage_pullback = stage_pullback(self.stage)
         self.steps_from_cache = False
         if compile_with is None:
             # On the virtual machine one flat SX step (and its flat adjoint) runs about
@@ -239,19 +254,19 @@ class Rollout:
         params = [ca.MX.sym(cost.name_in(i), cost.sparsity_in(i)) for i in range(first, cost.n_in())]
         R = A @ schedule
         H, E = ca.repmat(held, 1, T), ca.repmat(env, 1, T)
-        Sn = S[:, :-1]
         outputs = cost.call([Q, X, S, *scene, *params])
 
-        # Seeds ∂C/∂(Q, X, S_steps); the terminal stage term is folded into ∂C/∂q_T.
+        # Seeds ∂C/∂(Q, X, S); the terminal stage term is folded into ∂C/∂q_T.
         Q_s, X_s = ca.MX.sym("Q", n, T + 1), ca.MX.sym("X", dim, T + 1)
-        S_s = ca.MX.sym("S", n_stage, T)
+        S_s = ca.MX.sym("S", n_stage, T + 1)
         env_s = ca.MX.sym("env", self.env_dim)
         P_s = [ca.MX.sym(p.name(), p.sparsity()) for p in params]
-        C_s = cost.call([Q_s, X_s, ca.horzcat(S_s, self.stage(Q_s[:, -1], env_s)),
-                         *([env_s] if scene else []), *P_s])[0]
+        C_s = cost.call([Q_s, X_s, S_s, *([env_s] if scene else []), *P_s])[0]
         seeds = ca.Function("cost_seeds", [Q_s, X_s, S_s, env_s, *P_s],
                             [ca.gradient(C_s, Q_s), ca.gradient(C_s, X_s), ca.gradient(C_s, S_s)])
-        gQ, gX, gS = seeds(Q, X, Sn, env, *params)
+        gQ, gX, gS_all = seeds(Q, X, S, env, *params)
+        gQ = ca.horzcat(gQ[:, :-1], gQ[:, -1] + self.stage_pullback(Q[:, -1], env, gS_all[:, -1]))
+        gS = gS_all[:, :-1]
 
         back = self.adjoint_step.mapaccum("adjoint_sweep", T, [0, 1, 2], [0, 1, 2], MAPACCUM_OPTIONS)
         rev = list(range(T - 1, -1, -1))
@@ -275,6 +290,13 @@ class Rollout:
                       "g_q", "g_x", "g_s"], ["lam_q_prev", "lam_x_prev", "lam_xp_prev", "dC_dr",
                                              "dC_dheld"])
 
+    @property
+    def symbolic_stage(self) -> ca.Function:
+        """The stage terms as built (an SX or MX function), to inline into a step."""
+        if not isinstance(self._stage, ca.Function):
+            self._stage = self._stage()
+        return self._stage
+
     def _step_expressions(self) -> tuple[list[ca.MX], list[ca.MX]]:
         """The step's inputs ``(q_t, x_t, x_{t−1}, r_{t+1}, held, env)`` and outputs
         ``(q_{t+1}, x_{t+1}, x_t, s(q_t))`` as MX expressions, the controller inlined.
@@ -289,7 +311,7 @@ class Rollout:
         x, x_prev, r = (ca.MX.sym(n, c.TASK_DIM) for n in ("x", "x_prev", "r"))
         held, env = ca.MX.sym("held", c.held_dim), ca.MX.sym("env", self.env_dim)
         x_next = x + a * (r - x) + b * (x - x_prev)
-        stage = self.stage.call([q, env], True, False)[0]  # inlined: its calls are nodes here
+        stage = self.symbolic_stage.call([q, env], True, False)[0]  # inlined: its calls are nodes here
         penalties = [call.get_output(0) for call in _calls(stage) if c.avoids
                      and call.which_function().name() == c.avoidance.name()
                      and hash(call.dep(0)) == hash(q) and hash(call.dep(1)) == hash(env)]

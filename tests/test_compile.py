@@ -35,6 +35,8 @@ def test_a_new_placement_reuses_the_compiled_step_and_matches_the_virtual_machin
     second = build(module, True, **moved)
     assert second.model is not first.model
     assert second.compiled and second.rollout.steps_from_cache  # not even built again
+    # Nor the collision penalty: the step and the stage terms at q_T come compiled.
+    assert "penalty" not in vars(second.collision) and "penalty" in vars(first.collision)
     assert libraries(tmp_path) == compiled_once  # nothing compiled for the new placement
     assert second.structure_key() == first.structure_key()
     assert build(module, False, margin_m=0.04).structure_key() != first.structure_key()
