@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import fnmatch
 import hashlib
+import json
 import os
 import re
 from dataclasses import dataclass, field
@@ -20,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .exceptions import ProblemError, UnknownNameError
+from .exceptions import ProblemError, ReachGraspError, UnknownNameError
 
 BASE_JOINT_NAMES = ("base_x", "base_y", "base_z", "base_roll", "base_pitch", "base_yaw")
 ONE_DOF_JOINTS = {
@@ -148,6 +149,58 @@ def find_mesh(ref: str, search) -> Path | None:
     if Path(ref).is_absolute():
         return Path(ref) if Path(ref).is_file() else None
     return next((Path(root) / ref for root in search if (Path(root) / ref).is_file()), None)
+
+
+HASH_MEMO_ENTRIES = 32  # URDFs whose files_hash is remembered in the cache folder
+
+
+def files_hash(urdf: bytes, search) -> str:
+    """SHA-256 of a URDF's text and of every mesh file it names that :func:`find_mesh`
+    finds below ``search``.
+
+    Reading and hashing a robot's meshes takes 40–60 ms, so the digest is remembered in
+    the cache folder (``file_hashes.json``) with each mesh's path, size and
+    modification time, as make and git do: a mesh that was rewritten is read again. A
+    URDF with a mesh that cannot be found is not remembered (the mesh may appear)."""
+    from .codegen import cache_dir
+    from .export import atomic_write
+
+    memo_path = cache_dir() / "file_hashes.json"
+    key = hashlib.sha256(urdf + repr([str(p) for p in search]).encode()).hexdigest()
+    memo: dict = {}
+    try:
+        loaded = json.loads(memo_path.read_text())
+        memo = loaded if isinstance(loaded, dict) else {}
+        entry = memo.get(key)
+        if entry is not None and all(_stamp(Path(path)) == [size, mtime]
+                                     for path, size, mtime in entry["files"]):
+            return entry["hash"]
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        pass  # no memo yet, a mesh gone, or an unreadable memo: hash the files
+    h, files, complete = hashlib.sha256(urdf), [], True
+    for ref in sorted(set(re.findall(rb'filename="([^"]+)"', urdf))):
+        mesh = find_mesh(ref.decode(errors="replace"), search)
+        if mesh is None:
+            complete = False
+            continue
+        stamp = _stamp(mesh)
+        h.update(ref + mesh.read_bytes())
+        files.append([str(mesh), *stamp])
+    digest = h.hexdigest()
+    if complete:
+        memo.pop(key, None)
+        memo[key] = {"hash": digest, "files": files}  # the newest last
+        try:
+            memo_path.parent.mkdir(parents=True, exist_ok=True)
+            atomic_write(memo_path, json.dumps(dict(list(memo.items())[-HASH_MEMO_ENTRIES:])))
+        except (OSError, ReachGraspError):
+            pass  # a read-only cache: hash the files again next time
+    return digest
+
+
+def _stamp(path: Path) -> list[int]:
+    st = path.stat()
+    return [st.st_size, st.st_mtime_ns]
 
 
 def example_robot_data_names() -> list[str]:
@@ -366,13 +419,7 @@ class Robot:
         """SHA-256 of the URDF and of every mesh file it names that can be found: what
         anything cached from this robot's files (capsules, a hand URDF) is keyed by."""
         if getattr(self, "_content_hash", None) is None:
-            text = self._urdf_bytes
-            h = hashlib.sha256(text)
-            for ref in sorted(set(re.findall(rb'filename="([^"]+)"', text))):
-                mesh = find_mesh(ref.decode(errors="replace"), self.urdf_path.parents)
-                if mesh is not None:
-                    h.update(ref + mesh.read_bytes())
-            self._content_hash = h.hexdigest()
+            self._content_hash = files_hash(self._urdf_bytes, self.urdf_path.parents)
         return self._content_hash
 
     @property

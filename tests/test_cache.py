@@ -2,13 +2,14 @@
 or mesh is fitted again."""
 
 import os
-import shutil
+from pathlib import Path
 
 import numpy as np
+import pytest
 
 from casadi_reachgrasp.collision import capsule_cache_key, fit_robot_capsules
 from casadi_reachgrasp.problem_files import load_problem_module
-from casadi_reachgrasp.robot import example_robot_files, load_robot
+from casadi_reachgrasp.robot import example_robot_files, files_hash, load_robot
 
 
 def test_cached_capsules_equal_the_fitted_ones(tmp_path, monkeypatch):
@@ -70,3 +71,28 @@ def test_the_compiled_structure_is_keyed_by_the_urdf(tmp_path, monkeypatch):
     first = key(same)
     assert key(same) == first
     assert key(wider) != first
+
+
+def test_the_file_hash_is_remembered_until_a_mesh_is_rewritten(tmp_path, monkeypatch):
+    """The URDF's content hash (every cache's key) is read from the memo while the meshes'
+    sizes and times are unchanged, and computed again when one was rewritten."""
+    monkeypatch.setenv("REACHGRASP_CACHE", str(tmp_path / "cache"))
+    (tmp_path / "meshes").mkdir()
+    mesh = tmp_path / "meshes" / "link.stl"
+    mesh.write_bytes(b"solid a\nendsolid a\n")
+    urdf = b'<robot name="r"><link name="l"><visual><geometry><mesh filename="meshes/link.stl"/>' \
+           b'</geometry></visual></link></robot>'
+    first = files_hash(urdf, [tmp_path])
+    assert (tmp_path / "cache" / "file_hashes.json").is_file()
+
+    with monkeypatch.context() as m:  # from the memo: no mesh is read
+        m.setattr(Path, "read_bytes", lambda self: pytest.fail(f"read {self}"))
+        assert files_hash(urdf, [tmp_path]) == first
+
+    stat = mesh.stat()
+    mesh.write_bytes(b"solid b\nendsolid b\n")  # the same size, another content
+    os.utime(mesh, ns=(stat.st_atime_ns, stat.st_mtime_ns + 10**9))
+    rewritten = files_hash(urdf, [tmp_path])
+    assert rewritten != first
+    monkeypatch.setenv("REACHGRASP_CACHE", str(tmp_path / "empty"))
+    assert files_hash(urdf, [tmp_path]) == rewritten  # what a cold hash gives
