@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from casadi_reachgrasp import solve, solve_warm
-from casadi_reachgrasp.solvers import WARM_START_OPTIONS
+from casadi_reachgrasp.solvers import WARM_START_CARRIED
 from casadi_reachgrasp.motion_model import clear_models
 from casadi_reachgrasp.problem_files import load_problem_module
 from casadi_reachgrasp.controller import ControllerConfig
@@ -157,7 +157,7 @@ def main() -> None:
             runs = [solve_warm(moved_graph, previous, graph) for _ in range(args.repeats)]
             cold = solve(moved_graph, "rprop")
             print(f"  warm start after the object moved 5 cm {WARM_MOVE[name]}: solve_warm (the previous "
-                  f"attractors shifted with the goal, {WARM_START_OPTIONS}) median "
+                  f"attractors shifted with the goal, its last RPROP steps, {WARM_START_CARRIED}) median "
                   f"{statistics.median(r.timings['solve_s'] for r in runs):.3f} s, {runs[0].iterations} "
                   f"iterations, cost {runs[0].cost:.5g}, converged={runs[0].converged}; RPROP from the "
                   f"unshifted attractors {unshifted.timings['solve_s']:.3f} s, {unshifted.iterations} "

@@ -299,6 +299,7 @@ def test_a_warm_start_follows_the_moved_stick(cylinder_problem_module, cylinder_
     new optimum: far cheaper than unshifted (which miss the exact target by 5 cm), and
     the warm solve converges in a few evaluations to a motion that passes acceptance."""
     from casadi_reachgrasp import solve_warm
+    from casadi_reachgrasp.solvers import WARM_START_OPTIONS
 
     previous = cylinder_solutions["rprop"]
     moved = cylinder_problem_module.make_problem(stick_x=0.43).build()
@@ -311,3 +312,8 @@ def test_a_warm_start_follows_the_moved_stick(cylinder_problem_module, cylinder_
     assert warm.iterations <= 5
     cold = solve(moved, "rprop")
     assert warm.cost < 1.05 * cold.cost
+    # It starts from the previous solve's own steps, which scale the first step well:
+    # uniform small steps (the start without them) end costlier in as many evaluations.
+    assert previous.step_sizes.shape == previous.x.shape and (previous.step_sizes > 0).all()
+    uniform = solve_warm(moved, previous, cylinder_graph, **WARM_START_OPTIONS)
+    assert warm.cost < uniform.cost and warm.iterations <= uniform.iterations
