@@ -317,3 +317,28 @@ def test_a_warm_start_follows_the_moved_stick(cylinder_problem_module, cylinder_
     assert previous.step_sizes.shape == previous.x.shape and (previous.step_sizes > 0).all()
     uniform = solve_warm(moved, previous, cylinder_graph, **WARM_START_OPTIONS)
     assert warm.cost < uniform.cost and warm.iterations <= uniform.iterations
+    # From an IPOPT solution, which has no RPROP steps, it starts as without them.
+    assert cylinder_solutions["ipopt"].step_sizes is None
+    from_ipopt = solve_warm(moved, cylinder_solutions["ipopt"], cylinder_graph)
+    assert from_ipopt.converged, from_ipopt.reason
+    assert from_ipopt.cost < 1.05 * cold.cost
+
+
+def test_rprop_takes_per_coordinate_first_steps_and_refuses_a_wrong_shape():
+    """iRprop+ on a quadratic: an array of first steps is used per coordinate (the
+    coordinate given a step of 0.5 reaches its minimum at 0.5 in one step), and an array
+    of another shape or with a step ≤ 0 is refused with a clear error."""
+    from casadi_reachgrasp.exceptions import ProblemError
+    from casadi_reachgrasp.solvers import rprop
+
+    def cost_grad(x):
+        d = x - np.array([[0.5, 0.01]])
+        return float((d ** 2).sum()), 2 * d, np.array([0.0])
+
+    x0 = np.zeros((1, 2))
+    run = rprop(cost_grad, x0, ["c"], initial_step=np.array([[0.5, 0.01]]), max_iter=2)
+    assert run.iterates[0][1] < 1e-20  # both coordinates land on their minimum
+    np.testing.assert_allclose(run.step_sizes, [[0.5, 0.01]])
+    for bad in (np.full((2, 1), 0.1), np.array([[0.1, 0.0]]), np.array([[0.1, np.nan]])):
+        with pytest.raises(ProblemError, match="initial_step must be a positive number or"):
+            rprop(cost_grad, x0, ["c"], initial_step=bad)
