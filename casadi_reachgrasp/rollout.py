@@ -115,9 +115,12 @@ class Rollout:
     tape)`` where S (n_stage × (T+1)) holds the stage terms of ``stage`` evaluated at
     every q_t, ``tape`` (``tape_dim`` × T) what the backward sweep reads of each step,
     and ``env`` is the scene's SSV vector (empty without a scene).
-    ``stage`` is an SX Function ``(q, env) -> vector``; by default the joint-limit
-    cost H alone. Nothing of a particular problem (start posture, scene) is a
-    constant of these functions, so they can be compiled once per structure.
+    ``stage`` is an SX or MX Function ``(q, env) -> vector``, or a builder of one
+    (called only if the step is built); by default the joint-limit cost H alone.
+    Nothing of a particular problem (start posture, scene) is a constant of these
+    functions, so they can be compiled once per structure. ``compiled_stage``:
+    the stage terms and their :func:`stage_pullback`, compiled, for the final
+    posture's terms outside the step (else derived from ``stage``).
 
     ``compile_with`` takes a builder of the step and its adjoint step (the two
     functions the mapaccums repeat) and returns them compiled, perhaps without
