@@ -347,8 +347,11 @@ class RpropRun:
     step_sizes: np.ndarray | None = None  # Δ when it stopped
 
 
+STEP_TOL = 1e-4  # RPROP stops when every step Δ is below this [task units]
+
+
 def rprop(cost_grad: Callable[[np.ndarray], tuple], x: np.ndarray, term_names: list[str], *,
-          max_iter: int = 100, initial_step: float = 0.02, step_tol: float = 1e-4,
+          max_iter: int = 100, initial_step: float | np.ndarray = 0.02, step_tol: float = STEP_TOL,
           cost_rtol: float = 1e-2, window: int = 10, eta_plus: float = 1.2, eta_minus: float = 0.5,
           max_step: float = 0.1, bounds: tuple[np.ndarray, np.ndarray] | None = None,
           callback: IterationCallback | None = None,
@@ -821,7 +824,10 @@ def solve_warm(graph: ReachGraph, previous: Solution, previous_graph: ReachGraph
     x0 = graph.shifted_attractors(previous.x, previous_graph)
     steps = previous.step_sizes
     if steps is not None and np.shape(steps) == x0.shape:
-        defaults = {**WARM_START_CARRIED, "initial_step": np.array(steps, dtype=float)}
+        # Floored at the step tolerance: a solve that stopped on it would otherwise
+        # hand on steps that stop the replan before it moves.
+        floor = options["step_tol"] if is_number(options.get("step_tol")) else STEP_TOL
+        defaults = {**WARM_START_CARRIED, "initial_step": np.maximum(np.array(steps, dtype=float), floor)}
     else:
         defaults = WARM_START_OPTIONS
     return solve_rprop(graph, **{**defaults, **options, "x0": x0})

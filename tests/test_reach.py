@@ -1,5 +1,6 @@
 """Reach optimisation end to end on the cylinder_table problem, both solvers."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -317,6 +318,10 @@ def test_a_warm_start_follows_the_moved_stick(cylinder_problem_module, cylinder_
     assert previous.step_sizes.shape == previous.x.shape and (previous.step_sizes > 0).all()
     uniform = solve_warm(moved, previous, cylinder_graph, **WARM_START_OPTIONS)
     assert warm.cost < uniform.cost and warm.iterations <= uniform.iterations
+    # Steps below the step tolerance (a solve that stopped on it) are floored at it,
+    # so that the replan still takes its step.
+    tiny = dataclasses.replace(previous, step_sizes=np.full_like(previous.step_sizes, 1e-7))
+    assert solve_warm(moved, tiny, cylinder_graph).iterations >= 2
     # From an IPOPT solution, which has no RPROP steps, it starts as without them.
     assert cylinder_solutions["ipopt"].step_sizes is None
     from_ipopt = solve_warm(moved, cylinder_solutions["ipopt"], cylinder_graph)
