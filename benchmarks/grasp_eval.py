@@ -36,11 +36,28 @@ def main() -> None:
     parser.add_argument("--grid", type=int, nargs=4, default=(9, 8, 4, 8), metavar=("NU", "NPSI", "ND", "NBETA"))
     parser.add_argument("--speed-budget", type=int, default=200, help="evaluations for the speed test")
     parser.add_argument("--executor", nargs="+", default=["local", "ray"], choices=["local", "ray"])
+    parser.add_argument("--hull-tolerance", type=float, default=0.00025, metavar="M",
+                        help="also time the batch with the hand's hulls thinned to M [m]")
     args = parser.parse_args()
 
     config = EvaluatorConfig()
+    thin = EvaluatorConfig(hull_tolerance_m=args.hull_tolerance)
     batch = list(learn_rrt(args.object, budget=args.speed_budget, step=args.step, workers=2,
                            quiet=True).thetas)
+    # One worker, the URDF's meshes and the thinned hulls taking turns on the same batch.
+    rates, outcomes = {config: [], thin: []}, {}
+    for _ in range(2):
+        for c in rates:
+            with evaluations(args.object, 1, c, tasks=len(batch), side="right") as evaluate:
+                evaluate(batch[:1])
+                t = time.perf_counter()
+                outcomes[c] = np.array(evaluate(batch)) > 0
+                rates[c].append(len(batch) / (time.perf_counter() - t))
+    print(f"{args.object}, {len(batch)} grasps, 1 local worker, two turns each: the URDF's meshes "
+          f"{max(rates[config]):.1f} evaluations/s, the hulls thinned to {1000 * args.hull_tolerance:g} "
+          f"mm {max(rates[thin]):.1f} ({max(rates[thin]) / max(rates[config]):.2f}x); "
+          f"{int((outcomes[config] != outcomes[thin]).sum())} outcomes differ, valid "
+          f"{int(outcomes[config].sum())} and {int(outcomes[thin].sum())}")
     for executor in args.executor:
         speed, whole = {}, {}
         for workers in (1, 2):

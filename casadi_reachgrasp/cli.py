@@ -275,8 +275,7 @@ def cmd_track(args: argparse.Namespace) -> int:
 
 def cmd_learn_map(args: argparse.Namespace) -> int:
     from .export import check_writable
-    from .grasp_eval import load_hand
-    from .grasp_eval import Perturbations
+    from .grasp_eval import EvaluatorConfig, Perturbations, load_hand
     from .map_learning import (MESH_GRID, available_cpus, grasp_family, grid_points, learn_frontier,
                                learn_grid, learn_rrt, score_robustness, worker_count)
     from .scene import MeshObject, arrangement, mesh_meta, mesh_spec
@@ -332,7 +331,7 @@ def cmd_learn_map(args: argparse.Namespace) -> int:
     print(f"learning a task map of {name} for the {args.hand} hand by {args.method} with "
           f"{workers} worker(s){where}", flush=True)
     run = dict(workers=workers, quiet=args.quiet, hand=args.hand, executor=args.executor,
-               address=args.address)
+               address=args.address, config=EvaluatorConfig(hull_tolerance_m=args.hull_tolerance))
     if args.method == "rrt":
         result = learn_rrt(args.object, budget=tasks, step=args.step or 0.08, seed=args.seed, **run)
     elif args.method == "frontier":
@@ -628,6 +627,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--address", metavar="HOST:PORT",
                    help="with --executor ray: the Ray cluster to join (what `ray start --head` "
                         "prints); --workers then counts the cluster's CPUs to use")
+    p.add_argument("--hull-tolerance", type=_bounded(float, 0.0, 0.005), default=0.0, metavar="M",
+                   help="simulate the hand with its collision hulls thinned to this tolerance "
+                        "[m], e.g. 0.00025: evaluations run about 1.6× faster, and a grasp at "
+                        "the edge of holding may turn out otherwise (default 0: the URDF's "
+                        "meshes, as the committed maps were learned)")
     p.add_argument("--out", metavar="PATH", help="map file (default maps/<object>_<hand>.npz)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=cmd_learn_map)

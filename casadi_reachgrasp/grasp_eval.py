@@ -133,6 +133,58 @@ def load_hand(robot: str = "g1_with_hands", side: str = "right") -> HandModel:
                      (f"{s}_hand_thumb_1_link", f"{s}_hand_thumb_2_link"))
 
 
+def simplified_hull(vertices: np.ndarray, tolerance_m: float) -> np.ndarray:
+    """The vertices of a convex polytope inside the convex hull of ``vertices`` whose
+    facet planes every hull vertex lies within ``tolerance_m`` of: hull vertices are
+    added farthest first. Bullet finds a convex shape's support point by scanning all
+    its vertices, a third of an evaluation with the Dex3's hulls of up to 1125."""
+    from scipy.spatial import ConvexHull
+
+    points = np.asarray(vertices, float)
+    points = points[ConvexHull(points).vertices]
+    directions = np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1], [1, -1, 1], [1, 1, -1],
+                           [-1, 1, 1]], float)
+    chosen = sorted({int(i) for d in directions for i in (np.argmax(points @ d), np.argmin(points @ d))})
+    while True:
+        planes = ConvexHull(points[chosen]).equations
+        outside = (points @ planes[:, :3].T + planes[:, 3]).max(axis=1)
+        farthest = int(np.argmax(outside))
+        if outside[farthest] <= tolerance_m:
+            return points[chosen]
+        chosen.append(farthest)
+
+
+def hand_with_simplified_hulls(hand: HandModel, tolerance_m: float) -> Path:
+    """A copy of the hand's URDF whose collision meshes are :func:`simplified_hull`
+    STL files, in a folder of the cache beside it (written whole, then renamed, as
+    several workers may ask for it at once). STL, as the URDF's own meshes: the same
+    hull written as OBJ replays 222 of the basket map's 242 grasps, as STL 240."""
+    import shutil
+
+    import trimesh
+
+    folder = hand.urdf_path.with_name(f"{hand.urdf_path.stem}_hull{round(tolerance_m * 1e6)}um")
+    if (folder / "hand.urdf").is_file():
+        return folder / "hand.urdf"
+    staging = Path(tempfile.mkdtemp(dir=folder.parent, prefix=folder.name + "."))
+    tree = ET.parse(hand.urdf_path)
+    for link in tree.getroot().findall("link"):
+        for k, mesh in enumerate(m for c in link.findall("collision") for m in c.iter("mesh")):
+            scale = np.array([float(v) for v in (mesh.get("scale") or "1 1 1").split()])
+            vertices = np.asarray(trimesh.load(mesh.get("filename"), force="mesh").vertices) * scale
+            kept = simplified_hull(vertices, tolerance_m)
+            name = f"{link.get('name')}_{k}.stl"
+            trimesh.convex.convex_hull(kept).export(staging / name)
+            mesh.set("filename", str(folder / name))
+            mesh.attrib.pop("scale", None)
+    tree.write(staging / "hand.urdf")
+    try:
+        os.rename(staging, folder)
+    except OSError:  # another process wrote it first
+        shutil.rmtree(staging, ignore_errors=True)
+    return folder / "hand.urdf"
+
+
 @dataclass(frozen=True)
 class EvaluatorConfig:
     """Parameters of the simulated grasp sequence (recorded in every map's meta)."""
@@ -150,6 +202,13 @@ class EvaluatorConfig:
     finger_force_scale: float = 1.0  # × URDF effort limits
     start_penetration_m: float = 0.002  # deeper than this at g: quality 0
     solver_iterations: int = 30  # Bullet's constraint-solver iterations per step
+    # > 0: the hand's collision hulls thinned to this tolerance (simplified_hull), 1.6×
+    # faster; 0: the URDF's meshes, with which the committed maps were learned.
+    hull_tolerance_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.hull_tolerance_m) and self.hull_tolerance_m >= 0):
+            raise ProblemError(f"hull_tolerance_m must be a number ≥ 0 [m]; got {self.hull_tolerance_m!r}")
 
     def as_dict(self) -> dict:
         return dict(self.__dict__)
@@ -304,7 +363,10 @@ class GraspEvaluator:
                                      deterministicOverlappingPairs=1, physicsClientId=c)
         self.fixture_ids = [self._body(f, 0.0) for f in self.arrangement.fixtures]
         self.object_id = self._body(self.obj, self.config.object_mass_kg)
-        self.hand_id = pb.loadURDF(str(self.hand.urdf_path), useFixedBase=False,
+        urdf = self.hand.urdf_path
+        if self.config.hull_tolerance_m > 0:
+            urdf = hand_with_simplified_hulls(self.hand, self.config.hull_tolerance_m)
+        self.hand_id = pb.loadURDF(str(urdf), useFixedBase=False,
                                    flags=pb.URDF_USE_SELF_COLLISION_EXCLUDE_ALL_PARENTS,
                                    physicsClientId=c)
         self.joints = {}

@@ -5,6 +5,7 @@ from pathlib import Path
 import pytest
 
 from casadi_reachgrasp.cli import EXIT_BAD_INPUT, EXIT_FAILED, main
+from casadi_reachgrasp.task_map import load_map
 
 
 def run(capsys, *argv):
@@ -85,8 +86,9 @@ def test_learn_map_info_and_plot(capsys, tmp_path):
 def test_grid_map_plot(capsys, tmp_path):
     out = tmp_path / "grid.npz"
     code, _, _ = run(capsys, "learn-map", "cylinder", "--method", "grid", "--grid", "3", "4", "4", "2",
-                     "--quiet", "--out", str(out))
+                     "--hull-tolerance", "0.00025", "--quiet", "--out", str(out))
     assert code == 0 and out.is_file()
+    assert load_map(out).meta["evaluator"]["hull_tolerance_m"] == 0.00025  # recorded with the map
     code, _, _ = run(capsys, "plot-map", str(out), "--out", str(tmp_path / "grid.png"))
     assert code == 0
 

@@ -1,6 +1,7 @@
 """The Bullet grasp evaluator, map learning (a few evaluations) and map files."""
 
 import json
+import xml.etree.ElementTree as ET
 from functools import partial
 
 import numpy as np
@@ -8,7 +9,9 @@ import pinocchio as pin
 import pytest
 
 from casadi_reachgrasp.check import GraspReplay
-from casadi_reachgrasp.grasp_eval import GraspEvaluator, load_hand
+from casadi_reachgrasp.exceptions import ProblemError
+from casadi_reachgrasp.grasp_eval import (EvaluatorConfig, GraspEvaluator, hand_with_simplified_hulls,
+                                          load_hand, simplified_hull)
 from casadi_reachgrasp.map_learning import grasp_family, learn_rrt
 from casadi_reachgrasp.scene import arrangement
 from casadi_reachgrasp.task_map import MapError, TaskMap, load_map
@@ -35,6 +38,43 @@ def test_power_grasp_at_the_centre_succeeds_and_10cm_off_fails(stick_evaluator):
     assert stick_evaluator.evaluate(p, q) > 0
     p_off, _ = top_grasp((0.10, 0.0, 0.01))
     assert stick_evaluator.evaluate(p_off, q) == 0.0
+
+
+def test_simplified_hulls_stay_within_their_tolerance_and_the_reference_grasps_keep_outcomes(tmp_path):
+    """The thinned hulls: a subset of each mesh's hull vertices, with every hull vertex
+    within the tolerance of the thinned hull's facet planes, and far fewer of them. With
+    them the centre grasp still holds and the grasp 10 cm off still fails."""
+    import trimesh
+    from scipy.spatial import ConvexHull
+
+    hand, tolerance = load_hand(), 0.00025
+    urdf = hand_with_simplified_hulls(hand, tolerance)
+    assert hand_with_simplified_hulls(hand, tolerance) == urdf  # from the cache the second time
+    def collision_meshes(path):
+        return [m.get("filename") for c in ET.parse(path).iter("collision") for m in c.iter("mesh")]
+
+    thinned, originals = collision_meshes(urdf), collision_meshes(hand.urdf_path)
+    assert len(thinned) == len(originals) >= 7 and all(f.endswith(".stl") for f in thinned)
+    for name, original in zip(thinned, originals):
+        full = np.asarray(trimesh.load(original, force="mesh").vertices)
+        hull = full[ConvexHull(full).vertices]
+        kept = np.asarray(trimesh.load(name, force="mesh").vertices)
+        assert len(kept) <= len(hull)
+        assert np.abs(kept[:, None, :] - hull[None]).max(axis=2).min(axis=1).max() < 1e-6  # a subset
+        planes = ConvexHull(kept).equations
+        assert (hull @ planes[:, :3].T + planes[:, 3]).max(axis=1).max() <= tolerance + 1e-9
+    counts = [len(simplified_hull(np.asarray(trimesh.load(f, force="mesh").vertices), tolerance))
+              for f in originals]
+    assert sum(counts) < 0.3 * sum(len(ConvexHull(np.asarray(trimesh.load(f, force="mesh").vertices)).vertices)
+                                   for f in originals)
+    evaluator = GraspEvaluator(arrangement("cylinder"), hand, EvaluatorConfig(hull_tolerance_m=tolerance))
+    try:
+        assert evaluator.evaluate(*top_grasp()) > 0
+        assert evaluator.evaluate(*top_grasp((0.10, 0.0, 0.01))) == 0.0
+    finally:
+        evaluator.close()
+    with pytest.raises(ProblemError, match="hull_tolerance_m"):
+        EvaluatorConfig(hull_tolerance_m=float("nan"))
 
 
 def test_same_grasp_gives_the_same_quality_twice(stick_evaluator):
