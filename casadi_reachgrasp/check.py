@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .exceptions import ProblemError, TrajectoryFileError
+from .exceptions import ProblemError, TrajectoryFileError, is_number
 from .export import read_sidecar, read_trajectory
 from .robot import load_robot
 from .scene import MeshObject
@@ -126,13 +126,17 @@ class GraspReplay:
 def replay_grasp(robot, q_T: np.ndarray, meta: dict) -> GraspReplay | str:
     """Replay the final hand pose (Pinocchio's, at ``q_T``) relative to the object to grasp
     in the Bullet evaluator, the other objects around it as they stood (``meta``: a
-    sidecar's ``robot``, ``objects`` and ``target_object``), and 8 perturbed copies of it.
+    sidecar's ``robot``, ``objects`` and ``target_object``), and 8 perturbed copies of it,
+    with the hand's hulls as the map's grasps were simulated (``hull_tolerance_m``).
     A string says why there is nothing to replay (no object to grasp, no evaluator)."""
     from scipy.spatial.transform import Rotation
 
-    from .grasp_eval import GraspEvaluator, Perturbations, load_hand
+    from .grasp_eval import EvaluatorConfig, GraspEvaluator, Perturbations, load_hand
     from .scene import arrangement_around
 
+    hulls = meta.get("hull_tolerance_m", 0.0)
+    if not (is_number(hulls) and hulls >= 0):
+        raise TrajectoryFileError(f"the sidecar's hull_tolerance_m must be a number ≥ 0 [m]; got {hulls!r}")
     scene = _scene_from_meta(meta)
     obj = scene.target
     if obj is None:
@@ -146,7 +150,8 @@ def replay_grasp(robot, q_T: np.ndarray, meta: dict) -> GraspReplay | str:
     hand = data.oMf[robot.model.getFrameId(robot.hand_frame)]
     p = obj.R.T @ (hand.translation - obj.p)
     quat = Rotation.from_matrix(obj.R.T @ hand.rotation).as_quat()
-    evaluator = GraspEvaluator(arrangement_around(obj, scene.others), hand_model)
+    evaluator = GraspEvaluator(arrangement_around(obj, scene.others), hand_model,
+                               EvaluatorConfig(hull_tolerance_m=float(hulls)))
     shake = Perturbations()
     try:
         quality = evaluator.evaluate(p, quat)

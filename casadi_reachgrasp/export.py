@@ -143,6 +143,8 @@ def write_solution(path: str | os.PathLike, solution, graph, problem_name: str) 
         # The task map's grasp centres in the object's frame, for the viewer.
         "map_grasps_in_object": (None if graph.placed_map is None else
                                  np.round(graph.placed_map.task_map.positions, 4).tolist()),
+        # How the map's grasps were simulated, for check to replay the final pose alike.
+        "hull_tolerance_m": 0.0 if graph.placed_map is None else graph.placed_map.task_map.hull_tolerance_m,
         "scene": problem.arrangement,
         "objects": [describe(obj) for obj in problem.scene.objects.values()],
         "target_object": problem.target_object,

@@ -799,7 +799,8 @@ def _replay_final_pose(graph: ReachGraph, q_T: np.ndarray):
 
     problem = graph.problem
     meta = {"robot": problem.robot.name, "target_object": problem.target_object,
-            "objects": [describe(o) for o in problem.scene.objects.values()]}
+            "objects": [describe(o) for o in problem.scene.objects.values()],
+            "hull_tolerance_m": 0.0 if graph.placed_map is None else graph.placed_map.task_map.hull_tolerance_m}
     return replay_grasp(problem.robot, q_T, meta)
 
 

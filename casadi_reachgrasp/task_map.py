@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .exceptions import ReachGraspError
+from .exceptions import ReachGraspError, is_number
 from .scene import quaternion_matrices
 
 REQUIRED_META = {"object": str, "hand": str, "method": str, "seed": int, "evaluations": int,
@@ -63,6 +63,12 @@ class TaskMap:
 
     def __len__(self) -> int:
         return len(self.quality)
+
+    @property
+    def hull_tolerance_m(self) -> float:
+        """How thinned the hand's hulls were when the grasps were simulated (0: the URDF's
+        meshes), for a replay to simulate them alike."""
+        return float(_hull_tolerance(self.meta))
 
     def rotations(self) -> np.ndarray:
         """(N, 3, 3) rotation matrices of the grasps."""
@@ -113,6 +119,15 @@ def validate(positions, quaternions, quality, parent, meta, where: str) -> None:
     for key, kind in REQUIRED_META.items():
         if not isinstance(meta[key], kind) or isinstance(meta[key], bool):
             raise MapError(f"{where}: meta[{key!r}] must be {kind.__name__}; got {meta[key]!r}")
+    hulls = _hull_tolerance(meta)
+    if not (is_number(hulls) and hulls >= 0):
+        raise MapError(f"{where}: meta['evaluator']['hull_tolerance_m'] must be a number ≥ 0 [m]; "
+                       f"got {hulls!r}")
+
+
+def _hull_tolerance(meta: dict):
+    evaluator = meta.get("evaluator")
+    return evaluator.get("hull_tolerance_m", 0.0) if isinstance(evaluator, dict) else 0.0
 
 
 def validate_robustness(robustness, n: int, where: str) -> None:

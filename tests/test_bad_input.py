@@ -2,6 +2,7 @@
 and leaves nothing behind. One regression test per case found by trying bad inputs."""
 
 import csv
+import json
 import os
 import signal
 import subprocess
@@ -251,6 +252,15 @@ def test_check_refuses_a_broken_sidecar(capsys, exported, tmp_path, sidecar, mes
     code, out, err = run(capsys, "check", str(path))
     assert code == EXIT_BAD_INPUT and "PASS" not in out
     assert message in one_error_line(err)
+
+
+def test_check_refuses_a_sidecar_whose_hull_tolerance_is_not_a_length(capsys, exported, tmp_path):
+    meta = json.loads(exported.with_suffix(".json").read_text())
+    meta["hull_tolerance_m"] = "thin"
+    path = variant(exported, tmp_path, "hulls", exported.read_text(), json.dumps(meta))
+    code, out, err = run(capsys, "check", str(path))
+    assert code == EXIT_BAD_INPUT and "PASS" not in out
+    assert "hull_tolerance_m must be a number ≥ 0 [m]; got 'thin'" in one_error_line(err)
 
 
 def test_read_trajectory_returns_the_exported_rows(exported):

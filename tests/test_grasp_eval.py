@@ -242,7 +242,7 @@ def test_map_round_trip(tmp_path):
     path = m.save(tmp_path / "m.npz")
     loaded = load_map(path)
     np.testing.assert_array_equal(loaded.positions, m.positions)
-    assert loaded.meta == m.meta
+    assert loaded.meta == m.meta and loaded.hull_tolerance_m == 0.0  # no evaluator settings: the meshes
 
 
 def write_raw(path, **arrays):
@@ -258,6 +258,7 @@ def write_raw(path, **arrays):
     ("meta_keys", "meta lacks"),
     ("robustness", "robustness must be shares in [0, 1]"),
     ("robustness_shape", "robustness must hold one number per grasp"),
+    ("hulls", "meta['evaluator']['hull_tolerance_m'] must be a number ≥ 0 [m]; got -0.001"),
 ])
 def test_bad_map_files_give_clear_errors(tmp_path, defect, message):
     m = small_map()
@@ -278,6 +279,8 @@ def test_bad_map_files_give_clear_errors(tmp_path, defect, message):
         arrays["robustness"] = np.array([1.0, np.nan, 0.5, 0.0])
     elif defect == "robustness_shape":
         arrays["robustness"] = np.ones(3)
+    elif defect == "hulls":
+        arrays["meta"] = np.array(json.dumps({**m.meta, "evaluator": {"hull_tolerance_m": -0.001}}))
     path = write_raw(tmp_path / "bad.npz", **arrays)
     with pytest.raises(MapError) as err:
         load_map(path)
@@ -289,3 +292,29 @@ def test_not_a_map_file(tmp_path):
     bad.write_text("hello")
     with pytest.raises(MapError, match="not a readable"):
         load_map(bad)
+
+
+def test_a_replay_simulates_the_hand_as_the_maps_grasps_were(monkeypatch):
+    """`check` (and `solve`'s replay) build the evaluator with the sidecar's hull tolerance:
+    a map learned with thinned hulls is judged by the evaluator that learned it."""
+    from casadi_reachgrasp import grasp_eval
+    from casadi_reachgrasp.check import replay_grasp
+    from casadi_reachgrasp.problem_files import load_problem_module
+    from casadi_reachgrasp.scene import describe
+
+    built = []
+
+    class Recording(GraspEvaluator):
+        def evaluate(self, g_pos, g_quat):
+            built.append(self.config.hull_tolerance_m)
+            return 0.0
+
+    monkeypatch.setattr(grasp_eval, "GraspEvaluator", Recording)
+    problem = load_problem_module("cylinder_table").make_problem(steps=20)
+    meta = {"robot": problem.robot.name, "target_object": problem.target_object,
+            "objects": [describe(o) for o in problem.scene.objects.values()]}
+    for hulls in (0.0, 0.00025):
+        replay = replay_grasp(problem.robot, problem.q0, {**meta, "hull_tolerance_m": hulls})
+        assert replay.quality == 0.0 and built[-1] == hulls
+    replay_grasp(problem.robot, problem.q0, meta)  # an older sidecar: the URDF's meshes
+    assert built[-1] == 0.0
