@@ -106,6 +106,7 @@ class GraspReplay:
     samples: int
     position_m: float
     angle_deg: float
+    hull_tolerance_m: float = 0.0  # the hand's hulls thinned this much (0: the URDF's meshes)
 
     @property
     def held(self) -> int:
@@ -158,7 +159,8 @@ def replay_grasp(robot, q_T: np.ndarray, meta: dict) -> GraspReplay | str:
         robustness = evaluator.robustness(p, quat, shake)
     finally:
         evaluator.close()
-    return GraspReplay(obj.name, p, quality, robustness, shake.samples, shake.position_m, shake.angle_deg)
+    return GraspReplay(obj.name, p, quality, robustness, shake.samples, shake.position_m, shake.angle_deg,
+                       float(hulls))
 
 
 def check_grasp(robot, q_T: np.ndarray, meta: dict) -> Verdict:
@@ -176,7 +178,9 @@ def check_grasp(robot, q_T: np.ndarray, meta: dict) -> Verdict:
                    + f" (the pose itself: quality {replay.quality:.3f}"
                    + ("" if replay.quality > 0 else ", the grasp fails")
                    + f"; {replay.held} of {replay.samples} moved up to {1000 * replay.position_m:g} mm "
-                   f"and turned up to {replay.angle_deg:g}°: robustness {replay.robustness:.2f})")
+                   f"and turned up to {replay.angle_deg:g}°: robustness {replay.robustness:.2f})"
+                   + (f"; the hand's hulls thinned to {1000 * replay.hull_tolerance_m:g} mm, as the map's "
+                      "grasps were simulated" if replay.hull_tolerance_m else ""))
 
 
 def _primitive_shape(prim):

@@ -328,8 +328,9 @@ def cmd_learn_map(args: argparse.Namespace) -> int:
         print(f"asked for {args.workers} workers; using {workers}: at most one per CPU "
               f"({available_cpus()}) and one per evaluation ({tasks})", file=sys.stderr, flush=True)
     where = f" on Ray{f' at {args.address}' if args.address else ''}" if args.executor == "ray" else ""
+    hulls = f", the hand's hulls thinned to {1000 * args.hull_tolerance:g} mm" if args.hull_tolerance else ""
     print(f"learning a task map of {name} for the {args.hand} hand by {args.method} with "
-          f"{workers} worker(s){where}", flush=True)
+          f"{workers} worker(s){where}{hulls}", flush=True)
     run = dict(workers=workers, quiet=args.quiet, hand=args.hand, executor=args.executor,
                address=args.address, config=EvaluatorConfig(hull_tolerance_m=args.hull_tolerance))
     if args.method == "rrt":

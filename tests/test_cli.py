@@ -85,9 +85,9 @@ def test_learn_map_info_and_plot(capsys, tmp_path):
 
 def test_grid_map_plot(capsys, tmp_path):
     out = tmp_path / "grid.npz"
-    code, _, _ = run(capsys, "learn-map", "cylinder", "--method", "grid", "--grid", "3", "4", "4", "2",
-                     "--hull-tolerance", "0.00025", "--quiet", "--out", str(out))
-    assert code == 0 and out.is_file()
+    code, stdout, _ = run(capsys, "learn-map", "cylinder", "--method", "grid", "--grid", "3", "4", "4", "2",
+                          "--hull-tolerance", "0.00025", "--quiet", "--out", str(out))
+    assert code == 0 and out.is_file() and "the hand's hulls thinned to 0.25 mm" in stdout
     assert load_map(out).meta["evaluator"]["hull_tolerance_m"] == 0.00025  # recorded with the map
     code, _, _ = run(capsys, "plot-map", str(out), "--out", str(tmp_path / "grid.png"))
     assert code == 0

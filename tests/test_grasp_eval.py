@@ -315,6 +315,6 @@ def test_a_replay_simulates_the_hand_as_the_maps_grasps_were(monkeypatch):
             "objects": [describe(o) for o in problem.scene.objects.values()]}
     for hulls in (0.0, 0.00025):
         replay = replay_grasp(problem.robot, problem.q0, {**meta, "hull_tolerance_m": hulls})
-        assert replay.quality == 0.0 and built[-1] == hulls
+        assert replay.quality == 0.0 and built[-1] == hulls and replay.hull_tolerance_m == hulls
     replay_grasp(problem.robot, problem.q0, meta)  # an older sidecar: the URDF's meshes
     assert built[-1] == 0.0
