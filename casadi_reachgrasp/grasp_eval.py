@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from .codegen import cache_dir
-from .exceptions import ProblemError, UnknownNameError
+from .exceptions import ProblemError, UnknownNameError, is_number, require
 from .robot import ROBOT_SPECS, example_robot_files, find_mesh
 from .scene import (Arrangement, MeshObject, Primitive, SceneObject, matrix_quaternion,
                     quaternion_matrices)
@@ -140,6 +140,8 @@ def simplified_hull(vertices: np.ndarray, tolerance_m: float) -> np.ndarray:
     its vertices, a third of an evaluation with the Dex3's hulls of up to 1125."""
     from scipy.spatial import ConvexHull
 
+    require(is_number(tolerance_m) and tolerance_m > 0,
+            f"the hull tolerance must be a length > 0 [m]; got {tolerance_m!r}")
     points = np.asarray(vertices, float)
     points = points[ConvexHull(points).vertices]
     directions = np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1], [1, -1, 1], [1, 1, -1],
@@ -149,7 +151,7 @@ def simplified_hull(vertices: np.ndarray, tolerance_m: float) -> np.ndarray:
         planes = ConvexHull(points[chosen]).equations
         outside = (points @ planes[:, :3].T + planes[:, 3]).max(axis=1)
         farthest = int(np.argmax(outside))
-        if outside[farthest] <= tolerance_m:
+        if outside[farthest] <= tolerance_m or farthest in chosen:  # the second: round-off
             return points[chosen]
         chosen.append(farthest)
 
@@ -163,7 +165,7 @@ def hand_with_simplified_hulls(hand: HandModel, tolerance_m: float) -> Path:
 
     import trimesh
 
-    folder = hand.urdf_path.with_name(f"{hand.urdf_path.stem}_hull{round(tolerance_m * 1e6)}um")
+    folder = hand.urdf_path.with_name(f"{hand.urdf_path.stem}_hull{tolerance_m * 1e6:g}um")
     if (folder / "hand.urdf").is_file():
         return folder / "hand.urdf"
     staging = Path(tempfile.mkdtemp(dir=folder.parent, prefix=folder.name + "."))
