@@ -213,33 +213,17 @@ def _pair_function(kind: str) -> ca.Function:
                        ["a", "b", "r", "other", "margin"], ["d", "penalty"], {"cse": True})
 
 
-def _gated_penalties(kind: str, n: int) -> ca.Function:
-    """``gated_<kind>: (A, B, r, other, margin) -> penalty``, the sum of
-    :func:`_pair_function`'s penalties over n pairs of ``kind`` (columns), each
-    evaluated only when a cheap lower bound on its distance is below its margin: the
-    distance from the capsule's midpoint to the other core, less the capsule's half
-    length and both radii.
+_SSV_CLASS = {"self": Capsule, "Capsule": Capsule, "Rss": Rss, "Sphere": Sphere}
 
-    Above the margin a penalty and all its derivatives are exactly zero, so skipping
-    the full distance (a segment against a rectangle is six distances) changes no
-    number, and most pairs are far at most steps. The bounds are one flat SX
-    function; each pair is a switch between zero and its penalty, so a far pair
-    costs one call in the step and in each derivative of it, and the code holds one
-    copy of the pair (gating chunks of pairs ran no faster and doubled the code to
-    compile). A Sphere's full distance is as cheap as the bound: it is not gated."""
-    full = _pair_function(kind)
-    cls = {"self": Capsule, "Capsule": Capsule, "Rss": Rss, "Sphere": Sphere}[kind]
-    m = SSV_SIZES[cls]
-    names = ["A", "B", "r", "other", "margin"]
 
-    def symbols(Sym, k):
-        return [Sym.sym("A", 3, k), Sym.sym("B", 3, k), Sym.sym("r", 1, k),
-                Sym.sym("other", m, k), Sym.sym("margin", 1, k)]
-
-    syms = symbols(ca.MX, n)
-    if cls is Sphere:
-        return ca.Function(f"gated_{kind}", syms, [ca.sum2(full.map(n)(*syms)[1])], names, ["penalty"])
-    A, B, r, other, margin = flat = symbols(ca.SX, n)
+def _near_pairs(kind: str, n: int) -> ca.Function:
+    """``near_<kind>: (A, B, r, other, margin) -> near`` (1 × n, 0 or 1): whether a cheap
+    lower bound on each pair's distance is below its margin: the distance from the
+    capsule's midpoint to the other core, less the capsule's half length and both radii.
+    One flat SX function over the n pairs (columns); not for spheres."""
+    cls = _SSV_CLASS[kind]
+    A, B, r, other, margin = (ca.SX.sym("A", 3, n), ca.SX.sym("B", 3, n), ca.SX.sym("r", 1, n),
+                              ca.SX.sym("other", SSV_SIZES[cls], n), ca.SX.sym("margin", 1, n))
     near = []
     for i in range(n):
         mid, half = 0.5 * (A[:, i] + B[:, i]), 0.5 * ca.norm_2(B[:, i] - A[:, i])
@@ -248,12 +232,40 @@ def _gated_penalties(kind: str, n: int) -> ca.Function:
                 else point_rectangle_distance(mid, ssv))
         # The 1e-6 covers the ε inside the distances' square roots.
         near.append(core - half - r[i] - ssv.radius < margin[i] + 1e-6)
-    is_near = ca.Function(f"near_{kind}", flat, [ca.horzcat(*near)], {"cse": True})
-    one = symbols(ca.SX, 1)
+    return ca.Function(f"near_{kind}", [A, B, r, other, margin], [ca.horzcat(*near)], {"cse": True})
+
+
+def _gated_penalties(kind: str, n: int) -> ca.Function:
+    """``gated_<kind>: (A, B, r, other, margin) -> penalty``, the sum of
+    :func:`_pair_function`'s penalties over n pairs of ``kind`` (columns), each
+    evaluated only when :func:`_near_pairs` says it may be within its margin.
+
+    Above the margin a penalty and all its derivatives are exactly zero, so skipping
+    the full distance (a segment against a rectangle is six distances) changes no
+    number, and most pairs are far at most steps. Each pair is a switch between zero
+    and its penalty, so a far pair costs one call in the step and in each derivative
+    of it, and the code holds one copy of the pair (gating chunks of pairs ran no
+    faster and doubled the code to compile). A Sphere's full distance is as cheap as
+    the bound: it is not gated pair by pair."""
+    full = _pair_function(kind)
+    m = SSV_SIZES[_SSV_CLASS[kind]]
+    names = ["A", "B", "r", "other", "margin"]
+    syms = [ca.MX.sym("A", 3, n), ca.MX.sym("B", 3, n), ca.MX.sym("r", 1, n),
+            ca.MX.sym("other", m, n), ca.MX.sym("margin", 1, n)]
+    if kind == "Sphere":
+        return ca.Function(f"gated_{kind}", syms, [ca.sum2(full.map(n)(*syms)[1])], names, ["penalty"])
+    one = [ca.SX.sym("A", 3), ca.SX.sym("B", 3), ca.SX.sym("r"), ca.SX.sym("other", m), ca.SX.sym("margin")]
     penalty = ca.Function(f"penalty_{kind}", one, [full(*one)[1]])
     zero = ca.Function(f"far_{kind}", one, [ca.SX(1, 1)])
     switch = ca.Function.conditional(f"gate_{kind}", [zero], penalty)
-    total = ca.sum2(switch.map(n)(is_near(*syms), *syms))
+    # At most steps no pair of a kind is near: one switch for the whole block then skips
+    # the n per-pair calls (and their derivatives' zero-filling), in every sweep.
+    mask = ca.MX.sym("near", 1, n)
+    pairs = ca.Function(f"pairs_{kind}", [mask, *syms], [ca.sum2(switch.map(n)(mask, *syms))])
+    none = ca.Function(f"none_near_{kind}", [mask, *syms], [ca.MX(1, 1)])
+    block = ca.Function.conditional(f"block_{kind}", [none], pairs)
+    near = _near_pairs(kind, n)(*syms)
+    total = block(ca.mmax(near), near, *syms)
     return ca.Function(f"gated_{kind}", syms, [total], names, ["penalty"])
 
 

@@ -130,16 +130,20 @@ def test_penalty_is_zero_beyond_margin_and_c1_through_contact():
 
 
 @pytest.mark.parametrize("kind", ["self", "Capsule", "Rss"])
-def test_gated_penalties_equal_the_full_ones_with_their_derivatives(kind):
+@pytest.mark.parametrize("layout", ["mixed", "all far"])
+def test_gated_penalties_equal_the_full_ones_with_their_derivatives(kind, layout):
     """The gate skips a pair only where its penalty is exactly zero: values, gradients
     and Hessian-vector products (the adjoint of the avoidance gradient) are unchanged,
-    for pairs spread from overlapping to far."""
+    for pairs spread from overlapping to far, and where every pair is far (the switch
+    that skips the whole block)."""
     from casadi_reachgrasp.collision import _gated_penalties, _pair_function
 
     n = 24
     size = {"self": 7, "Capsule": 7, "Rss": 12}[kind]
     A = rng.uniform(-0.1, 0.1, (3, n))
     A[2, ::2] += 0.2  # every other pair lifted away
+    if layout == "all far":
+        A[2, :] += 0.5
     B = A + rng.uniform(-0.1, 0.1, (3, n))
     r = rng.uniform(0.01, 0.05, (1, n))
     margin = np.full((1, n), 0.03)
@@ -159,7 +163,10 @@ def test_gated_penalties_equal_the_full_ones_with_their_derivatives(kind):
     gated = value_grad_hessvec(_gated_penalties(kind, n)(*syms))
     full = value_grad_hessvec(ca.sum2(_pair_function(kind).map(n)(*syms)[1]))
     d = np.array(_pair_function(kind).map(n)(A, B, r, other, margin)[0]).ravel()
-    assert (d < 0.03).sum() >= 3 and (d > 0.03).sum() >= 3  # both near and far pairs
+    if layout == "mixed":
+        assert (d < 0.03).sum() >= 3 and (d > 0.03).sum() >= 3  # both near and far pairs
+    else:
+        assert (d > 0.1).all()
     seed = rng.normal(size=ends.numel())
     for got, want in zip(gated(A, B, r, other, margin, seed), full(A, B, r, other, margin, seed)):
         np.testing.assert_allclose(np.array(got), np.array(want), rtol=1e-12, atol=1e-12)
