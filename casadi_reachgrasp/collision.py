@@ -236,9 +236,10 @@ def _near_pairs(kind: str, n: int) -> ca.Function:
 
 
 def _gated_penalties(kind: str, n: int) -> ca.Function:
-    """``gated_<kind>: (A, B, r, other, margin) -> penalty``, the sum of
+    """``gated_<kind>: (A, B, r, other, margin, near) -> penalty``, the sum of
     :func:`_pair_function`'s penalties over n pairs of ``kind`` (columns), each
-    evaluated only when :func:`_near_pairs` says it may be within its margin.
+    evaluated only where ``near`` (:func:`_near_pairs`) says it may be within its
+    margin (for spheres: ``(A, B, r, other, margin)``, every pair evaluated).
 
     Above the margin a penalty and all its derivatives are exactly zero, so skipping
     the full distance (a segment against a rectangle is six distances) changes no
@@ -264,9 +265,19 @@ def _gated_penalties(kind: str, n: int) -> ca.Function:
     pairs = ca.Function(f"pairs_{kind}", [mask, *syms], [ca.sum2(switch.map(n)(mask, *syms))])
     none = ca.Function(f"none_near_{kind}", [mask, *syms], [ca.MX(1, 1)])
     block = ca.Function.conditional(f"block_{kind}", [none], pairs)
-    near = _near_pairs(kind, n)(*syms)
+    near = ca.MX.sym("near", 1, n)
     total = block(ca.mmax(near), near, *syms)
-    return ca.Function(f"gated_{kind}", syms, [total], names, ["penalty"])
+    return ca.Function(f"gated_{kind}", [*syms, near], [total], names + ["near"], ["penalty"])
+
+
+def gated_penalty(kind: str, A: ca.MX, B: ca.MX, r, other, margin) -> ca.MX:
+    """Σ penalty over the n pairs of ``kind`` (columns of A, B, r, other, margin), gated
+    by :func:`_near_pairs`. The bounds are a call of their own, so that a step that
+    inlines this stores them for its reverse sweep, which then does not recompute them."""
+    n = A.size2()
+    if kind == "Sphere":
+        return _gated_penalties(kind, n)(A, B, r, other, margin)
+    return _gated_penalties(kind, n)(A, B, r, other, margin, _near_pairs(kind, n)(A, B, r, other, margin))
 
 
 class CollisionModel:
@@ -352,8 +363,7 @@ class CollisionModel:
         (:func:`_gated_penalties`). Built when first asked for: a model whose compiled
         step and stage terms come from the cache never needs it (0.1 s of SX work)."""
         q_m, env, groups = self._penalty_inputs
-        parts = [_gated_penalties(kind, A.size2())(A, B, r, other, margin)
-                 for kind, A, B, r, other, margin in groups]
+        parts = [gated_penalty(kind, A, B, r, other, margin) for kind, A, B, r, other, margin in groups]
         total = sum(parts[1:], parts[0]) if parts else ca.MX(0)
         return ca.Function("collision_penalty", [q_m, env], [total], ["q", "env"], ["penalty"])
 

@@ -39,9 +39,39 @@ from .controller import WholeBodyController
 from .exceptions import ShapeError
 
 
-# mapaccum nests its T calls in blocks of ``base``: the default 10 took 47–49 ms to build
-# per sweep (every new process pays it), blocks of 4 take 7.5 ms and run as fast.
-MAPACCUM_OPTIONS = {"base": 4}
+MAPACCUM_BASE = 4  # calls per block of :func:`nested_mapaccum`
+
+
+def nested_mapaccum(f: ca.Function, name: str, N: int, n_accum: int,
+                    base: int = MAPACCUM_BASE) -> ca.Function:
+    """``f.mapaccum(name, N, n_accum)``: N calls of f, its first ``n_accum`` outputs fed
+    back as its first ``n_accum`` inputs, nested as CasADi nests them: N = Σ d_k base^k
+    is d_k calls of a block of base^k calls, so that the graph stays small.
+
+    CasADi's own decomposition also builds the block one level above the largest it
+    calls, and a block's build costs in proportion to its stacked outputs: at N = 100
+    in blocks of 4, that unused block of 256 steps was most of a sweep's build, which
+    every new process pays (blocks of 10 took 47–49 ms a sweep)."""
+    chain, block = [], f
+    while N:
+        chain += [block] * (N % base)
+        N //= base
+        if N:
+            block = block.mapaccum(f"{block.name()}_acc{base}", base, n_accum, {"base": -1})
+    start = state = [ca.MX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(n_accum)]
+    inputs: list[list[ca.MX]] = [[] for _ in range(f.n_in())]
+    outputs: list[list[ca.MX]] = [[] for _ in range(f.n_out())]
+    for k, g in enumerate(chain):
+        args = state + [ca.MX.sym(f"{f.name_in(i)}_{k}", g.sparsity_in(i)) for i in range(n_accum, f.n_in())]
+        for i in range(n_accum, f.n_in()):
+            inputs[i].append(args[i])
+        res = g.call(args)
+        for i, r in enumerate(res):
+            outputs[i].append(r)
+        state = [res[i][:, res[i].size2() - f.size2_out(i):] for i in range(n_accum)]
+    return ca.Function(name, start + [ca.horzcat(*x) for x in inputs[n_accum:]],
+                       [ca.horzcat(*x) for x in outputs],
+                       [f.name_in(i) for i in range(f.n_in())], [f.name_out(i) for i in range(f.n_out())])
 
 
 @dataclass(frozen=True)
@@ -80,24 +110,33 @@ def _first_param(cost: ca.Function) -> int:
     return 4 if cost.n_in() > 3 and cost.name_in(3) == "env" else 3
 
 
-def _calls(*exprs: ca.MX) -> list[ca.MX]:
-    """The function-call nodes in the graph of ``exprs``, in a fixed order."""
-    seen, calls, stack = set(), [], list(exprs)
+def _nodes(*exprs: ca.MX) -> list[ca.MX]:
+    """The nodes of the graph of ``exprs``, in a fixed order."""
+    seen, nodes, stack = set(), [], list(exprs)
     while stack:
         e = stack.pop()
         if hash(e) in seen:  # hash(MX) is the node's identity
             continue
         seen.add(hash(e))
-        if e.is_call():
-            calls.append(e)
+        nodes.append(e)
         stack.extend(e.dep(i) for i in range(e.n_dep()))
-    return calls
+    return nodes
 
 
-def tape_nodes(exprs: Sequence[ca.MX]) -> list[ca.MX]:
+def _calls(*exprs: ca.MX) -> list[ca.MX]:
+    """The function-call nodes in the graph of ``exprs``, in a fixed order."""
+    return [e for e in _nodes(*exprs) if e.is_call()]
+
+
+def tape_nodes(exprs: Sequence[ca.MX], needed_by: Sequence[ca.MX] | None = None) -> list[ca.MX]:
     """Every output of every function call in the graph of ``exprs``, in a fixed order:
-    the values a reverse sweep needs from the forward pass besides its inputs."""
-    return [call.get_output(k) for call in _calls(*exprs) for k in range(call.n_out())]
+    the values a reverse sweep needs from the forward pass besides its inputs. With
+    ``needed_by`` (the reverse sweep's expressions), only the outputs those read."""
+    tape = [call.get_output(k) for call in _calls(*exprs) for k in range(call.n_out())]
+    if needed_by is not None:
+        read = {hash(e) for e in _nodes(*needed_by)}
+        tape = [t for t in tape if hash(t) in read]
+    return tape
 
 
 def stage_pullback(stage: ca.Function) -> ca.Function:
@@ -166,7 +205,7 @@ class Rollout:
         T, K, n = config.steps, config.attractors, controller.tree.robot.nq
         dim = controller.TASK_DIM
         self.tape_dim = self.step.size1_out(4)  # per step; 0 uncompiled
-        self.steps = self.step.mapaccum("rollout_steps", T, [0, 1, 2], [0, 1, 2], MAPACCUM_OPTIONS)
+        self.steps = nested_mapaccum(self.step, "rollout_steps", T, 3)
 
         # From any state of the attractor dynamics (q, x, x_prev), with any schedule
         # Wᵀ (K × T: r_t = x* Wᵀ[:, t]) and held targets: a replan mid-motion starts here.
@@ -271,7 +310,7 @@ class Rollout:
         gQ = ca.horzcat(gQ[:, :-1], gQ[:, -1] + self.stage_pullback(Q[:, -1], env, gS_all[:, -1]))
         gS = gS_all[:, :-1]
 
-        back = self.adjoint_step.mapaccum("adjoint_sweep", T, [0, 1, 2], [0, 1, 2], MAPACCUM_OPTIONS)
+        back = nested_mapaccum(self.adjoint_step, "adjoint_sweep", T, 3)
         rev = list(range(T - 1, -1, -1))
         states = (Q[:, :-1], X[:, :-1], ca.horzcat(xp_s, X[:, :-2]))  # (q_t, x_t, x_{t-1})
         lam_q, lam_x, lam_xp, adj_R, adj_held = back(
@@ -305,9 +344,12 @@ class Rollout:
         ``(q_{t+1}, x_{t+1}, x_t, s(q_t))`` as MX expressions, the controller inlined.
 
         When the stage terms price the pairs the controller avoids (the Collision
-        term's P(q_t, env) is the avoidance potential), P and ∇P come from one call,
-        and the stage reads that P: the pairs are evaluated once a step, and the
-        backward sweep differentiates them once."""
+        term's P(q_t, env) is the avoidance potential), P and ∇P come from one
+        function, and the stage reads that P: the pairs are evaluated once a step, and
+        the backward sweep differentiates them once. That function is inlined, so that
+        its calls (the pairs' near bounds, their gradient) are the step's own and their
+        outputs go on the tape: the backward sweep recomputes none of them (22–29 %
+        faster with the gradient, measured on the stick and the basket)."""
         c = self.controller
         a, b = self.config.stiffness, self.config.damping
         q = ca.MX.sym("q", c.tree.robot.nq)
@@ -319,7 +361,7 @@ class Rollout:
                      and call.which_function().name() == c.avoidance.name()
                      and hash(call.dep(0)) == hash(q) and hash(call.dep(1)) == hash(env)]
         if penalties:
-            P, grad_P = c.avoidance_value_gradient()(q, env)
+            P, grad_P = c.avoidance_value_gradient().call([q, env], True, False)
             stage = ca.graph_substitute(stage, penalties, [P] * len(penalties))
             q_next = c.step_expression(q, x_next, held, env, avoidance_gradient=grad_P)
         else:
@@ -345,16 +387,17 @@ class Rollout:
         those outputs read from the tape, so that it calls only the pieces' reverses.
         """
         ins, outs = self._step_expressions()
-        tape = tape_nodes(outs)
-        step = ca.Function("attractor_step", ins, [*outs, ca.vertcat(*(t.nz[:] for t in tape))],
-                           *self.STEP_NAMES, {"cse": True})
         lam, g, seeds = self._seeds(ca.MX)
+        reverse = ca.reverse(outs, ins, [seeds])[0][:5]
+        tape = tape_nodes(outs, needed_by=reverse)
+        step = ca.Function("attractor_step", ins, [*outs, ca.vertcat(*(ca.vec(t.nz[:]) for t in tape))],
+                           *self.STEP_NAMES, {"cse": True})
         z = ca.MX.sym("tape", step.size1_out(4))
         read, offset = [], 0
         for t in tape:
             read.append(ca.MX(t.sparsity(), z[offset:offset + t.nnz()]))
             offset += t.nnz()
-        adj = ca.graph_substitute(ca.reverse(outs, ins, [seeds])[0][:5], tape, read)
+        adj = ca.graph_substitute(reverse, tape, read)
         return [step, ca.Function("attractor_step_adjoint", [*lam, *ins, z, *g], adj,
                                   *self.ADJOINT_NAMES, {"cse": True})]
 

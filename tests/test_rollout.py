@@ -140,17 +140,22 @@ def _called(fn: ca.Function) -> list[str]:
 
 def test_the_taped_adjoint_step_calls_only_reverses_and_equals_the_flat_one(cylinder_graph):
     """The compiled path's adjoint step reads the forward's tape: it calls no forward
-    piece (not even the free-joint trial solve, whose derivative is zero), the pairs
-    are priced once a step for the stage and the avoidance, and it gives the flat
-    step's reverse derivative."""
+    piece (not even the free-joint trial solve or the pairs' near bounds, whose
+    derivatives are zero), each kind of pair is priced once a step for the stage and
+    the avoidance and its gradient once, and it gives the flat step's reverse derivative."""
     graph = cylinder_graph
     rollout = graph.rollout
     step, adjoint = rollout._taped_steps()
     step_calls, adjoint_calls = _called(step), _called(adjoint)
-    assert step_calls.count("avoidance_value_gradient") == 1
+    kinds = [name[len("gated_"):] for name in step_calls if name.startswith("gated_")]
+    assert sorted(kinds) == ["Capsule", "Rss", "self"]
+    for kind in kinds:
+        for name in (f"near_{kind}", f"gated_{kind}", f"adj1_gated_{kind}"):
+            assert step_calls.count(name) == 1, name
     assert "collision_penalty" not in step_calls and "adj1_collision_penalty" not in step_calls
     # The adjoint calls the reverse of each piece the step calls, and nothing else.
-    assert set(adjoint_calls) == {f"adj1_{name}" for name in step_calls if name != "free_joints"}
+    assert set(adjoint_calls) == {f"adj1_{name}" for name in step_calls
+                                  if name != "free_joints" and not name.startswith("near_")}
 
     A = graph.attractors_of(graph.x0)
     Q, X, _ = rollout(graph.problem.q0, A, graph.env_values)
@@ -170,3 +175,19 @@ def test_the_taped_adjoint_step_calls_only_reverses_and_equals_the_flat_one(cyli
         for a, b in zip(taped, flat):
             a, b = np.array(a), np.array(b)
             assert np.abs(a - b).max() <= 1e-9 * max(1.0, np.abs(b).max())
+
+
+def test_nested_mapaccum_equals_casadis_mapaccum():
+    """The rollout's own nesting of the sweeps gives CasADi's mapaccum, for lengths that
+    are and are not powers of the block size."""
+    from casadi_reachgrasp.rollout import nested_mapaccum
+
+    x, y, u, w = ca.MX.sym("x", 2), ca.MX.sym("y"), ca.MX.sym("u"), ca.MX.sym("w", 3)
+    f = ca.Function("f", [x, y, u, w], [x * u + y, y + ca.sum1(x), ca.sin(x) * w[0] + u, ca.vertcat(u, w)])
+    rng = np.random.default_rng(0)
+    for N in (1, 3, 4, 5, 16, 17, 100):
+        ours, theirs = nested_mapaccum(f, "F", N, 2), f.mapaccum("F", N, 2)
+        args = [rng.normal(size=(2, 1)), rng.normal(), rng.normal(size=(1, N)), rng.normal(size=(3, N))]
+        for a, b in zip(ours(*args), theirs(*args)):
+            assert a.shape == b.shape
+            np.testing.assert_array_equal(np.array(a), np.array(b))

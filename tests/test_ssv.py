@@ -136,7 +136,7 @@ def test_gated_penalties_equal_the_full_ones_with_their_derivatives(kind, layout
     and Hessian-vector products (the adjoint of the avoidance gradient) are unchanged,
     for pairs spread from overlapping to far, and where every pair is far (the switch
     that skips the whole block)."""
-    from casadi_reachgrasp.collision import _gated_penalties, _pair_function
+    from casadi_reachgrasp.collision import _pair_function, gated_penalty
 
     n = 24
     size = {"self": 7, "Capsule": 7, "Rss": 12}[kind]
@@ -160,7 +160,7 @@ def test_gated_penalties_equal_the_full_ones_with_their_derivatives(kind, layout
         g = ca.gradient(total, ends)
         return ca.Function("f", [*syms, v], [total, g, ca.jtimes(g, ends, v, True)])
 
-    gated = value_grad_hessvec(_gated_penalties(kind, n)(*syms))
+    gated = value_grad_hessvec(gated_penalty(kind, *syms))
     full = value_grad_hessvec(ca.sum2(_pair_function(kind).map(n)(*syms)[1]))
     d = np.array(_pair_function(kind).map(n)(A, B, r, other, margin)[0]).ravel()
     if layout == "mixed":
