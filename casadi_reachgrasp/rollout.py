@@ -42,11 +42,13 @@ from .exceptions import ShapeError
 MAPACCUM_BASE = 4  # calls per block of :func:`nested_mapaccum`
 
 
-def nested_mapaccum(f: ca.Function, name: str, N: int, n_accum: int,
+def nested_mapaccum(f: ca.Function, name: str, N: int, n_accum: int, *, reverse: bool = False,
                     base: int = MAPACCUM_BASE) -> ca.Function:
     """``f.mapaccum(name, N, n_accum)``: N calls of f, its first ``n_accum`` outputs fed
     back as its first ``n_accum`` inputs, nested as CasADi nests them: N = Σ d_k base^k
-    is d_k calls of a block of base^k calls, so that the graph stays small.
+    is d_k calls of a block of base^k calls, so that the graph stays small. With
+    ``reverse``, the calls run from the last column to the first (a backward sweep),
+    column t of every input and output still being step t's: nothing is reversed.
 
     CasADi's own decomposition also builds the block one level above the largest it
     calls, and a block's build costs in proportion to its stacked outputs: at N = 100
@@ -57,18 +59,27 @@ def nested_mapaccum(f: ca.Function, name: str, N: int, n_accum: int,
         chain += [block] * (N % base)
         N //= base
         if N:
-            block = block.mapaccum(f"{block.name()}_acc{base}", base, n_accum, {"base": -1})
+            block = _chained(f, f"{block.name()}_acc{base}", [block] * base, n_accum, reverse)
+    return _chained(f, name, chain, n_accum, reverse)
+
+
+def _chained(f: ca.Function, name: str, calls: list[ca.Function], n_accum: int, reverse: bool) -> ca.Function:
+    """One function calling ``calls`` in turn (each a block of steps of f), threading the
+    accumulators; each call's other inputs and its outputs are its columns."""
     start = state = [ca.MX.sym(f.name_in(i), f.sparsity_in(i)) for i in range(n_accum)]
-    inputs: list[list[ca.MX]] = [[] for _ in range(f.n_in())]
-    outputs: list[list[ca.MX]] = [[] for _ in range(f.n_out())]
-    for k, g in enumerate(chain):
+    inputs = [[ca.MX()] * len(calls) for _ in range(f.n_in())]
+    outputs = [[ca.MX()] * len(calls) for _ in range(f.n_out())]
+    for k in (reversed(range(len(calls))) if reverse else range(len(calls))):
+        g = calls[k]
         args = state + [ca.MX.sym(f"{f.name_in(i)}_{k}", g.sparsity_in(i)) for i in range(n_accum, f.n_in())]
-        for i in range(n_accum, f.n_in()):
-            inputs[i].append(args[i])
         res = g.call(args)
+        for i in range(n_accum, f.n_in()):
+            inputs[i][k] = args[i]
         for i, r in enumerate(res):
-            outputs[i].append(r)
-        state = [res[i][:, res[i].size2() - f.size2_out(i):] for i in range(n_accum)]
+            outputs[i][k] = r
+        # The state after a block: its last step's accumulators, in its first columns if reversed.
+        state = [res[i][:, :f.size2_out(i)] if reverse else res[i][:, res[i].size2() - f.size2_out(i):]
+                 for i in range(n_accum)]
     return ca.Function(name, start + [ca.horzcat(*x) for x in inputs[n_accum:]],
                        [ca.horzcat(*x) for x in outputs],
                        [f.name_in(i) for i in range(f.n_in())], [f.name_out(i) for i in range(f.n_out())])
@@ -310,15 +321,15 @@ class Rollout:
         gQ = ca.horzcat(gQ[:, :-1], gQ[:, -1] + self.stage_pullback(Q[:, -1], env, gS_all[:, -1]))
         gS = gS_all[:, :-1]
 
-        back = nested_mapaccum(self.adjoint_step, "adjoint_sweep", T, 3)
-        rev = list(range(T - 1, -1, -1))
+        # From step T−1 back to 0, reading every input at its own step's column.
+        back = nested_mapaccum(self.adjoint_step, "adjoint_sweep", T, 3, reverse=True)
         states = (Q[:, :-1], X[:, :-1], ca.horzcat(xp_s, X[:, :-2]))  # (q_t, x_t, x_{t-1})
         lam_q, lam_x, lam_xp, adj_R, adj_held = back(
-            ca.DM.zeros(n), ca.DM.zeros(dim), ca.DM.zeros(dim), *(s[:, rev] for s in states),
-            R[:, rev], H, E, Z[:, rev], gQ[:, 1:][:, rev], gX[:, 1:][:, rev], gS[:, rev])
-        grad = adj_R[:, rev] @ schedule.T  # R = x* Wᵀ  =>  ∂C/∂x* = ∂C/∂R · W
-        # The sweep's last λ is the adjoint of the start state; Q and X also hold it directly.
-        start = [lam_q[:, -1] + gQ[:, 0], lam_x[:, -1] + gX[:, 0], lam_xp[:, -1], ca.sum2(adj_held)]
+            ca.DM.zeros(n), ca.DM.zeros(dim), ca.DM.zeros(dim), *states,
+            R, H, E, Z, gQ[:, 1:], gX[:, 1:], gS)
+        grad = adj_R @ schedule.T  # R = x* Wᵀ  =>  ∂C/∂x* = ∂C/∂R · W
+        # The sweep's last λ (step 0's) is the adjoint of the start state; Q and X also hold it directly.
+        start = [lam_q[:, 0] + gQ[:, 0], lam_x[:, 0] + gX[:, 0], lam_xp[:, 0], ca.sum2(adj_held)]
         names = (["attractors", "Q", "X", "S", "tape", "q_start", "x_start", "x_prev_start",
                   "held", "schedule", "env"] + [p.name() for p in params],
                  ["C", "dC_dx"] + [cost.name_out(i) for i in range(1, len(outputs))]

@@ -178,8 +178,8 @@ def test_the_taped_adjoint_step_calls_only_reverses_and_equals_the_flat_one(cyli
 
 
 def test_nested_mapaccum_equals_casadis_mapaccum():
-    """The rollout's own nesting of the sweeps gives CasADi's mapaccum, for lengths that
-    are and are not powers of the block size."""
+    """The rollout's own nesting of the sweeps gives CasADi's mapaccum, forward and
+    backward, for lengths that are and are not powers of the block size."""
     from casadi_reachgrasp.rollout import nested_mapaccum
 
     x, y, u, w = ca.MX.sym("x", 2), ca.MX.sym("y"), ca.MX.sym("u"), ca.MX.sym("w", 3)
@@ -191,3 +191,8 @@ def test_nested_mapaccum_equals_casadis_mapaccum():
         for a, b in zip(ours(*args), theirs(*args)):
             assert a.shape == b.shape
             np.testing.assert_array_equal(np.array(a), np.array(b))
+        # Reversed: CasADi's mapaccum on the columns in reverse order, its outputs reversed back.
+        backward = nested_mapaccum(f, "B", N, 2, reverse=True)
+        flip = lambda m: np.array(m)[:, ::-1]
+        for a, b in zip(backward(*args[:2], *map(flip, args[2:])), theirs(*args)):
+            np.testing.assert_array_equal(flip(a), np.array(b))
