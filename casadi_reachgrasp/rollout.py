@@ -39,7 +39,7 @@ from .controller import WholeBodyController
 from .exceptions import ShapeError
 
 
-MAPACCUM_BASE = 4  # calls per block of :func:`nested_mapaccum`
+MAPACCUM_BASE = 10  # calls per block of :func:`nested_mapaccum` (at T = 100: two levels)
 
 
 def nested_mapaccum(f: ca.Function, name: str, N: int, n_accum: int, *, reverse: bool = False,
@@ -52,8 +52,10 @@ def nested_mapaccum(f: ca.Function, name: str, N: int, n_accum: int, *, reverse:
 
     CasADi's own decomposition also builds the block one level above the largest it
     calls, and a block's build costs in proportion to its stacked outputs: at N = 100
-    in blocks of 4, that unused block of 256 steps was most of a sweep's build, which
-    every new process pays (blocks of 10 took 47–49 ms a sweep)."""
+    that unused block (1000 steps in blocks of 10: 47–49 ms a sweep, which every new
+    process pays; 256 in blocks of 4) was most of a sweep's build. Without it, blocks
+    of 10 build faster than blocks of 4, and run as fast or faster: each level of
+    nesting copies the tape once more."""
     chain, block = [], f
     while N:
         chain += [block] * (N % base)

@@ -1,5 +1,7 @@
 """Controller and attractor rollout: behaviour, exact gradients and input errors."""
 
+import itertools
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -185,14 +187,14 @@ def test_nested_mapaccum_equals_casadis_mapaccum():
     x, y, u, w = ca.MX.sym("x", 2), ca.MX.sym("y"), ca.MX.sym("u"), ca.MX.sym("w", 3)
     f = ca.Function("f", [x, y, u, w], [x * u + y, y + ca.sum1(x), ca.sin(x) * w[0] + u, ca.vertcat(u, w)])
     rng = np.random.default_rng(0)
-    for N in (1, 3, 4, 5, 16, 17, 100):
-        ours, theirs = nested_mapaccum(f, "F", N, 2), f.mapaccum("F", N, 2)
+    for N, base in itertools.product((1, 3, 4, 5, 16, 17, 100), (4, 10)):
+        ours, theirs = nested_mapaccum(f, "F", N, 2, base=base), f.mapaccum("F", N, 2)
         args = [rng.normal(size=(2, 1)), rng.normal(), rng.normal(size=(1, N)), rng.normal(size=(3, N))]
         for a, b in zip(ours(*args), theirs(*args)):
             assert a.shape == b.shape
             np.testing.assert_array_equal(np.array(a), np.array(b))
         # Reversed: CasADi's mapaccum on the columns in reverse order, its outputs reversed back.
-        backward = nested_mapaccum(f, "B", N, 2, reverse=True)
+        backward = nested_mapaccum(f, "B", N, 2, reverse=True, base=base)
         flip = lambda m: np.array(m)[:, ::-1]
         for a, b in zip(backward(*args[:2], *map(flip, args[2:])), theirs(*args)):
             np.testing.assert_array_equal(flip(a), np.array(b))
