@@ -98,7 +98,7 @@ def posture_path(plot: str | os.PathLike) -> Path:
 
 
 COMPILE_HELP = ("compile the controller step and its adjoint to C (the default when a C compiler "
-                "is found and $REACHGRASP_COMPILE is not 0): about 40 s once per robot, hand and "
+                "is found and $REACHGRASP_COMPILE is not 0): about 20-30 s once per robot, hand and "
                 "scene structure, then cached; a new placement compiles nothing. --no-compile "
                 "runs on CasADi's virtual machine, several times slower")
 
