@@ -270,7 +270,7 @@ def _gated_penalties(kind: str, n: int) -> ca.Function:
     return ca.Function(f"gated_{kind}", [*syms, near], [total], names + ["near"], ["penalty"])
 
 
-def gated_penalty(kind: str, A: ca.MX, B: ca.MX, r, other, margin) -> ca.MX:
+def gated_penalty(kind: str, A: ca.MX, B: ca.MX, r: ca.MX, other: ca.MX, margin: ca.MX) -> ca.MX:
     """Σ penalty over the n pairs of ``kind`` (columns of A, B, r, other, margin), gated
     by :func:`_near_pairs`. The bounds are a call of their own, so that a step that
     inlines this stores them for its reverse sweep, which then does not recompute them."""
