@@ -216,6 +216,7 @@ def _pair_function(kind: str) -> ca.Function:
 _SSV_CLASS = {"self": Capsule, "Capsule": Capsule, "Rss": Rss, "Sphere": Sphere}
 
 
+@functools.lru_cache(maxsize=None)
 def _near_pairs(kind: str, n: int) -> ca.Function:
     """``near_<kind>: (A, B, r, other, margin) -> near`` (1 × n, 0 or 1): whether a cheap
     lower bound on each pair's distance is below its margin: the distance from the
@@ -235,6 +236,7 @@ def _near_pairs(kind: str, n: int) -> ca.Function:
     return ca.Function(f"near_{kind}", [A, B, r, other, margin], [ca.horzcat(*near)], {"cse": True})
 
 
+@functools.lru_cache(maxsize=None)
 def _gated_penalties(kind: str, n: int) -> ca.Function:
     """``gated_<kind>: (A, B, r, other, margin, near) -> penalty``, the sum of
     :func:`_pair_function`'s penalties over n pairs of ``kind`` (columns), each
@@ -293,7 +295,10 @@ class CollisionModel:
     capsule against a robot capsule, a scene capsule, rectangle or sphere), each
     mapped over its pairs; the capsule endpoints follow the kinematic tree in one
     function of q. Compiled, that is a handful of small C functions rather than
-    one that inlines every pair, and the same for any placement.
+    one that inlines every pair, and the same for any placement. The scene's pairs
+    are gated in groups, one per scene SSV (:func:`_gated_penalties`, shared by the
+    groups of one size): a thigh beside the table then keeps only the table's
+    pairs switched on, not every rectangle's.
     """
 
     def __init__(self, tree: KinematicTree, capsules: list[LinkCapsule],
@@ -318,7 +323,7 @@ class CollisionModel:
                             for i, (name, s) in enumerate(scene_ssvs.items())}
         index = {name: i for i, name in enumerate(self.capsules)}
 
-        groups: dict[str, list[int]] = {}
+        groups: dict[str | tuple[str, str], list[int]] = {}  # self, or (kind, scene SSV)
         for k, pair in enumerate(pairs):
             if pair.robot_capsule not in index:
                 raise ProblemError(f'collision pair names robot capsule "{pair.robot_capsule}"; '
@@ -330,13 +335,14 @@ class CollisionModel:
             else:
                 raise ProblemError(f'collision pair names "{pair.other}"; valid names are: '
                                    f"{sorted(index) + sorted(scene_ssvs)}")
-            groups.setdefault(kind, []).append(k)
+            groups.setdefault(kind if kind == "self" else (kind, pair.other), []).append(k)
 
         q_m, env = ca.MX.sym("q", q.numel()), ca.MX.sym("env", self.env_dim)
         E = self.world_capsules(q_m)
         radius = {name: c.radius for name, c in self.capsules.items()}
         d_parts, groups_in, order = [], [], []
-        for kind, members in sorted(groups.items()):
+        for key, members in sorted(groups.items(), key=lambda kv: str(kv[0])):
+            kind = key if isinstance(key, str) else key[0]
             ps = [pairs[k] for k in members]
             ia = [2 * index[p.robot_capsule] for p in ps]
             A, B = E[:, ia], E[:, [i + 1 for i in ia]]

@@ -149,11 +149,12 @@ def test_the_taped_adjoint_step_calls_only_reverses_and_equals_the_flat_one(cyli
     rollout = graph.rollout
     step, adjoint = rollout._taped_steps()
     step_calls, adjoint_calls = _called(step), _called(adjoint)
-    kinds = [name[len("gated_"):] for name in step_calls if name.startswith("gated_")]
-    assert sorted(kinds) == ["Capsule", "Rss", "self"]
-    for kind in kinds:
-        for name in (f"near_{kind}", f"gated_{kind}", f"adj1_gated_{kind}"):
-            assert step_calls.count(name) == 1, name
+    groups = [name[len("gated_"):] for name in step_calls if name.startswith("gated_")]
+    # One group of pairs per scene SSV (the table, the two blocks, the stick), one for self.
+    assert sorted(groups) == ["Capsule", "Rss", "Rss", "Rss", "self"]
+    for kind in set(groups):
+        for name in (f"near_{kind}", f"adj1_gated_{kind}"):
+            assert step_calls.count(name) == groups.count(kind), name
     assert "collision_penalty" not in step_calls and "adj1_collision_penalty" not in step_calls
     # The adjoint calls the reverse of each piece the step calls, and nothing else.
     assert set(adjoint_calls) == {f"adj1_{name}" for name in step_calls
