@@ -196,6 +196,7 @@ class CollisionPair:
     margin_m: float
 
 
+@functools.lru_cache(maxsize=None)  # one SX build per kind (5 ms each), shared by its groups
 def _pair_function(kind: str) -> ca.Function:
     """``pair_<kind>: (a, b, r, other, margin) -> (d, penalty)`` for a robot capsule
     (a–b, radius r) against one SSV of ``kind``: another robot capsule ("self",
