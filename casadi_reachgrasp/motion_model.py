@@ -94,10 +94,18 @@ def collision_layout(problem) -> CollisionLayout | None:
     # upper arm at the torso's shoulder): always that close, never a collision, and
     # their penalty would only push the arm away from its own shoulder.
     start = _capsules_at(robot, capsules, problem.q0)
+    distance = _segment_distance()
     pairs = [p for p in pairs if p.other not in start or
-             segment_segment_distance(*start[p.robot_capsule][:2], *start[p.other][:2])
+             float(distance(*start[p.robot_capsule][:2], *start[p.other][:2]))
              - start[p.robot_capsule][2] - start[p.other][2] > p.margin_m]
     return CollisionLayout(tuple(capsules), scene, tuple(pairs))
+
+
+@functools.cache
+def _segment_distance() -> ca.Function:
+    # One SX function: evaluating the expression on DM numbers costs 0.5 ms a pair.
+    p1, q1, p2, q2 = (ca.SX.sym(n, 3) for n in ("p1", "q1", "p2", "q2"))
+    return ca.Function("segment_distance", [p1, q1, p2, q2], [segment_segment_distance(p1, q1, p2, q2)])
 
 
 def _capsules_at(robot, capsules, q: np.ndarray) -> dict[str, tuple]:
@@ -160,6 +168,7 @@ class MotionModel:
             the attractor rollout and the terms' build context.
         forward: ``(q0, attractors, env) -> (Q, X, S, tape)``, the rollout (the tape:
             what the backward sweep reads of each step, :class:`.rollout.Rollout`).
+        forward_untaped: the same with an empty tape, for rollouts only priced.
         trajectory_cost: ``(Q, X, S, env, weights, *parameters[, map_target]) -> (C, c, hand_T)``.
         trajectory_verdict: ``(Q, env) -> (hand, D, held)``: the hand task, every pair's SSV
             distance and the held targets at every step of a motion Q (T + 1 columns).
@@ -265,7 +274,7 @@ class MotionModel:
         trajectory_cost = ca.Function(
             "trajectory_cost", [Q_s, X_s, S_s, env, *params], [ca.dot(W_s, c_traj), c_traj, hand_T],
             ["Q", "X", "S", "env"] + [p.name() for p in params], ["C", "c", "hand_T"])
-        self.forward = self.rollout.function
+        self.forward, self.forward_untaped = self.rollout.function, self.rollout.untaped
         self.trajectory_cost = compile_with([trajectory_cost])[0] if compile_with else trajectory_cost
 
         def verdict() -> list[ca.Function]:

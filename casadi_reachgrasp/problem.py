@@ -409,16 +409,18 @@ class ReachGraph:
         A, q0 = self.split(x)
         env = ca.DM(self.env_values)
         fixed = [ca.DM(self.weights), *(ca.DM(v) for v in self.parameter_values)]
-        Q, X, S, Z = model.forward(q0, A, env)
         P = [ca.MX.sym(p.name(), p.sparsity()) for p in
              ([self.context.map_target] if self.placed_map is not None else [])]
+        nearest = []
+        if self.placed_map is not None:
+            self.nearest = NearestGrasp(self.placed_map)
+            nearest = [self.nearest]
+        # What no gradient follows rolls out without the tape.
+        Q, X, S, _ = model.forward_untaped(q0, A, env)
         # With the map target as an input: the initial guess scores seeds with it.
         self._cost_p = ca.Function("cost_p", [x, *P],
                                    [model.trajectory_cost(Q, X, S, env, *fixed, *P)[0]])
-        params = []
-        if self.placed_map is not None:
-            self.nearest = NearestGrasp(self.placed_map)
-            params = [self.nearest(self.context.hand_embedding(Q[:, -1]))]
+        params = [f(self.context.hand_embedding(Q[:, -1])) for f in nearest]
         priced = model.trajectory_cost(Q, X, S, env, *fixed, *params)  # (C, c, hand_T)
         self.cost = ca.Function("cost", [x], [priced[0]], ["attractors"], ["C"])
         self.terms = ca.Function("cost_terms", [x], [priced[1]], ["attractors"], ["c"])
@@ -426,16 +428,20 @@ class ReachGraph:
         if self.placed_map is not None:
             self.final_embedding = ca.Function("final_embedding", [x],
                                                [self.context.hand_embedding(Q[:, -1])])
-        C, g, c, hand_T, g_q0 = model.adjoint.call([A, Q, X, S, Z, q0, env, *fixed, *params])
-        if self.stance_term is not None:  # the stance moves q0's base rows
-            g = ca.horzcat(g, ca.vertcat(g_q0[list(STANCE_ROWS)], ca.MX.zeros(dim - 3)))
-        self.cost_grad = ca.Function("cost_grad", [x], [C, g, c, hand_T],
-                                     ["attractors"], ["C", "dC_dx", "c", "hand_T"])
         self.final_hand = ca.Function("final_hand", [x], [model.hand_pose(Q[:, -1])],
                                       ["attractors"], ["hand_T"])
         hand, D, _ = model.trajectory_verdict(Q, env)
         self.motion = ca.Function("motion", [x], [Q, X, hand], ["attractors"], ["Q", "X", "hand"])
         self.distances = ca.Function("ssv_distances_traj", [x], [D], ["attractors"], ["D"])
+
+        Q, X, S, Z = model.forward(q0, A, env)
+        params = [f(self.context.hand_embedding(Q[:, -1])) for f in nearest]
+        priced = model.trajectory_cost(Q, X, S, env, *fixed, *params)
+        C, g, c, hand_T, g_q0 = model.adjoint.call([A, Q, X, S, Z, q0, env, *fixed, *params])
+        if self.stance_term is not None:  # the stance moves q0's base rows
+            g = ca.horzcat(g, ca.vertcat(g_q0[list(STANCE_ROWS)], ca.MX.zeros(dim - 3)))
+        self.cost_grad = ca.Function("cost_grad", [x], [C, g, c, hand_T],
+                                     ["attractors"], ["C", "dC_dx", "c", "hand_T"])
 
         # cost_grad and outcome in halves, so that a solver pays for the backward sweep
         # only where it wants the gradient, and for no second rollout for its verdict:

@@ -166,7 +166,8 @@ class Rollout:
     ``function`` is ``rollout: (q0, attractors 6×K, env) -> (Q nq×(T+1), X 6×(T+1), S,
     tape)`` where S (n_stage × (T+1)) holds the stage terms of ``stage`` evaluated at
     every q_t, ``tape`` (``tape_dim`` × T) what the backward sweep reads of each step,
-    and ``env`` is the scene's SSV vector (empty without a scene).
+    and ``env`` is the scene's SSV vector (empty without a scene); ``untaped`` is the
+    same with an empty tape, for rollouts no gradient follows.
     ``stage`` is an SX or MX Function ``(q, env) -> vector``, or a builder of one
     (called only if the step is built); by default the joint-limit cost H alone.
     Nothing of a particular problem (start posture, scene) is a constant of these
@@ -215,11 +216,28 @@ class Rollout:
             self.adjoint_step = self._flat_adjoint_step(self.step)
         else:
             (self.step, self.adjoint_step), self.steps_from_cache = compile_with(self._taped_steps)
-        T, K, n = config.steps, config.attractors, controller.tree.robot.nq
-        dim = controller.TASK_DIM
+        T = config.steps
         self.tape_dim = self.step.size1_out(4)  # per step; 0 uncompiled
         self.steps = nested_mapaccum(self.step, "rollout_steps", T, 3)
+        self.function_from, self.function = self._rollouts(self.steps, "rollout")
+        # Without the tape: a rollout only priced (the straight reaches scored for the
+        # initial guess, the verdict's motion) skips writing it and copying it up the
+        # sweep's levels, 15 % of a compiled rollout. Uncompiled the tape is empty.
+        if self.tape_dim:
+            ins = [ca.MX.sym(self.step.name_in(i), self.step.sparsity_in(i)) for i in range(self.step.n_in())]
+            untaped = ca.Function("attractor_step_untaped", ins, [*self.step.call(ins)[:4], ca.MX(0, 1)],
+                                  *self.STEP_NAMES)
+            self.untaped = self._rollouts(nested_mapaccum(untaped, "rollout_steps_untaped", T, 3),
+                                          "rollout_untaped")[1]
+        else:
+            self.untaped = self.function
 
+    def _rollouts(self, steps: ca.Function, name: str) -> tuple[ca.Function, ca.Function]:
+        """``name_from`` and ``name`` (see :attr:`function_from`, :attr:`function`) of a
+        sweep ``steps`` of the step."""
+        controller = self.controller
+        T, K, n = self.config.steps, self.config.attractors, controller.tree.robot.nq
+        dim = controller.TASK_DIM
         # From any state of the attractor dynamics (q, x, x_prev), with any schedule
         # Wᵀ (K × T: r_t = x* Wᵀ[:, t]) and held targets: a replan mid-motion starts here.
         q_s, x_s, xp_s = ca.MX.sym("q_start", n), ca.MX.sym("x_start", dim), ca.MX.sym("x_prev_start", dim)
@@ -227,22 +245,23 @@ class Rollout:
         schedule = ca.MX.sym("schedule", K, T)
         attractors = ca.MX.sym("attractors", dim, K)
         env = ca.MX.sym("env", self.env_dim)
-        Q, X, _, S, Z = self.steps(q_s, x_s, xp_s, attractors @ schedule, ca.repmat(held, 1, T),
-                                   ca.repmat(env, 1, T))
+        Q, X, _, S, Z = steps(q_s, x_s, xp_s, attractors @ schedule, ca.repmat(held, 1, T),
+                              ca.repmat(env, 1, T))
         S_T = self.stage(Q[:, -1], env)
-        self.function_from = ca.Function(
-            "rollout_from", [q_s, x_s, xp_s, held, attractors, schedule, env],
+        function_from = ca.Function(
+            f"{name}_from", [q_s, x_s, xp_s, held, attractors, schedule, env],
             [ca.horzcat(q_s, Q), ca.horzcat(x_s, X), ca.horzcat(S, S_T), Z],
             ["q_start", "x_start", "x_prev_start", "held", "attractors", "schedule", "env"],
             ["Q", "X", "S", "tape"])
         # From rest at q0, the feet and centre of mass held where q0 has them.
         q0 = ca.MX.sym("q0", n)
         x0 = controller.hand_task(q0)
-        self.function = ca.Function(
-            "rollout", [q0, attractors, env],
-            self.function_from(q0, x0, x0, controller.held_targets(q0), attractors,
-                               ca.DM(self.weights.T), env),
+        function = ca.Function(
+            name, [q0, attractors, env],
+            function_from(q0, x0, x0, controller.held_targets(q0), attractors,
+                          ca.DM(self.weights.T), env),
             ["q0", "attractors", "env"], ["Q", "X", "S", "tape"])
+        return function_from, function
 
     def cost_gradient(self, q0: np.ndarray, cost: ca.Function, name: str = "cost_grad",
                       env: np.ndarray | None = None) -> ca.Function:

@@ -52,6 +52,11 @@ def test_a_new_placement_reuses_the_compiled_step_and_matches_the_virtual_machin
         np.testing.assert_allclose(g, g_vm, rtol=1e-7, atol=1e-9 * np.abs(g_vm).max())
         np.testing.assert_allclose(c, c_vm, rtol=1e-9, atol=1e-15)
         np.testing.assert_allclose(hand, hand_vm, atol=1e-12)
+        # What is only priced rolls out without the tape, to the same numbers.
+        assert graph.rollout.tape_dim > 0 and graph.rollout.untaped.size1_out(3) == 0
+        taped = graph.trajectory(x)
+        assert float(graph.cost(x)) == float(taped[0])
+        np.testing.assert_array_equal(np.array(graph.motion(x)[0]), np.array(taped[3]))
     # The two placements really are different problems.
     assert abs(float(first.cost(first.x0)) - float(second.cost(first.x0))) > 1e-6
 
