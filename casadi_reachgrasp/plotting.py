@@ -3,8 +3,9 @@
 - ``plot_cost_history``: each cost term against the iterations; the
   joint-limit integral has its own panel, as in the paper's Fig. 7.
 - ``plot_posture``: the final posture in 3-D: robot capsules, table, object.
-- ``plot_exact_vs_map``, ``plot_pregrasp_travel``: the paper's Figs. 7 and 8
-  (``reachgrasp reproduce``; Fig. 9 is ``plot_posture`` of three problems).
+- ``plot_exact_vs_map``, ``plot_pregrasp_travel``, ``plot_posture_snapshots``: the
+  paper's Figs. 7 and 8 (``reachgrasp reproduce``; Fig. 9 is ``plot_posture`` of
+  three problems).
 - ``plot_stances``: a free stance and its grasp from above, for several placements.
 - ``plot_tracking``: a tracked reach's replan latencies and the grasp chosen at each tick.
 """
@@ -221,6 +222,49 @@ def plot_pregrasp_travel(runs: Sequence[tuple[str, object, object]], path: str |
     if colour is not None:
         fig.colorbar(colour, ax=axes[0].tolist(), shrink=0.8,
                      label="straight reach to the grasp: cost above the cheapest [%]")
+    if title:
+        fig.suptitle(title)
+    _save(fig, path)
+
+
+def plot_posture_snapshots(runs: Sequence[tuple[str, object, object]], path: str | os.PathLike,
+                           *, snapshots: int = 5, half_width_m: float = 0.3,
+                           view: tuple[float, float] = (20, 15), title: str = "") -> None:
+    """Paper Fig. 8: per (label, graph, solution) of a map problem, one row of the
+    posture at the end of the motion at ``snapshots`` iterations spread over the
+    descent (the first and the last among them), close up on the grasped object
+    (``half_width_m`` around it: the table and the robot's far links are left out),
+    with the final hand's track over the iterations so far."""
+    fig = plt.figure(figsize=(3.4 * snapshots, 3.6 * len(runs)))
+    for row, (label, graph, solution) in enumerate(runs):
+        obj = graph.problem.scene[graph.map_term.scene_object]
+        centre = np.asarray(obj.p, float) + [0.0, 0.0, 0.15]
+        inside = lambda p: np.abs(np.asarray(p) - centre).max() <= half_width_m  # noqa: E731
+        H = np.array(solution.hand_history)[:, :3]
+        picks = np.unique(np.linspace(0, len(solution.x_history) - 1, snapshots).round().astype(int))
+        for col, k in enumerate(picks):
+            ax = fig.add_subplot(len(runs), snapshots, row * snapshots + col + 1, projection="3d",
+                                 computed_zorder=False)
+            E = np.array(graph.collision.world_capsules(np.array(graph.motion(solution.x_history[k])[0])[:, -1]))
+            for j, cap in enumerate(graph.collision.capsules.values()):
+                a, b = E[:, 2 * j], E[:, 2 * j + 1]
+                if inside(0.5 * (a + b)):
+                    draw_ssv(ax, Capsule(a, b, cap.radius), "tab:blue", alpha=0.45)
+            for name, other in graph.problem.scene.objects.items():
+                for ssv in other.ssvs().values():
+                    # Not the table: matplotlib draws 3-D surfaces past the axes' limits.
+                    if not (isinstance(ssv, Rss) and max(ssv.half_u, ssv.half_v) > half_width_m):
+                        draw_ssv(ax, ssv, "tab:orange" if name == obj.name else "0.45", alpha=0.3)
+            ax.plot(*H[:k + 1].T, color="crimson", lw=1.5, zorder=10)
+            ax.scatter(*H[k], color="crimson", edgecolor="k", s=40, zorder=11, depthshade=False)
+            cost = solution.history[k]["total"]
+            ax.set_title(f"{label}\niteration {k + 1}: cost {cost:.3g}" if col == 0
+                         else f"iteration {k + 1}: cost {cost:.3g}", fontsize=9)
+            for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre):
+                setter(c - half_width_m, c + half_width_m)
+            ax.set_box_aspect((1, 1, 1))
+            ax.set_xticklabels([]), ax.set_yticklabels([]), ax.set_zticklabels([])
+            ax.view_init(*view)
     if title:
         fig.suptitle(title)
     _save(fig, path)

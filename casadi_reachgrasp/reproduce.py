@@ -8,6 +8,8 @@ Writes into an output folder (default ``plots/``):
   iterations, in the basket's frame, over the handle's map;
 - ``fig8_basket_bottle_travel.png``: the same, from one seed, with a bottle
   standing in the basket before the handle's middle;
+- ``fig8_basket_bottle_snapshots.png``: those runs' postures at the end of the
+  motion at five iterations of the descent, as the paper's Fig. 8 shows them;
 - ``fig9_basket_placements.png``: the three basket placements and the grasps
   chosen for them;
 - ``RESULTS.md``: every run as a table (iterations, times, joint-limit
@@ -342,6 +344,9 @@ def results_markdown(cylinder: list[Run], basket: list[Run], checks: list[tuple[
               "reach to each grasp (the initial choice).",
               "- `fig8_basket_bottle_travel.png`: the same for the runs with the bottle (its "
               "outline in grey), from one seed.",
+              "- `fig8_basket_bottle_snapshots.png`: those runs' postures at the end of the "
+              "motion at five iterations spread over the descent, close up on the basket, "
+              "with the final hand's track so far (as the paper's Fig. 8).",
               "- `fig9_basket_placements.png`: the three placements and their chosen grasps.", ""]
     return "\n".join(lines)
 
@@ -351,7 +356,7 @@ def reproduce(out_dir: str | os.PathLike = "plots", *, solvers: Sequence[str] = 
               log: Callable[[str], None] = print,
               command: str = "reachgrasp reproduce") -> tuple[list[tuple[str, bool]], list[Run]]:
     """Run both scenarios, write the figures and RESULTS.md; return the claims and runs."""
-    from .plotting import plot_exact_vs_map, plot_postures, plot_pregrasp_travel
+    from .plotting import plot_exact_vs_map, plot_posture_snapshots, plot_postures, plot_pregrasp_travel
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -381,6 +386,10 @@ def reproduce(out_dir: str | os.PathLike = "plots", *, solvers: Sequence[str] = 
                           for r in bottle], out / "fig8_basket_bottle_travel.png",
                          title="A bottle before the handle's middle: the final hand over the "
                                "RPROP iterations from one seed, on the continuous map")
+    plot_posture_snapshots([(f"placement {r.overrides['placement']}, bottle", r.graph, r.solution)
+                            for r in bottle], out / "fig8_basket_bottle_snapshots.png",
+                           title="A bottle before the handle's middle: the posture at the end of "
+                                 "the motion over the RPROP iterations from one seed (paper Fig. 8)")
     plot_postures([(f"placement {r.overrides['placement']}: grasp #{r.solution.grasp['map_index']}",
                     r.graph, r.solution) for r in b], out / "fig9_basket_placements.png",
                   title="Three basket placements and the chosen grasps (paper Fig. 9)",
@@ -391,7 +400,7 @@ def reproduce(out_dir: str | os.PathLike = "plots", *, solvers: Sequence[str] = 
     atomic_write(out / "RESULTS.md", results_markdown(cylinder, basket, checks, compiled=compile,
                                                       command=command, single=single, bottle=bottle))
     log(f"wrote {out}/fig7_cylinder_exact_vs_map.png, fig8_basket_pregrasp_travel.png, "
-        "fig8_basket_bottle_travel.png, "
+        "fig8_basket_bottle_travel.png, fig8_basket_bottle_snapshots.png, "
         "fig9_basket_placements.png and RESULTS.md")
     for text, ok in checks:
         log(f"{'MET' if ok else 'NOT MET'}: {text}")

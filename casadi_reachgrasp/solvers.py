@@ -57,6 +57,8 @@ class Solution:
         step_sizes: RPROP's per-coordinate steps Δ when it stopped (x's shape; None
             from IPOPT): the local scale a replan from this solution starts with
             (:func:`solve_warm`).
+        x_history: the decision at every iteration, as ``hand_history`` (so that a
+            plot can show the posture at any iteration: paper Fig. 8).
     """
 
     solver: str
@@ -80,6 +82,7 @@ class Solution:
     x: np.ndarray | None = None
     stance: dict | None = None
     step_sizes: np.ndarray | None = None
+    x_history: list[np.ndarray] = field(default_factory=list)
 
 
 @contextlib.contextmanager
@@ -229,7 +232,7 @@ SAFE_FALLBACK_TRIES = 20  # iterates, cheapest first, tried for a safe one when 
 def _finish(graph: ReachGraph, solver: str, iterates: list[tuple[int, float, np.ndarray]],
             history: list[dict[str, float]], converged: bool, reason: str, iterations: int,
             solve_s: float, stats: dict | None = None, hand_history: list | None = None,
-            evaluations: _Evaluations | None = None) -> Solution:
+            evaluations: _Evaluations | None = None, x_history: list | None = None) -> Solution:
     """The Solution of the best iterate: converged only if the solver met its criterion
     and :func:`acceptance` finds nothing wrong with the motion.
 
@@ -269,7 +272,8 @@ def _finish(graph: ReachGraph, solver: str, iterates: list[tuple[int, float, np.
         closest = f"{graph.collision.pair_names()[pair]} at step {step}"
     return Solution(solver, converged, reason, iterations, history, graph.attractors_of(x_best),
                     Q, X, hand, values.values, values.total, timings, stats or {}, d_min, closest,
-                    hand_history or [], grasp, iteration, x_best, graph.stance_report(x_best))
+                    hand_history or [], grasp, iteration, x_best, graph.stance_report(x_best),
+                    x_history=x_history or [])
 
 
 def _start(graph: ReachGraph, x0: np.ndarray | None) -> np.ndarray:
@@ -440,7 +444,7 @@ def solve_rprop(graph: ReachGraph, *, callback: IterationCallback | None = None,
     hand_history = [np.array(extras[0]).ravel().tolist() for *_, extras in by_iteration]
     solution = _finish(graph, "rprop", iterates, run.history, run.converged, run.reason,
                        run.iterations, time.perf_counter() - t0, hand_history=hand_history,
-                       evaluations=evaluations)
+                       evaluations=evaluations, x_history=[x for _, _, x, _ in by_iteration])
     solution.step_sizes = run.step_sizes
     return solution
 
@@ -728,7 +732,7 @@ def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
     reason = f"IPOPT: {_stall_reason(cost_rtol, window) if stall[0] else status}"
     return _finish(graph, "ipopt", candidates, history, converged, reason,
                    int(stats.get("iter_count", len(history))), time.perf_counter() - t0,
-                   {"return_status": status}, hand_history, evaluations)
+                   {"return_status": status}, hand_history, evaluations, iterates)
 
 
 SOLVERS: dict[str, Callable[..., Solution]] = {"rprop": solve_rprop, "ipopt": solve_ipopt}
@@ -786,6 +790,7 @@ def solve_on_continuum(graph: ReachGraph, run: Callable[..., Solution], **option
     second.reason = f"on the continuous map: {first.reason}; then on its grasps: {second.reason}"
     second.history = first.history + second.history
     second.hand_history = first.hand_history + second.hand_history
+    second.x_history = first.x_history + second.x_history
     second.iteration += first.iterations
     second.iterations += first.iterations
     second.timings["solve_s"] += first.timings["solve_s"]

@@ -135,13 +135,19 @@ def test_a_map_at_a_moved_object_moves_the_chosen_grasp(cylinder_problem_module)
                                np.tile([0.0, 0.10, 0.0], (len(here.placed_map.positions), 1)),
                                atol=1e-12)
     s_here, s_moved = solve(here, "rprop", max_iter=40), solve(moved, "rprop", max_iter=40)
-    for s in (s_here, s_moved):
+    for graph, s in ((here, s_here), (moved, s_moved)):
         assert s.converged, s.reason
         assert s.grasp["map_distance_m"] <= 0.01
         # hand_history: the final hand pose of every iterate; the best one is the solution's.
         assert len(s.hand_history) == s.iterations and all(len(h) == 9 for h in s.hand_history)
         best = int(np.argmin([h["total"] for h in s.history]))
         np.testing.assert_allclose(s.hand_history[best][:3], s.hand[:3, -1], atol=1e-9)
+        # x_history: each iterate's decision, whose motion ends at that iterate's hand.
+        assert len(s.x_history) == s.iterations
+        np.testing.assert_array_equal(s.x_history[best], s.x)
+        for k in (0, s.iterations // 2):
+            np.testing.assert_allclose(np.array(graph.final_hand(s.x_history[k])).ravel(),
+                                       s.hand_history[k], atol=1e-9)
     shift = np.array(s_moved.grasp["object_position"]) - np.array(s_here.grasp["object_position"])
     np.testing.assert_allclose(shift, [0.0, 0.10, 0.0], atol=1e-12)
     hand_shift = s_moved.hand[:3, -1] - s_here.hand[:3, -1]

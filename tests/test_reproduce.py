@@ -15,7 +15,8 @@ def test_reproduce_meets_every_claim_and_writes_figures_and_table(tmp_path, caps
     assert "NOT MET" not in printed, printed
     assert code == 0
     for name in ("fig7_cylinder_exact_vs_map.png", "fig8_basket_pregrasp_travel.png",
-                 "fig8_basket_bottle_travel.png", "fig9_basket_placements.png"):
+                 "fig8_basket_bottle_travel.png", "fig8_basket_bottle_snapshots.png",
+                 "fig9_basket_placements.png"):
         assert (out / name).stat().st_size > 10_000
     results = (out / "RESULTS.md").read_text()
     assert results.count("| basket placement=") == 3 and results.count("| cylinder_table goal=") == 2
