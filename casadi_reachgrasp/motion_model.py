@@ -278,19 +278,23 @@ class MotionModel:
         self.trajectory_cost = compile_with([trajectory_cost])[0] if compile_with else trajectory_cost
 
         def verdict() -> list[ca.Function]:
-            """A solver's verdict on a motion: the hand task, every pair's SSV distance and
-            the held targets at every step (the distances took 18 ms a reach uncompiled)."""
-            Q_v = ca.MX.sym("Q", robot.nq, T + 1)
-            D_v = (collision.distances.map(T + 1)(Q_v, ca.repmat(env, 1, T + 1)) if has_pairs
-                   else ca.MX(0, T + 1))
-            return [ca.Function("trajectory_verdict", [Q_v, env], [
-                controller.hand_task.map(T + 1)(Q_v), D_v, controller.held_targets.map(T + 1)(Q_v)],
-                ["Q", "env"], ["hand", "D", "held"])]
+            """A solver's verdict on one posture: the hand task, every pair's SSV distance
+            and the held targets (the distances took 18 ms a reach uncompiled)."""
+            q_v = ca.MX.sym("q", robot.nq)
+            d_v = collision.distances(q_v, env) if has_pairs else ca.MX(0, 1)
+            return [ca.Function("posture_verdict", [q_v, env], [
+                controller.hand_task(q_v), d_v, controller.held_targets(q_v)],
+                ["q", "env"], ["hand", "d", "held"])]
 
         # Compiled, it is found by the structure's key, as the steps are: a new process
-        # neither builds nor serialises it.
-        self.trajectory_verdict = (compile_steps(verdict, " verdict")[0] if compile_steps
-                                   else verdict())[0]
+        # neither builds nor serialises it. Its T + 1 postures are independent, so two
+        # threads share them (the basket's verdict 3.5 → 2.3 ms).
+        posture_verdict = (compile_steps(verdict, " verdict")[0] if compile_steps else verdict())[0]
+        Q_v = ca.MX.sym("Q", robot.nq, T + 1)
+        self.trajectory_verdict = ca.Function(
+            "trajectory_verdict", [Q_v, env],
+            posture_verdict.map(T + 1, "thread", 2)(Q_v, ca.repmat(env, 1, T + 1)),
+            ["Q", "env"], ["hand", "D", "held"])
         self.adjoint_from = self.rollout.adjoint_from(trajectory_cost, "adjoint_from")
         self.adjoint = self.rollout.adjoint(trajectory_cost, "adjoint", from_state=self.adjoint_from)
 
