@@ -288,7 +288,7 @@ class MotionModel:
 
         # Compiled, it is found by the structure's key, as the steps are: a new process
         # neither builds nor serialises it. Its T + 1 postures are independent, so two
-        # threads share them (the basket's verdict 3.5 → 2.3 ms).
+        # threads share them (the basket's verdict 3.6 → 2.1 ms).
         posture_verdict = (compile_steps(verdict, " verdict")[0] if compile_steps else verdict())[0]
         Q_v = ca.MX.sym("Q", robot.nq, T + 1)
         self.trajectory_verdict = ca.Function(

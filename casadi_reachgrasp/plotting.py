@@ -245,7 +245,8 @@ def plot_posture_snapshots(runs: Sequence[tuple[str, object, object]], path: str
         for col, k in enumerate(picks):
             ax = fig.add_subplot(len(runs), snapshots, row * snapshots + col + 1, projection="3d",
                                  computed_zorder=False)
-            E = np.array(graph.collision.world_capsules(np.array(graph.motion(solution.x_history[k])[0])[:, -1]))
+            q_T = np.array(graph.motion(solution.x_history[k])[0])[:, -1]
+            E = np.array(graph.collision.world_capsules(q_T))
             for j, cap in enumerate(graph.collision.capsules.values()):
                 a, b = E[:, 2 * j], E[:, 2 * j + 1]
                 if inside(0.5 * (a + b)):
