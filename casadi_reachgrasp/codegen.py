@@ -15,11 +15,13 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
 
 from .exceptions import ReachGraspError
 from .progress import progress_bar
@@ -176,3 +178,51 @@ def compile_function(fn: ca.Function, *, flags: tuple[str, ...] | None = None,
                      verbose: bool = False) -> ca.Function:
     """``fn`` compiled to C (:func:`compile_functions`)."""
     return compile_functions([fn], flags=flags, verbose=verbose)[0]
+
+
+class NumericFunction:
+    """A CasADi Function called on numpy arrays through its FunctionBuffer.
+
+    ``Function.__call__`` converts every input to a DM and allocates a DM per output,
+    and numpy converts those element by element: on the basket that was 0.5 ms of a
+    5 ms rollout, and 1.3 ms of the verdict's 3 ms (its D is 214 × 101). Here the
+    inputs' own memory is read and the outputs are written straight into new numpy
+    arrays (Fortran order, the Function's shapes). Each thread gets its own buffer: a
+    FunctionBuffer holds one set of work vectors. Only for dense inputs and outputs.
+    """
+
+    def __init__(self, fn: ca.Function) -> None:
+        sparsities = [fn.sparsity_in(i) for i in range(fn.n_in())] + \
+                     [fn.sparsity_out(i) for i in range(fn.n_out())]
+        if not all(s.is_dense() for s in sparsities):
+            raise ValueError(f"{fn.name()}: a NumericFunction needs dense inputs and outputs")
+        self.function = fn
+        self._sizes_in = [fn.numel_in(i) for i in range(fn.n_in())]
+        self._shapes_out = [fn.sparsity_out(i).shape for i in range(fn.n_out())]
+        self._local = threading.local()
+
+    def __call__(self, *args) -> list[np.ndarray]:
+        local = self._local
+        if not hasattr(local, "buffer"):
+            local.buffer, local.evaluate = self.function.buffer()
+        buffer = local.buffer
+        if len(args) != len(self._sizes_in):
+            raise TypeError(f"{self.function.name()} takes {len(self._sizes_in)} inputs, got {len(args)}")
+        held = []  # the flat inputs stay alive until the call returns
+        for i, (a, size) in enumerate(zip(args, self._sizes_in)):
+            flat = np.asarray(a, dtype=float).reshape(-1, order="F")
+            if flat.size != size:
+                raise ValueError(f"{self.function.name()} input {i}: {size} numbers expected, got {flat.size}")
+            if not flat.flags.c_contiguous:
+                flat = flat.copy()
+            held.append(flat)
+            buffer.set_arg(i, memoryview(flat))
+        outputs = []
+        for i, shape in enumerate(self._shapes_out):
+            out = np.empty(shape, order="F")
+            buffer.set_res(i, memoryview(out.reshape(-1, order="F")))
+            outputs.append(out)
+        local.evaluate()
+        if buffer.ret() != 0:
+            raise RuntimeError(f"{self.function.name()} failed to evaluate (return code {buffer.ret()})")
+        return outputs

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from .codegen import NumericFunction
 from .collision import CollisionModel
 from .controller import ControllerConfig
 from .costs import (STANCE_ROWS, Collision, CostStack, CostTerm, ExactTarget, StanceStep,
@@ -209,25 +210,25 @@ class Evaluation:
     unweighted terms c and the final hand pose; the gradient and the solver's verdict
     (:meth:`outcome`) are computed from the stored rollout when first asked for."""
 
-    def __init__(self, graph: ReachGraph, x: np.ndarray, out: list) -> None:
+    def __init__(self, graph: ReachGraph, x: np.ndarray, out: list[np.ndarray]) -> None:
         self.graph, self.x = graph, x
-        self.C = float(out[0])
-        self.c, self.hand_T = np.array(out[1]).ravel(), np.array(out[2]).ravel()
+        self.C = out[0].item()
+        self.c, self.hand_T = out[1].ravel(), out[2].ravel()
         self._rolled, self._looked_up = out[3:7], out[7:]
         self._gradient: np.ndarray | None = None
 
     def gradient(self) -> np.ndarray:
         """dC/dx, by the backward sweep along the stored rollout."""
         if self._gradient is None:
-            self._gradient = np.array(self.graph.gradient_along(self.x, *self._rolled, *self._looked_up))
+            self._gradient = self.graph.gradient_along(self.x, *self._rolled, *self._looked_up)[0]
         return self._gradient
 
     def outcome(self) -> tuple[np.ndarray, ...]:
         """(Q, X, hand, D, c, held) for a solver's verdict, without another rollout (held:
         the feet's and the centre of mass's held values along the motion)."""
-        Q = self._rolled[0]
+        Q, X = self._rolled[:2]
         hand, D, held = self.graph.verdict_along(Q)
-        return np.array(Q), np.array(self._rolled[1]), np.array(hand), np.array(D), self.c, np.array(held)
+        return Q, X, hand, D, self.c, held
 
 
 class ReachGraph:
@@ -246,13 +247,16 @@ class ReachGraph:
         cost_grad: ``attractors -> (C, dC/dx*, c, hand_T)``, by reverse-mode AD
             (one forward rollout, then the explicit adjoint sweep of
             :meth:`Rollout.adjoint`); hand_T is the final hand position, grasp
-            axis and approach direction (world, 9 values).
+            axis and approach direction (world, 9 values). ``numeric_cost_grad``
+            is the same on numpy arrays (:class:`~.codegen.NumericFunction`).
         placed_map: the task map at the object's pose, for a MapTarget term.
         motion: ``attractors -> (Q, X, H)``: joint and task trajectories and the
             actual hand task values φ(q_t).
         distances: ``attractors -> D`` (pairs × (T+1)) signed SSV distances [m].
         trajectory, gradient_along, verdict_along: cost_grad and the verdict's
-            (Q, X, H, D, c, held) in halves, one rollout shared (:meth:`evaluate`).
+            (Q, X, H, D, c, held) in halves, one rollout shared (:meth:`evaluate`);
+            :class:`~.codegen.NumericFunction` objects, called on numpy arrays (their
+            ``function`` is the CasADi Function).
         x0: the initial decision (:meth:`initial_guess`): the attractors, and with a
             free stance (a StanceStep term) one more column, the stance's move
             (:meth:`split`). Every function above takes the decision.
@@ -442,6 +446,7 @@ class ReachGraph:
             g = ca.horzcat(g, ca.vertcat(g_q0[list(STANCE_ROWS)], ca.MX.zeros(dim - 3)))
         self.cost_grad = ca.Function("cost_grad", [x], [C, g, c, hand_T],
                                      ["attractors"], ["C", "dC_dx", "c", "hand_T"])
+        self.numeric_cost_grad = NumericFunction(self.cost_grad)  # what RPROP calls
 
         # cost_grad and outcome in halves, so that a solver pays for the backward sweep
         # only where it wants the gradient, and for no second rollout for its verdict:
@@ -449,15 +454,17 @@ class ReachGraph:
         # the way), ``gradient_along`` and ``verdict_along`` start from that rollout.
         rolled = [ca.MX.sym(name, e.sparsity()) for name, e in zip(("Q", "X", "S", "tape"), (Q, X, S, Z))]
         looked_up = [ca.MX.sym(P_k.name(), P_k.sparsity()) for P_k in P]
-        self.trajectory = ca.Function("trajectory", [x], [*priced, Q, X, S, Z, *params],
-                                      ["attractors"], ["C", "c", "hand_T", "Q", "X", "S", "tape"]
-                                      + [P_k.name() for P_k in P])
+        # These three are called on numbers only, by every solver's every iteration:
+        # NumericFunction skips the DM conversions (see there).
+        self.trajectory = NumericFunction(ca.Function(
+            "trajectory", [x], [*priced, Q, X, S, Z, *params], ["attractors"],
+            ["C", "c", "hand_T", "Q", "X", "S", "tape"] + [P_k.name() for P_k in P]))
         _, g, *_, g_q0 = model.adjoint.call([A, *rolled, q0, env, *fixed, *looked_up])
         if self.stance_term is not None:
             g = ca.horzcat(g, ca.vertcat(g_q0[list(STANCE_ROWS)], ca.MX.zeros(dim - 3)))
-        self.gradient_along = ca.Function("gradient_along", [x, *rolled, *looked_up], [g])
-        self.verdict_along = ca.Function("verdict_along", rolled[:1], model.trajectory_verdict(rolled[0], env),
-                                         ["Q"], ["hand", "D", "held"])
+        self.gradient_along = NumericFunction(ca.Function("gradient_along", [x, *rolled, *looked_up], [g]))
+        self.verdict_along = NumericFunction(ca.Function(
+            "verdict_along", rolled[:1], model.trajectory_verdict(rolled[0], env), ["Q"], ["hand", "D", "held"]))
 
     def evaluate(self, x: np.ndarray) -> Evaluation:
         """One rollout of decision ``x``, priced; its gradient and verdict on demand."""

@@ -393,7 +393,7 @@ def rprop(cost_grad: Callable[[np.ndarray], tuple], x: np.ndarray, term_names: l
         last = cost_first is not None and (it == max_iter or stalled(
             [h["total"] for h in history] + [np.inf], window, cost_rtol))
         C, g, c, *extras = (cost_first if last else cost_grad)(x)
-        C = float(C)
+        C = np.asarray(C, dtype=float).item()
         values = dict(zip(term_names, np.array(c).ravel().tolist()))
         history.append({**values, "total": C})
         if callback:
@@ -434,7 +434,7 @@ def solve_rprop(graph: ReachGraph, *, callback: IterationCallback | None = None,
     t0 = time.perf_counter()
     start = _start(graph, x0)
     evaluations = _Evaluations(graph)
-    run = rprop(graph.cost_grad, start, graph.term_names, bounds=graph.bounds(),
+    run = rprop(graph.numeric_cost_grad, start, graph.term_names, bounds=graph.bounds(),
                 callback=callback, cost_first=evaluations.cost_first, **options)
     iterates = [(it, C, x) for it, C, x, _ in run.iterates]
     if not iterates:  # the first cost was not finite

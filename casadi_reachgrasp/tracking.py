@@ -30,6 +30,7 @@ from dataclasses import dataclass, replace
 import casadi as ca
 import numpy as np
 
+from .codegen import NumericFunction
 from .costs import ExactTarget
 from .exceptions import ProblemError, is_integer, is_number, require
 from .map_cost import NearestGrasp
@@ -160,8 +161,8 @@ class Tracker:
             extra = [self.nearest(graph.context.hand_embedding(Q[:, -1]))]
         C, g, c, hand_T, *_ = model.adjoint_from.call(
             [A, Q, X, S, Z, q_s, x_s, xp_s, held, schedule, env, ca.MX(ca.DM(graph.weights)), *params, *extra])
-        self._replan = ca.Function("replan", [A, q_s, x_s, xp_s, schedule, env, *params],
-                                   [C, g, c, hand_T, Q, X])
+        self._replan = NumericFunction(ca.Function("replan", [A, q_s, x_s, xp_s, schedule, env, *params],
+                                                   [C, g, c, hand_T, Q, X]))
         if graph.placed_map is not None:  # the forward cost of a plan pulled to a given grasp
             target = ca.MX.sym("map_target", model.map_dim)
             C_p = model.trajectory_cost(Q, X, S, env, ca.DM(graph.weights), *params, target)[0]
@@ -238,7 +239,7 @@ class Tracker:
             evaluated = []
             for _ in range(self.evaluations_per_tick):
                 C, g, _, _, Q, X = cost_grad(x)
-                C, g = float(C), np.array(g)
+                C, g = C.item(), np.array(g)
                 if not (np.isfinite(C) and np.isfinite(g).all()):
                     break
                 evaluated.append((C, x, Q, X))
@@ -255,8 +256,8 @@ class Tracker:
                 # Its cost with the nearest-grasp lookup, as every plan's: kept only if lower.
                 C, _, _, _, Q_b, X_b = cost_grad(better)
                 evaluations += 1
-                if float(C) < cost:
-                    x_best, cost, Q, X, switched = better, float(C), Q_b, X_b, True
+                if C.item() < cost:
+                    x_best, cost, Q, X, switched = better, C.item(), Q_b, X_b, True
                     self.attractors = x_best
                     self._rprop = RpropState.start(x_best, WARM_START_OPTIONS["initial_step"])
         Q, X = np.array(Q), np.array(X)

@@ -55,7 +55,7 @@ def test_a_new_placement_reuses_the_compiled_step_and_matches_the_virtual_machin
         # What is only priced rolls out without the tape, to the same numbers.
         assert graph.rollout.tape_dim > 0 and graph.rollout.untaped.size1_out(3) == 0
         taped = graph.trajectory(x)
-        assert float(graph.cost(x)) == float(taped[0])
+        assert float(graph.cost(x)) == taped[0].item()
         np.testing.assert_array_equal(np.array(graph.motion(x)[0]), np.array(taped[3]))
     # The two placements really are different problems.
     assert abs(float(first.cost(first.x0)) - float(second.cost(first.x0))) > 1e-6

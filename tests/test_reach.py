@@ -3,6 +3,7 @@
 import dataclasses
 import json
 
+import casadi as ca
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -175,10 +176,37 @@ def test_an_evaluation_shares_one_rollout_with_the_gradient_and_the_verdict(cyli
     assert D.shape == (len(graph.collision.pairs), Q.shape[1]) and c_v is evaluation.c
 
 
+def test_a_numeric_function_equals_the_casadi_call_in_every_thread(cylinder_graph):
+    """NumericFunction (numpy in, numpy out through a FunctionBuffer) gives the
+    Function's own numbers bit for bit, from several threads at once (one buffer
+    each), and refuses inputs of the wrong size."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from casadi_reachgrasp.codegen import NumericFunction
+
+    graph = cylinder_graph
+    numeric = graph.numeric_cost_grad
+    rng = np.random.default_rng(5)
+    xs = [graph.x0 + 0.01 * rng.standard_normal(graph.x0.shape) for _ in range(6)]
+    with ThreadPoolExecutor(3) as pool:
+        outputs = list(pool.map(numeric, xs))
+    for x, out in zip(xs, outputs):
+        for mine, theirs in zip(out, graph.cost_grad(x)):
+            np.testing.assert_array_equal(mine, np.array(theirs))
+    assert outputs[0][1].shape == graph.x0.shape
+    with pytest.raises(ValueError, match="numbers expected"):
+        numeric(graph.x0[:, :-1])
+    with pytest.raises(TypeError, match="takes 1 inputs"):
+        numeric(graph.x0, graph.x0)
+    x = ca.SX.sym("x", 2, 2)
+    with pytest.raises(ValueError, match="dense"):
+        NumericFunction(ca.Function("lower", [x], [ca.tril(x)]))
+
+
 def test_rprop_sweeps_back_from_every_iterate_but_its_last(cylinder_graph, monkeypatch):
     graph, sweeps = cylinder_graph, []
-    fused, along = graph.cost_grad, graph.gradient_along
-    monkeypatch.setattr(graph, "cost_grad", lambda x: sweeps.append("fused") or fused(x))
+    fused, along = graph.numeric_cost_grad, graph.gradient_along
+    monkeypatch.setattr(graph, "numeric_cost_grad", lambda x: sweeps.append("fused") or fused(x))
     monkeypatch.setattr(graph, "gradient_along", lambda *a: sweeps.append("along") or along(*a))
     solution = solve(graph, "rprop", window=3, max_iter=8)
     assert solution.iterations >= 4 and len(sweeps) == solution.iterations - 1
