@@ -420,7 +420,7 @@ class ReachGraph:
             self.nearest = NearestGrasp(self.placed_map)
             nearest = [self.nearest]
         # What no gradient follows rolls out without the tape.
-        Q, X, S, _ = model.forward_untaped(q0, A, env)
+        Q, X, S, _ = model.forward_untaped.call([q0, A, env], True, False)
         # With the map target as an input: the initial guess scores seeds with it.
         self._cost_p = ca.Function("cost_p", [x, *P],
                                    [model.trajectory_cost(Q, X, S, env, *fixed, *P)[0]])
@@ -438,10 +438,12 @@ class ReachGraph:
         self.motion = ca.Function("motion", [x], [Q, X, hand], ["attractors"], ["Q", "X", "hand"])
         self.distances = ca.Function("ssv_distances_traj", [x], [D], ["attractors"], ["D"])
 
-        Q, X, S, Z = model.forward(q0, A, env)
+        # Inlined (as below): each level of MX functions copies its outputs, the tape
+        # among them, once more; the same operations, 4-5 % of a gradient.
+        Q, X, S, Z = model.forward.call([q0, A, env], True, False)
         params = [f(self.context.hand_embedding(Q[:, -1])) for f in nearest]
         priced = model.trajectory_cost(Q, X, S, env, *fixed, *params)
-        C, g, c, hand_T, g_q0 = model.adjoint.call([A, Q, X, S, Z, q0, env, *fixed, *params])
+        C, g, c, hand_T, g_q0 = model.adjoint.call([A, Q, X, S, Z, q0, env, *fixed, *params], True, False)
         if self.stance_term is not None:  # the stance moves q0's base rows
             g = ca.horzcat(g, ca.vertcat(g_q0[list(STANCE_ROWS)], ca.MX.zeros(dim - 3)))
         self.cost_grad = ca.Function("cost_grad", [x], [C, g, c, hand_T],
@@ -459,7 +461,7 @@ class ReachGraph:
         self.trajectory = NumericFunction(ca.Function(
             "trajectory", [x], [*priced, Q, X, S, Z, *params], ["attractors"],
             ["C", "c", "hand_T", "Q", "X", "S", "tape"] + [P_k.name() for P_k in P]))
-        _, g, *_, g_q0 = model.adjoint.call([A, *rolled, q0, env, *fixed, *looked_up])
+        _, g, *_, g_q0 = model.adjoint.call([A, *rolled, q0, env, *fixed, *looked_up], True, False)
         if self.stance_term is not None:
             g = ca.horzcat(g, ca.vertcat(g_q0[list(STANCE_ROWS)], ca.MX.zeros(dim - 3)))
         self.gradient_along = NumericFunction(ca.Function("gradient_along", [x, *rolled, *looked_up], [g]))

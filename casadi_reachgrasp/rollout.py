@@ -74,7 +74,10 @@ def _chained(f: ca.Function, name: str, calls: list[ca.Function], n_accum: int, 
     for k in (reversed(range(len(calls))) if reverse else range(len(calls))):
         g = calls[k]
         args = state + [ca.MX.sym(f"{f.name_in(i)}_{k}", g.sparsity_in(i)) for i in range(n_accum, f.n_in())]
-        res = g.call(args)
+        # A lone block, and an MX wrapper of the step (the untaped one), are inlined:
+        # each level of MX functions copies its outputs once more.
+        inline = g.is_a("MXFunction") and (len(calls) == 1 or g is f)
+        res = g.call(args, inline, False)
         for i in range(n_accum, f.n_in()):
             inputs[i][k] = args[i]
         for i, r in enumerate(res):
@@ -245,8 +248,8 @@ class Rollout:
         schedule = ca.MX.sym("schedule", K, T)
         attractors = ca.MX.sym("attractors", dim, K)
         env = ca.MX.sym("env", self.env_dim)
-        Q, X, _, S, Z = steps(q_s, x_s, xp_s, attractors @ schedule, ca.repmat(held, 1, T),
-                              ca.repmat(env, 1, T))
+        Q, X, _, S, Z = steps.call([q_s, x_s, xp_s, attractors @ schedule, ca.repmat(held, 1, T),
+                                    ca.repmat(env, 1, T)], True, False)
         S_T = self.stage(Q[:, -1], env)
         function_from = ca.Function(
             f"{name}_from", [q_s, x_s, xp_s, held, attractors, schedule, env],
@@ -258,8 +261,8 @@ class Rollout:
         x0 = controller.hand_task(q0)
         function = ca.Function(
             name, [q0, attractors, env],
-            function_from(q0, x0, x0, controller.held_targets(q0), attractors,
-                          ca.DM(self.weights.T), env),
+            function_from.call([q0, x0, x0, controller.held_targets(q0), attractors,
+                                ca.DM(self.weights.T), env], True, False),
             ["q0", "attractors", "env"], ["Q", "X", "S", "tape"])
         return function_from, function
 
@@ -300,7 +303,8 @@ class Rollout:
                   for i in range(_first_param(cost), cost.n_in())]
         x0 = c.hand_task(q0)
         *outputs, g_q, g_x, g_xp, g_held = from_state.call(
-            [A, Q, X, S, Z, q0, x0, x0, c.held_targets(q0), ca.MX(ca.DM(self.weights.T)), env, *params])
+            [A, Q, X, S, Z, q0, x0, x0, c.held_targets(q0), ca.MX(ca.DM(self.weights.T)), env, *params],
+            True, False)
         q, v_x, v_held = c.tree.q, ca.SX.sym("v_x", dim), ca.SX.sym("v_held", c.held_dim)
         pullback = ca.Function("start_pullback", [q, v_x, v_held], [ca.gradient(
             ca.dot(c.hand_task(q), v_x) + ca.dot(c.held_targets(q), v_held), q)])
@@ -345,9 +349,9 @@ class Rollout:
         # From step T−1 back to 0, reading every input at its own step's column.
         back = nested_mapaccum(self.adjoint_step, "adjoint_sweep", T, 3, reverse=True)
         states = (Q[:, :-1], X[:, :-1], ca.horzcat(xp_s, X[:, :-2]))  # (q_t, x_t, x_{t-1})
-        lam_q, lam_x, lam_xp, adj_R, adj_held = back(
-            ca.DM.zeros(n), ca.DM.zeros(dim), ca.DM.zeros(dim), *states,
-            R, H, E, Z, gQ[:, 1:], gX[:, 1:], gS)
+        lam_q, lam_x, lam_xp, adj_R, adj_held = back.call(
+            [ca.DM.zeros(n), ca.DM.zeros(dim), ca.DM.zeros(dim), *states,
+             R, H, E, Z, gQ[:, 1:], gX[:, 1:], gS], True, False)
         grad = adj_R @ schedule.T  # R = x* Wᵀ  =>  ∂C/∂x* = ∂C/∂R · W
         # The sweep's last λ (step 0's) is the adjoint of the start state; Q and X also hold it directly.
         start = [lam_q[:, 0] + gQ[:, 0], lam_x[:, 0] + gX[:, 0], lam_xp[:, 0], ca.sum2(adj_held)]

@@ -153,14 +153,15 @@ class Tracker:
         env = ca.MX.sym("env", model.env_dim)
         held = ca.MX(ca.DM(graph.controller.held_targets(self.problem.q0)))  # the feet stay where they began
         params = [ca.MX.sym(n, len(v)) for n, v in zip(model.parameter_names, graph.parameter_values)]
-        Q, X, S, Z = rollout.function_from(q_s, x_s, xp_s, held, A, schedule, env)
+        Q, X, S, Z = rollout.function_from.call([q_s, x_s, xp_s, held, A, schedule, env], True, False)
         extra = []
         self.nearest = None
         if graph.placed_map is not None:
             self.nearest = NearestGrasp(graph.placed_map, "tracked_nearest_grasp")
             extra = [self.nearest(graph.context.hand_embedding(Q[:, -1]))]
-        C, g, c, hand_T, *_ = model.adjoint_from.call(
-            [A, Q, X, S, Z, q_s, x_s, xp_s, held, schedule, env, ca.MX(ca.DM(graph.weights)), *params, *extra])
+        C, g, c, hand_T, *_ = model.adjoint_from.call(  # inlined: see ReachGraph._wrap
+            [A, Q, X, S, Z, q_s, x_s, xp_s, held, schedule, env, ca.MX(ca.DM(graph.weights)), *params, *extra],
+            True, False)
         self._replan = NumericFunction(ca.Function("replan", [A, q_s, x_s, xp_s, schedule, env, *params],
                                                    [C, g, c, hand_T, Q, X]))
         if graph.placed_map is not None:  # the forward cost of a plan pulled to a given grasp
