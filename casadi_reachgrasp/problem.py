@@ -439,7 +439,7 @@ class ReachGraph:
         self.distances = ca.Function("ssv_distances_traj", [x], [D], ["attractors"], ["D"])
 
         # Inlined (as below): each level of MX functions copies its outputs, the tape
-        # among them, once more; the same operations, 4-5 % of a gradient.
+        # among them, once more; the same operations, 2-5 % of a gradient.
         Q, X, S, Z = model.forward.call([q0, A, env], True, False)
         params = [f(self.context.hand_embedding(Q[:, -1])) for f in nearest]
         priced = model.trajectory_cost(Q, X, S, env, *fixed, *params)
