@@ -456,9 +456,11 @@ class Rollout:
                 f"{self.controller.task_names()} per attractor); got {arr.shape}")
         return arr
 
-    def initial_attractors(self, q0: np.ndarray, x_goal: Sequence[float]) -> np.ndarray:
-        """K attractors on the straight line from the initial hand task to ``x_goal``."""
-        x0 = np.array(self.controller.hand_task(q0)).ravel()
+    def initial_attractors(self, q0: np.ndarray, x_goal: Sequence[float],
+                           x_start: np.ndarray | None = None) -> np.ndarray:
+        """K attractors on the straight line from the initial hand task to ``x_goal``
+        (``x_start``: that task at q0, when the caller has it: scoring many reaches)."""
+        x0 = np.array(self.controller.hand_task(q0)).ravel() if x_start is None else x_start
         x_goal = np.asarray(x_goal, float).ravel()
         if x_goal.shape != x0.shape:
             raise ShapeError(f"x_goal must have {x0.size} entries {self.controller.task_names()}; "
