@@ -223,18 +223,59 @@ def _near_pairs(kind: str, n: int) -> ca.Function:
     lower bound on each pair's distance is below its margin: the distance from the
     capsule's midpoint to the other core, less the capsule's half length and both radii.
     One flat SX function over the n pairs (columns); not for spheres."""
-    cls = _SSV_CLASS[kind]
-    A, B, r, other, margin = (ca.SX.sym("A", 3, n), ca.SX.sym("B", 3, n), ca.SX.sym("r", 1, n),
-                              ca.SX.sym("other", SSV_SIZES[cls], n), ca.SX.sym("margin", 1, n))
-    near = []
-    for i in range(n):
-        mid, half = 0.5 * (A[:, i] + B[:, i]), 0.5 * ca.norm_2(B[:, i] - A[:, i])
-        ssv = symbolic_ssv(cls, other[:, i])
-        core = (point_segment_distance(mid, ssv.a, ssv.b) if cls is Capsule
-                else point_rectangle_distance(mid, ssv))
-        # The 1e-6 covers the ε inside the distances' square roots.
-        near.append(core - half - r[i] - ssv.radius < margin[i] + 1e-6)
+    A, B, r, other, margin = _pair_symbols(kind, n)
+    # The 1e-6 covers the ε inside the distances' square roots.
+    near = [_distance_bound(kind, A[:, i], B[:, i], r[i], other[:, i]) < margin[i] + 1e-6 for i in range(n)]
     return ca.Function(f"near_{kind}", [A, B, r, other, margin], [ca.horzcat(*near)], {"cse": True})
+
+
+def _pair_symbols(kind: str, n: int) -> tuple[ca.SX, ...]:
+    """SX inputs (A, B, r, other, margin) of n pairs of ``kind``, one pair per column."""
+    return (ca.SX.sym("A", 3, n), ca.SX.sym("B", 3, n), ca.SX.sym("r", 1, n),
+            ca.SX.sym("other", SSV_SIZES[_SSV_CLASS[kind]], n), ca.SX.sym("margin", 1, n))
+
+
+def _distance_bound(kind: str, a: ca.SX, b: ca.SX, r: ca.SX, other: ca.SX) -> ca.SX:
+    """A lower bound on the distance of capsule a–b (radius r) to the other SSV, cheap
+    beside the distance itself: every point of the segment is within half its length
+    of its midpoint."""
+    cls = _SSV_CLASS[kind]
+    mid, half = 0.5 * (a + b), 0.5 * ca.norm_2(b - a)
+    ssv = symbolic_ssv(cls, other)
+    core = point_segment_distance(mid, ssv.a, ssv.b) if cls is Capsule else point_rectangle_distance(mid, ssv)
+    return core - half - r - ssv.radius
+
+
+@functools.lru_cache(maxsize=None)
+def _gated_distances(kind: str, n: int) -> ca.Function:
+    """``gated_d_<kind>: (A, B, r, other, margin) -> (d, exact)`` (1 × n each): each pair's
+    distance where its bound (:func:`_distance_bound`) is within its margin (exact = 1),
+    elsewhere the bound itself, a lower bound above the margin (exact = 0). For the
+    verdict, which wants exact distances only where a pair may be near: the gating of
+    :func:`_gated_penalties`, with the bound kept. Spheres: every pair exact."""
+    full = _pair_function(kind)
+    names = ["A", "B", "r", "other", "margin"]
+    syms = [ca.MX.sym(name, sx.sparsity()) for name, sx in zip(names, _pair_symbols(kind, n))]
+    if kind == "Sphere":
+        return ca.Function(f"gated_d_{kind}", syms, [full.map(n)(*syms)[0], ca.DM.ones(1, n)],
+                           names, ["d", "exact"])
+    sx = _pair_symbols(kind, 1)
+    bound_sx = _pair_symbols(kind, n)
+    bounds = ca.Function(f"bounds_{kind}", bound_sx[:4], [ca.horzcat(*[
+        _distance_bound(kind, bound_sx[0][:, i], bound_sx[1][:, i], bound_sx[2][i], bound_sx[3][:, i])
+        for i in range(n)])], {"cse": True})
+    bound = ca.SX.sym("bound")
+    exact = ca.Function(f"exact_{kind}", [*sx, bound], [full(*sx)[0]])
+    kept = ca.Function(f"bound_{kind}", [*sx, bound], [bound])
+    switch = ca.Function.conditional(f"dgate_{kind}", [kept], exact)
+    mask, lower = ca.MX.sym("near", 1, n), ca.MX.sym("bound", 1, n)
+    pairs = ca.Function(f"d_pairs_{kind}", [mask, *syms, lower], [switch.map(n)(mask, *syms, lower)])
+    none = ca.Function(f"d_none_near_{kind}", [mask, *syms, lower], [lower])
+    block = ca.Function.conditional(f"d_block_{kind}", [none], pairs)
+    lower = bounds(*syms[:4])
+    near = lower < syms[4] + 1e-6
+    return ca.Function(f"gated_d_{kind}", syms, [block(ca.mmax(near), near, *syms, lower), near],
+                       names, ["d", "exact"])
 
 
 @functools.lru_cache(maxsize=None)
@@ -359,10 +400,24 @@ class CollisionModel:
             d_parts.append(d.T)
             groups_in.append((kind, A, B, r, other, margin))
             order += members
-        d_all = (ca.vertcat(*d_parts)[[order.index(k) for k in range(len(pairs))]] if order
-                 else ca.MX.zeros(0, 1))
+        self._pair_order = [order.index(k) for k in range(len(pairs))]
+        d_all = ca.vertcat(*d_parts)[self._pair_order] if order else ca.MX.zeros(0, 1)
         self.distances = ca.Function("ssv_distances", [q_m, env], [d_all], ["q", "env"], ["d"])
         self._penalty_inputs = (q_m, env, groups_in)
+
+    def gated_distances(self, within_m: float) -> ca.Function:
+        """``ssv_gated_distances: (q, env) -> (d, exact)``: each pair's distance where a
+        cheap bound says it may be within ``within_m`` (exact = 1), elsewhere that bound, a
+        lower bound of at least ``within_m`` (:func:`_gated_distances`). So every entry
+        below ``within_m`` is exact, and when one is, the smallest entry is too."""
+        q_m, env, groups = self._penalty_inputs
+        if not groups:
+            return ca.Function("ssv_gated_distances", [q_m, env], [ca.MX.zeros(0, 1), ca.MX.zeros(0, 1)],
+                               ["q", "env"], ["d", "exact"])
+        parts = [_gated_distances(kind, A.size2())(A, B, r, other, ca.DM.ones(1, A.size2()) * within_m)
+                 for kind, A, B, r, other, _ in groups]
+        d, exact = (ca.vertcat(*[p[k].T for p in parts])[self._pair_order] for k in (0, 1))
+        return ca.Function("ssv_gated_distances", [q_m, env], [d, exact], ["q", "env"], ["d", "exact"])
 
     @functools.cached_property
     def penalty(self) -> ca.Function:

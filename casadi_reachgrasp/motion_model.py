@@ -159,6 +159,12 @@ def model_key(problem, layout: CollisionLayout | None) -> str:
     return hashlib.sha256(json.dumps(parts, default=repr).encode()).hexdigest()
 
 
+# The verdict's distances are exact where a cheap bound says a pair may be this close,
+# elsewhere the bound: most pairs are far at most steps, and their exact distances were
+# 80 % of the basket's verdict.
+VERDICT_EXACT_WITHIN_M = 0.1
+
+
 class MotionModel:
     """The structural functions of a reach, compiled or not (see the module doc).
 
@@ -172,6 +178,10 @@ class MotionModel:
         trajectory_cost: ``(Q, X, S, env, weights, *parameters[, map_target]) -> (C, c, hand_T)``.
         trajectory_verdict: ``(Q, env) -> (hand, D, held)``: the hand task, every pair's SSV
             distance and the held targets at every step of a motion Q (T + 1 columns).
+            ``trajectory_verdict_gated``:
+            ``(Q, env) -> (hand, D, held, exact)``, D exact only where ``exact`` (where a
+            pair may be within :data:`VERDICT_EXACT_WITHIN_M`), elsewhere a lower bound
+            of at least that.
         adjoint: ``(attractors, Q, X, S, tape, q0, env, weights, *parameters[, map_target])
             -> (C, dC/dx*, c, hand_T, dC/dq0)``, the backward sweep.
         adjoint_from: the same from any state of the motion (:meth:`Rollout.adjoint_from`),
@@ -279,22 +289,31 @@ class MotionModel:
 
         def verdict() -> list[ca.Function]:
             """A solver's verdict on one posture: the hand task, every pair's SSV distance
-            and the held targets (the distances took 18 ms a reach uncompiled)."""
+            and the held targets (the distances took 18 ms a reach uncompiled); and the
+            same with the distances gated (:attr:`.CollisionModel.gated_distances`)."""
             q_v = ca.MX.sym("q", robot.nq)
             d_v = collision.distances(q_v, env) if has_pairs else ca.MX(0, 1)
-            return [ca.Function("posture_verdict", [q_v, env], [
-                controller.hand_task(q_v), d_v, controller.held_targets(q_v)],
-                ["q", "env"], ["hand", "d", "held"])]
+            d_g, exact = (collision.gated_distances(VERDICT_EXACT_WITHIN_M)(q_v, env) if has_pairs
+                          else (ca.MX(0, 1), ca.MX(0, 1)))
+            hand, held = controller.hand_task(q_v), controller.held_targets(q_v)
+            return [ca.Function("posture_verdict", [q_v, env], [hand, d_v, held],
+                                ["q", "env"], ["hand", "d", "held"]),
+                    ca.Function("posture_verdict_gated", [q_v, env], [hand, d_g, held, exact],
+                                ["q", "env"], ["hand", "d", "held", "exact"])]
 
-        # Compiled, it is found by the structure's key, as the steps are: a new process
-        # neither builds nor serialises it. Its T + 1 postures are independent, so two
+        # Compiled, they are found by the structure's key, as the steps are: a new process
+        # neither builds nor serialises them. The T + 1 postures are independent, so two
         # threads share them (the basket's verdict 3.6 → 2.1 ms).
-        posture_verdict = (compile_steps(verdict, " verdict")[0] if compile_steps else verdict())[0]
+        exact, gated = compile_steps(verdict, " verdict")[0] if compile_steps else verdict()
         Q_v = ca.MX.sym("Q", robot.nq, T + 1)
         self.trajectory_verdict = ca.Function(
             "trajectory_verdict", [Q_v, env],
-            posture_verdict.map(T + 1, "thread", 2)(Q_v, ca.repmat(env, 1, T + 1)),
+            exact.map(T + 1, "thread", 2)(Q_v, ca.repmat(env, 1, T + 1)),
             ["Q", "env"], ["hand", "D", "held"])
+        self.trajectory_verdict_gated = ca.Function(
+            "trajectory_verdict_gated", [Q_v, env],
+            gated.map(T + 1, "thread", 2)(Q_v, ca.repmat(env, 1, T + 1)),
+            ["Q", "env"], ["hand", "D", "held", "exact"])
         self.adjoint_from = self.rollout.adjoint_from(trajectory_cost, "adjoint_from")
         self.adjoint = self.rollout.adjoint(trajectory_cost, "adjoint", from_state=self.adjoint_from)
 

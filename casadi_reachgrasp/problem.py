@@ -34,7 +34,8 @@ from .costs import (STANCE_ROWS, Collision, CostStack, CostTerm, ExactTarget, St
 from .exceptions import ProblemError, is_integer, is_number, require
 from .kinematics import KinematicTree
 from .map_cost import MapSurface, MapTarget, NearestGrasp, PlacedMap
-from .motion_model import MotionModel, cached_model, collision_layout, keep_model, model_key
+from .motion_model import (VERDICT_EXACT_WITHIN_M, MotionModel, cached_model, collision_layout, keep_model,
+                           model_key)
 from .progress import progress_bar
 from .robot import Robot, load_robot
 from .rollout import AttractorConfig
@@ -227,7 +228,7 @@ class Evaluation:
         """(Q, X, hand, D, c, held) for a solver's verdict, without another rollout (held:
         the feet's and the centre of mass's held values along the motion)."""
         Q, X = self._rolled[:2]
-        hand, D, held = self.graph.verdict_along(Q)
+        hand, D, held = self.graph.verdict(Q)
         return Q, X, hand, D, self.c, held
 
 
@@ -254,7 +255,8 @@ class ReachGraph:
             actual hand task values φ(q_t).
         distances: ``attractors -> D`` (pairs × (T+1)) signed SSV distances [m].
         trajectory, gradient_along, verdict_along: cost_grad and the verdict's
-            (Q, X, H, D, c, held) in halves, one rollout shared (:meth:`evaluate`);
+            (Q, X, H, D, c, held) in halves, one rollout shared (:meth:`evaluate`;
+            verdict_along's D is gated, see :meth:`verdict`);
             :class:`~.codegen.NumericFunction` objects, called on numpy arrays (their
             ``function`` is the CasADi Function).
         x0: the initial decision (:meth:`initial_guess`): the attractors, and with a
@@ -466,7 +468,20 @@ class ReachGraph:
             g = ca.horzcat(g, ca.vertcat(g_q0[list(STANCE_ROWS)], ca.MX.zeros(dim - 3)))
         self.gradient_along = NumericFunction(ca.Function("gradient_along", [x, *rolled, *looked_up], [g]))
         self.verdict_along = NumericFunction(ca.Function(
-            "verdict_along", rolled[:1], model.trajectory_verdict(rolled[0], env), ["Q"], ["hand", "D", "held"]))
+            "verdict_along", rolled[:1], model.trajectory_verdict_gated(rolled[0], env),
+            ["Q"], ["hand", "D", "held", "exact"]))
+        self._distances_along = NumericFunction(ca.Function(
+            "distances_along", rolled[:1], [model.trajectory_verdict(rolled[0], env)[1]]))
+
+    def verdict(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(hand, D, held) along the motion Q (T + 1 columns) for a solver's verdict: the
+        hand task, the SSV distances (pairs × steps) and the held targets. D is exact
+        below :data:`~.motion_model.VERDICT_EXACT_WITHIN_M`, so at every penetration and
+        at its smallest entry; elsewhere it is a lower bound of at least that."""
+        hand, D, held, _ = self.verdict_along(Q)
+        if D.size and D.min() >= VERDICT_EXACT_WITHIN_M:  # the closest pair is among bounds
+            D = self._distances_along(Q)[0]
+        return hand, D, held
 
     def evaluate(self, x: np.ndarray) -> Evaluation:
         """One rollout of decision ``x``, priced; its gradient and verdict on demand."""

@@ -341,7 +341,7 @@ class Tracker:
         final = moved_problem(self.problem, np.asarray(final_position, float) - self.origin)
         graph = final.build(compile=compile, scored_start=False)
         Q, X = self.trajectory()
-        hand, D, held = (np.array(v) for v in graph.verdict_along(Q))  # Q: T + 1 columns, as planned
+        hand, D, held = graph.verdict(Q)  # Q: T + 1 columns, as planned
         grasp = grasp_report(graph, Q[:, -1]) if graph.placed_map is not None else {}
         failures = acceptance(graph, Q, grasp, D, held)
         # The executed motion's own cost, by the model's terms (not the last plan's).

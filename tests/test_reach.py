@@ -12,6 +12,8 @@ from conftest import central_difference
 from casadi_reachgrasp import Collision, JointLimits, ReachProblem, Table, solve
 from casadi_reachgrasp.exceptions import ProblemError, UnknownNameError
 from casadi_reachgrasp.export import read_trajectory, write_solution
+from casadi_reachgrasp import problem as problem_module
+from casadi_reachgrasp.motion_model import VERDICT_EXACT_WITHIN_M
 from casadi_reachgrasp.solvers import COM_TOL_M, FEET_TOL_M, safety_failures
 
 SOLVERS = ["rprop", "ipopt"]
@@ -156,7 +158,7 @@ def test_ipopt_reports_its_iterates_in_attractor_units_at_any_final_scale(cylind
         solve(graph, "ipopt", final_attractor_scale=0.0)
 
 
-def test_an_evaluation_shares_one_rollout_with_the_gradient_and_the_verdict(cylinder_graph):
+def test_an_evaluation_shares_one_rollout_with_the_gradient_and_the_verdict(cylinder_graph, monkeypatch):
     """ReachGraph.evaluate: the cost from one rollout, then the backward sweep and the
     verdict's trajectories along that rollout, equal to the fused functions."""
     graph = cylinder_graph
@@ -170,7 +172,15 @@ def test_an_evaluation_shares_one_rollout_with_the_gradient_and_the_verdict(cyli
     Q, X, hand, D, c_v, held = evaluation.outcome()
     for mine, fused in zip((Q, X, hand), graph.motion(x)):
         np.testing.assert_array_equal(mine, np.array(fused))
-    np.testing.assert_allclose(D, np.array(graph.distances(x)), rtol=0, atol=1e-15)
+    # The verdict's distances are exact below the gate (and so at the smallest), lower bounds beyond.
+    exact = np.array(graph.distances(x))
+    near = exact < VERDICT_EXACT_WITHIN_M
+    np.testing.assert_array_equal(D[near], exact[near])
+    assert (D[~near] >= VERDICT_EXACT_WITHIN_M).all() and (D <= exact + 1e-12).all()
+    assert D.min() == exact.min() and near.any() and (~near).any()
+    # Were every pair beyond the gate, every distance is computed.
+    monkeypatch.setattr(problem_module, "VERDICT_EXACT_WITHIN_M", -1.0)
+    np.testing.assert_array_equal(graph.verdict(Q)[1], exact)
     np.testing.assert_allclose(held, np.array(graph.controller.held_targets.map(Q.shape[1])(Q)),
                                rtol=0, atol=1e-15)
     assert D.shape == (len(graph.collision.pairs), Q.shape[1]) and c_v is evaluation.c

@@ -172,6 +172,35 @@ def test_gated_penalties_equal_the_full_ones_with_their_derivatives(kind, layout
         np.testing.assert_allclose(np.array(got), np.array(want), rtol=1e-12, atol=1e-12)
 
 
+@pytest.mark.parametrize("kind", ["self", "Capsule", "Rss", "Sphere"])
+def test_gated_distances_are_exact_within_the_gate_and_lower_bounds_beyond(kind):
+    """The verdict's gated distances: exact (bit for bit) where flagged, which is
+    wherever the distance is below the gate; elsewhere a lower bound of at least the
+    gate, so that no penetration and no close pair is ever hidden. Spheres: all exact."""
+    from casadi_reachgrasp.collision import _gated_distances, _pair_function
+
+    n = 40
+    A = rng.uniform(-0.1, 0.1, (3, n))
+    A[2, ::2] += rng.uniform(0.05, 0.6, n // 2)  # every other pair lifted away, by up to 0.6 m
+    B = A + rng.uniform(-0.15, 0.15, (3, n))
+    r = rng.uniform(0.01, 0.05, (1, n))
+    gate = np.full((1, n), 0.1)
+    other = {"Rss": np.r_[0, 0, 0, 1, 0, 0, 0, 1, 0, 0.15, 0.1, 0.01], "Sphere": np.r_[0.05, 0, 0, 0.04]}.get(
+        kind, np.r_[-0.1, 0, 0, 0.1, 0, 0, 0.02])
+    other = np.tile(other[:, None], (1, n))
+    d = np.array(_pair_function(kind).map(n)(A, B, r, other, gate)[0]).ravel()
+    assert (d < 0).sum() >= 2 and (d > 0.2).sum() >= 5  # penetrating, near and far pairs
+    got, exact = (np.array(v).ravel() for v in _gated_distances(kind, n)(A, B, r, other, gate))
+    assert np.array_equal(got[exact == 1], d[exact == 1])
+    assert (exact[d < 0.1] == 1).all()
+    assert (got[exact == 0] >= 0.1).all() and (got <= d + 1e-12).all()
+    assert exact.sum() == n if kind == "Sphere" else (exact == 0).sum() >= 5  # the gate skipped some
+    far = A + np.array([[0], [0], [2.0]])  # every pair beyond the gate: the whole block skipped
+    got, exact = (np.array(v).ravel() for v in _gated_distances(kind, n)(far, far + (B - A), r, other, gate))
+    d = np.array(_pair_function(kind).map(n)(far, far + (B - A), r, other, gate)[0]).ravel()
+    assert (got <= d + 1e-12).all() and (got >= 0.1).all()
+
+
 def _segment_distance_by_sampling(p0, p1, a, b, n=4001):
     """The least distance between segments p0–p1 and a–b, by dense sampling (the reference)."""
     s = np.linspace(0.0, 1.0, n)[:, None]
