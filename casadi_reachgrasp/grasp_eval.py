@@ -103,12 +103,15 @@ def extract_hand_urdf(robot_urdf: Path, palm_link: str, out_path: Path) -> Path:
     return out_path
 
 
+EVALUATED_ROBOTS = ("g1_with_hands",)  # robots whose hand the evaluator can simulate (the Dex3's closing)
+
+
 def load_hand(robot: str = "g1_with_hands", side: str = "right") -> HandModel:
     """The hand of an example-robot-data robot, extracted into a cached URDF."""
     from .robot import load_robot
 
-    if robot != "g1_with_hands":
-        raise ProblemError(f'grasp evaluation knows the hand of "g1_with_hands" only; got "{robot}"')
+    if robot not in EVALUATED_ROBOTS:
+        raise ProblemError(f"grasp evaluation knows the hand of {', '.join(EVALUATED_ROBOTS)} only; got \"{robot}\"")
     spec = ROBOT_SPECS[robot]
     if side not in spec.hand_frames:
         raise UnknownNameError("hand", side, spec.hand_frames)

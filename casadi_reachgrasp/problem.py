@@ -67,13 +67,25 @@ def add_map_target(problem: "ReachProblem", o: dict, map_object: str, scene_obje
     ``map_object`` (``o["map"]``, or the committed ``maps/<map_object>_<robot>_<hand>.npz``)
     placed on the scene's ``scene_object``, with ``map_seeds`` scored starts (and the
     grasps' ``min_robustness`` and the continuous map's ``map_surface``, if ``o`` sets them)."""
+    from .grasp_eval import EVALUATED_ROBOTS
     from .task_map import maps_dir
 
     hand = f"{problem.robot.name}_{problem.robot.active_hand}"
     extra = {key: o[name] for key, name in (("min_robustness", "min_robustness"),
                                             ("surface_halfwidth", "map_surface"),
                                             ("seed_rule", "map_seed")) if name in o}
-    problem.add_cost(MapTarget(map_path=o["map"] or str(maps_dir() / f"{map_object}_{hand}.npz"),
+    default = maps_dir() / f"{map_object}_{hand}.npz"
+    if not o["map"] and not default.is_file():
+        learned = sorted(p.stem for p in maps_dir().glob(f"{map_object}_*.npz"))
+        raise ProblemError(
+            f"no task map of the {map_object} for {problem.robot.name}'s {problem.robot.active_hand} hand "
+            f"({default} does not exist); maps of it: {learned or 'none'}. "
+            + ("Learn one with `reachgrasp learn-map` (--hand to choose the hand)"
+               if problem.robot.name in EVALUATED_ROBOTS else
+               f"The grasp evaluator simulates the hand of {', '.join(EVALUATED_ROBOTS)} only, so "
+               f"{problem.robot.name} has none: choose robot={EVALUATED_ROBOTS[0]}")
+            + ", or give map=PATH")
+    problem.add_cost(MapTarget(map_path=o["map"] or str(default),
                                map_object=map_object, scene_object=scene_object,
                                weight=o["w_map"], seeds=o["map_seeds"], clear_of=clear_of,
                                **extra))

@@ -330,6 +330,19 @@ def test_an_unreachable_target_warns_nothing_and_names_its_verdict(capsys, tmp_p
     assert "NOT converged" in out and "the target is out of reach by" in out
 
 
+@pytest.mark.parametrize("setting, advice", [
+    ("robot=talos", "simulates the hand of g1_with_hands only, so talos has none: choose robot=g1_with_hands"),
+    ("hand=left", "Learn one with `reachgrasp learn-map` (--hand to choose the hand)"),
+])
+def test_a_missing_task_map_names_the_maps_there_are_and_what_to_do(capsys, setting, advice):
+    """The mug has no left-hand map, and no robot but the G1 has a hand the evaluator
+    simulates: once the error told a Talos user to learn a map, which cannot be done."""
+    code, out, err = run(capsys, "solve", "mug_table", "--set", setting, "--quiet")
+    line = one_error_line(err)
+    assert code == EXIT_BAD_INPUT and out == ""
+    assert "no task map of the mug" in line and "mug_g1_with_hands_right" in line and advice in line
+
+
 def test_library_errors_name_the_argument():
     from casadi_reachgrasp import ReachProblem
     from casadi_reachgrasp.map_learning import learn_rrt
