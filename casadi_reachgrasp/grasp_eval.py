@@ -35,7 +35,7 @@ import numpy as np
 
 from .codegen import cache_dir
 from .exceptions import ProblemError, UnknownNameError, is_number, require
-from .robot import ROBOT_SPECS, example_robot_files, find_mesh
+from .robot import EVALUATED_ROBOTS, ROBOT_SPECS, example_robot_files, find_mesh
 from .scene import (Arrangement, MeshObject, Primitive, SceneObject, matrix_quaternion,
                     quaternion_matrices)
 
@@ -101,9 +101,6 @@ def extract_hand_urdf(robot_urdf: Path, palm_link: str, out_path: Path) -> Path:
         ET.ElementTree(hand).write(f)
     os.replace(tmp, out_path)
     return out_path
-
-
-EVALUATED_ROBOTS = ("g1_with_hands",)  # robots whose hand the evaluator can simulate (the Dex3's closing)
 
 
 def load_hand(robot: str = "g1_with_hands", side: str = "right") -> HandModel:

@@ -37,7 +37,7 @@ from .map_cost import MapSurface, MapTarget, NearestGrasp, PlacedMap
 from .motion_model import (VERDICT_EXACT_WITHIN_M, MotionModel, cached_model, collision_layout, keep_model,
                            model_key)
 from .progress import progress_bar
-from .robot import Robot, load_robot
+from .robot import EVALUATED_ROBOTS, Robot, load_robot
 from .rollout import AttractorConfig
 from .scene import Scene, SceneObject
 
@@ -67,7 +67,6 @@ def add_map_target(problem: "ReachProblem", o: dict, map_object: str, scene_obje
     ``map_object`` (``o["map"]``, or the committed ``maps/<map_object>_<robot>_<hand>.npz``)
     placed on the scene's ``scene_object``, with ``map_seeds`` scored starts (and the
     grasps' ``min_robustness`` and the continuous map's ``map_surface``, if ``o`` sets them)."""
-    from .grasp_eval import EVALUATED_ROBOTS
     from .task_map import maps_dir
 
     hand = f"{problem.robot.name}_{problem.robot.active_hand}"

@@ -136,6 +136,9 @@ ROBOT_SPECS: dict[str, RobotSpec] = {
         capsule_pieces={"right_double_finger": 3, "right_single_finger": 2},
     ),
 }
+# The robots whose hand the grasp evaluator simulates (its closing is the Dex3's): task maps
+# can be learned for these only.
+EVALUATED_ROBOTS = ("g1_with_hands",)
 
 
 def find_mesh(ref: str, search) -> Path | None:
