@@ -1,7 +1,7 @@
 """Grasp-evaluation benchmark: Bullet evaluation speed and RRT against the grid.
 
     python benchmarks/grasp_eval.py [--object cylinder] [--budget 600] [--grid 9 8 4 8]
-                                    [--executor local ray]
+                                    [--executor local ray] [--seed 0]
 
 Prints the evaluator's rate: evaluations per second of one fixed batch (the
 grasps an RRT run tried, about half of them valid) on workers that are already
@@ -35,6 +35,7 @@ def main() -> None:
     parser.add_argument("--frontier-step", type=float, default=0.1, help="the frontier explorer's ε")
     parser.add_argument("--grid", type=int, nargs=4, default=(9, 8, 4, 8), metavar=("NU", "NPSI", "ND", "NBETA"))
     parser.add_argument("--speed-budget", type=int, default=200, help="evaluations for the speed test")
+    parser.add_argument("--seed", type=int, default=0, help="the RRT's and the frontier explorer's seed")
     parser.add_argument("--executor", nargs="+", default=["local", "ray"], choices=["local", "ray"])
     parser.add_argument("--hull-tolerance", type=float, default=0.00025, metavar="M",
                         help="also time the batch with the hand's hulls thinned to M [m]")
@@ -74,10 +75,10 @@ def main() -> None:
               f"with 1 worker, {speed[2]:.1f} with 2 (speed-up {speed[2] / speed[1]:.2f}x); a whole "
               f"RRT run of {args.speed_budget}, start-up included: {whole[1]:.1f} and {whole[2]:.1f}")
 
-    rrt = learn_rrt(args.object, budget=args.budget, step=args.step, workers=2, quiet=True)
+    rrt = learn_rrt(args.object, budget=args.budget, step=args.step, workers=2, quiet=True, seed=args.seed)
     grid = learn_grid(args.object, counts=tuple(args.grid), workers=2, quiet=True)
     frontier = learn_frontier(args.object, budget=grid.evaluations, step=args.frontier_step,
-                              workers=2, quiet=True)  # at the grid's evaluations, no more
+                              workers=2, quiet=True, seed=args.seed)  # at the grid's evaluations, no more
     fam = grasp_family(arrangement(args.object))
     grid_valid = grid.thetas[grid.qualities > 0]
     grid_per = grid.evaluations / max(grid.valid, 1)
@@ -88,14 +89,16 @@ def main() -> None:
         cov = coverage(fam, grid_valid, run.task_map.params, eps)
         span = np.ptp(run.task_map.params, axis=0) / fam.span
         print(f"{name:8s}: {run.valid:5d} valid of {run.evaluations:5d} evaluations = {per:6.2f} "
-              f"evaluations per valid grasp ({run.seconds:.0f} s): {grid_per / per:.1f}x fewer than "
-              f"the grid; {100 * cov:.0f}% of the grid's valid grasps within its step {eps} of a "
-              "node; spread over the box: " + ", ".join(
+              f"evaluations per valid grasp ({run.seconds:.0f} s): {grid_per / per:.2f}x fewer than "
+              f"the grid; {100 * cov:.1f}% ({round(cov * len(grid_valid))} of {len(grid_valid)}) of "
+              f"the grid's valid grasps within its step {eps} of a node; spread over the box: " + ", ".join(
                   f"{n} {100 * v:.0f}%" for n, v in zip(("u", "psi", "d", "beta"), span)))
     per = frontier.evaluations / max(frontier.valid, 1)
     cov = coverage(fam, grid_valid, frontier.task_map.params, args.frontier_step)
-    print(f"grid/rrt evaluations per valid grasp: {grid_per / per:.1f}; coverage of the grid's "
-          f"valid region: {100 * cov:.0f} %")
+    # Two decimals and one: the aims are 5 and 80 %, and the explorer's seeds give 5.0-5.3x
+    # and 78-85 %, so a rounded figure could read as met when it is not.
+    print(f"grid/rrt evaluations per valid grasp: {grid_per / per:.2f}; coverage of the grid's "
+          f"valid region: {100 * cov:.1f} %")
 
 
 if __name__ == "__main__":
