@@ -20,6 +20,7 @@ from __future__ import annotations
 import io
 import json
 import os
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -148,6 +149,11 @@ def load_map(path: str | os.PathLike) -> TaskMap:
     path = Path(path)
     if not path.is_file():
         raise MapError(f"map file {path} does not exist; learn one with `reachgrasp learn-map`")
+    # np.load reads anything that is not a zip archive as a pickle or a .npy file, and
+    # for a CSV its error suggests loading it "unsafely": say what the file is not.
+    if not zipfile.is_zipfile(path):
+        raise MapError(f"{path} is not a map file: a map is a .npz (zip) archive, as "
+                       "`reachgrasp learn-map` writes it")
     try:
         with np.load(path, allow_pickle=False) as data:
             arrays = {k: data[k] for k in data.files}

@@ -99,10 +99,15 @@ def test_learn_map_unknown_object_lists_valid_ones(capsys):
 
 
 def test_map_info_on_a_broken_file(capsys, tmp_path):
+    """Once a CSV given as a map got numpy's advice to load it "unsafely" (allow_pickle)."""
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"not a zip")
     code, _, err = run(capsys, "map-info", str(bad))
-    assert code == EXIT_BAD_INPUT and "not a readable" in err
+    assert code == EXIT_BAD_INPUT and "is not a map file: a map is a .npz (zip) archive" in err
+    csv_file = tmp_path / "trajectory.csv"
+    csv_file.write_text("t,q0\n0.0,0.1\n")
+    code, _, err = run(capsys, "map-info", str(csv_file))
+    assert code == EXIT_BAD_INPUT and "is not a map file" in err and "pickle" not in err
 
 
 def test_check_passes_a_map_solution_and_flags_a_broken_one(capsys, tmp_path):

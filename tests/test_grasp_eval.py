@@ -288,9 +288,15 @@ def test_bad_map_files_give_clear_errors(tmp_path, defect, message):
 
 
 def test_not_a_map_file(tmp_path):
+    import zipfile
+
     bad = tmp_path / "x.npz"
     bad.write_text("hello")
-    with pytest.raises(MapError, match="not a readable"):
+    with pytest.raises(MapError, match="is not a map file"):
+        load_map(bad)
+    with zipfile.ZipFile(bad, "w") as z:  # a zip archive, but not a map
+        z.writestr("positions.npy", b"garbage")
+    with pytest.raises(MapError, match="lacks .'quaternions', 'quality', 'parent', 'meta'."):
         load_map(bad)
 
 
