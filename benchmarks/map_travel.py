@@ -2,7 +2,7 @@
 nearest map grasp and to the continuous map, from one seed and from the scored start.
 
     python benchmarks/map_travel.py [--halfwidth 0.04] [--no-compile] [--scan-y Y,Y,...]
-                                    [--bottle H] [--seed-rule centroid|turned]
+                                    [--bottle H] [--seed-rule centroid|turned] [--profile]
 
 For each placement and start (``map_seeds=1``: the grasp nearest the map's centroid;
 ``map_seeds=256``: the cheapest straight reach, every grasp scored), RPROP with
@@ -24,6 +24,12 @@ middle (the basket problem's ``bottle``, with its swept term ``w_swept``), so th
 the middle is blocked;
 ``--seed-rule`` chooses the one seed (``map_seed``: ``turned``, a central grasp
 turned like the hand at the start, or ``centroid``).
+
+``--profile`` prints, instead, the cost along the handle with the motion optimised:
+per 3 cm stretch of the handle (x in the basket's frame), RPROP with the pull to the
+nearest grasp from the straight reaches to the stretch's three cheapest grasps, the
+cheapest end (* where it did not converge). A descent that travels along the handle
+can only go downhill on this profile.
 """
 
 from __future__ import annotations
@@ -61,10 +67,16 @@ def main() -> None:
                         help="height [m] of a bottle in front of the handle's middle (0: none)")
     parser.add_argument("--seed-rule", choices=("centroid", "turned"), default="centroid",
                         help="how the one seed is chosen (the problem's map_seed)")
+    parser.add_argument("--profile", action="store_true",
+                        help="only the cost along the handle with the motion optimised, per stretch")
     args = parser.parse_args()
     compile_ = not args.no_compile and compiler() is not None
     module = load_problem_module("basket")
     scene = {"bottle": args.bottle, "map_seed": args.seed_rule}
+    if args.profile:
+        print_profile({f"placement {k}": module.make_problem(placement=k, map_seeds=256, bottle=args.bottle)
+                       .build(compile=compile_) for k in (0, 1, 2)})
+        return
     if args.scan_y:
         graphs = {f"y = {float(y):+.2f}": module.make_problem(basket_y=float(y), map_seeds=256)
                   .build(compile=compile_)
@@ -115,6 +127,39 @@ def main() -> None:
         print(f"final hands pairwise, {seeds} seed(s), {pull}: "
               + ", ".join(f"{100 * d:.1f}" for d in gaps) + " cm (placements 0-1, 0-2, 1-2)")
     print_landscape({f"placement {k}": graph for k, graph in landscape.items()})
+
+
+X_EDGES = np.round(np.arange(-0.16, 0.2001, 0.03), 2)  # stretches of the handle, basket-frame x [m]
+
+
+def straight_reach(graph, index: int) -> np.ndarray:
+    """The initial attractors of a straight reach to map grasp ``index``, as scored."""
+    q0 = graph.start_posture()
+    x_start = np.array(graph.controller.hand_task(q0)).ravel()
+    return graph.decision(graph.rollout.initial_attractors(q0, graph.map_task_point(index), x_start))
+
+
+def print_profile(graphs: dict) -> None:
+    """Per stretch of the handle, the cheapest RPROP end from the straight reaches to the
+    stretch's three cheapest scored grasps (the pull to the nearest grasp)."""
+    print("the cost along the handle, the motion optimised from the stretch's three cheapest "
+          "straight reaches (* not converged), per stretch of basket-frame x [m]:")
+    print(f"{'':>12s} " + " ".join(f"[{a:+.2f},{b:+.2f})" for a, b in zip(X_EDGES[:-1], X_EDGES[1:])))
+    for label, graph in graphs.items():
+        idx = np.array(list(graph.seed_costs))
+        cost = np.array(list(graph.seed_costs.values()))
+        x = graph.task_map.positions[idx, 0]
+        row = []
+        for a, b in zip(X_EDGES[:-1], X_EDGES[1:]):
+            inside = (x >= a) & (x < b)
+            if not inside.any():
+                row.append(f"{'–':>13s}")
+                continue
+            best = idx[inside][np.argsort(cost[inside])[:3]]
+            end = min((solve_rprop(graph, x0=straight_reach(graph, int(i))) for i in best),
+                      key=lambda s: s.cost)
+            row.append(f"{end.cost:12.4f}" + (" " if end.converged else "*"))
+        print(f"{label:>12s} " + " ".join(row), flush=True)
 
 
 def print_landscape(graphs: dict) -> None:
