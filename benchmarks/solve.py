@@ -10,7 +10,8 @@ cache; cached on disk: build + loading the compiled libraries, as a new process
 does; a placement never seen before in the same process, which binds its
 numbers to the model already built, and how many libraries it compiled), the time of one forward
 evaluation and of one cost-and-gradient evaluation (and their ratio), per
-solver the median solve time over N runs, iterations, convergence and the
+solver the median solve time over N runs, iterations (and the rollouts and gradients
+they took), convergence and the
 final cost terms (and IPOPT's time over RPROP's), the warm start after the object moved 5 cm
 (`solve_warm`: the previous solution's attractors shifted with the goal,
 against the same attractors unshifted and a cold start), for map problems the time of
@@ -143,8 +144,10 @@ def main() -> None:
                     times.append(solution.timings["solve_s"])
                 terms = ", ".join(f"{k}={v:.4g}" for k, v in solution.terms.items())
                 medians[solver] = statistics.median(times)
+                stats = solution.solver_stats
                 print(f"  {solver:6s} median solve {medians[solver]:.3f} s over {args.repeats} "
-                      f"runs, {solution.iterations} iterations, converged={solution.converged}")
+                      f"runs, {solution.iterations} iterations ({stats['rollouts']} rollouts, "
+                      f"{stats['gradients']} gradients), converged={solution.converged}")
                 print(f"         final cost {solution.cost:.5g}: {terms}")
                 if solution.grasp:
                     g = solution.grasp

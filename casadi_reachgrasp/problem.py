@@ -229,6 +229,11 @@ class Evaluation:
         self._rolled, self._looked_up = out[3:7], out[7:]
         self._gradient: np.ndarray | None = None
 
+    @property
+    def swept(self) -> bool:
+        """Whether the gradient's backward sweep has run."""
+        return self._gradient is not None
+
     def gradient(self) -> np.ndarray:
         """dC/dx, by the backward sweep along the stored rollout."""
         if self._gradient is None:

@@ -45,6 +45,9 @@ class Solution:
         hand: the actual hand task values φ(q_t) (task dim × (T+1)).
         terms: unweighted term values at the solution; cost: weighted total.
         timings: build, compile and solve times [s].
+        solver_stats: what the solve took: ``rollouts`` (forward evaluations of the
+            motion, the verdict's included) and ``gradients`` (backward sweeps), and
+            IPOPT's ``return_status``; a tracked reach's ticks (:class:`~.tracking.Tracker`).
         min_distance_m: the smallest SSV distance over the motion (None
             without collision pairs); closest_pair: its pair and step.
         hand_history: per iteration, the final hand position, grasp axis and
@@ -270,8 +273,9 @@ def _finish(graph: ReachGraph, solver: str, iterates: list[tuple[int, float, np.
         pair, step = np.unravel_index(int(np.argmin(D)), D.shape)
         d_min = float(D[pair, step])
         closest = f"{graph.collision.pair_names()[pair]} at step {step}"
+    stats = {**(stats or {}), "rollouts": evaluations.rollouts, "gradients": evaluations.gradients}
     return Solution(solver, converged, reason, iterations, history, graph.attractors_of(x_best),
-                    Q, X, hand, values.values, values.total, timings, stats or {}, d_min, closest,
+                    Q, X, hand, values.values, values.total, timings, stats, d_min, closest,
                     hand_history or [], grasp, iteration, x_best, graph.stance_report(x_best),
                     x_history=x_history or [])
 
@@ -434,7 +438,13 @@ def solve_rprop(graph: ReachGraph, *, callback: IterationCallback | None = None,
     t0 = time.perf_counter()
     start = _start(graph, x0)
     evaluations = _Evaluations(graph)
-    run = rprop(graph.numeric_cost_grad, start, graph.term_names, bounds=graph.bounds(),
+
+    def cost_grad(x: np.ndarray) -> tuple:  # the fused rollout and sweep, counted
+        evaluations.rollouts += 1
+        evaluations.gradients += 1
+        return graph.numeric_cost_grad(x)
+
+    run = rprop(cost_grad, start, graph.term_names, bounds=graph.bounds(),
                 callback=callback, cost_first=evaluations.cost_first, **options)
     iterates = [(it, C, x) for it, C, x, _ in run.iterates]
     if not iterates:  # the first cost was not finite
@@ -513,10 +523,14 @@ class _Evaluations:
         self.graph = graph
         self.shape = graph.x0.shape
         self.kept: dict[bytes, Evaluation] = {}
+        self.rollouts = self.gradients = 0  # what the solve cost: Solution.solver_stats
 
     def at(self, x: np.ndarray) -> Evaluation:
         key = np.asarray(x, float).tobytes()
-        evaluation = self.kept.pop(key, None) or self.graph.evaluate(x)
+        evaluation = self.kept.pop(key, None)
+        if evaluation is None:
+            evaluation = self.graph.evaluate(x)
+            self.rollouts += 1
         self.kept[key] = evaluation  # the most recently used last
         while len(self.kept) > self.KEEP:
             self.kept.pop(next(iter(self.kept)))
@@ -526,7 +540,11 @@ class _Evaluations:
         """``(C, dC/dx, c, hand_T)``, dC/dx a callable: the sweep runs when it is called.
         (Split, the gradient costs 7 % more than ``graph.cost_grad``'s fused one.)"""
         evaluation = self.at(x)
-        return evaluation.C, evaluation.gradient, evaluation.c, evaluation.hand_T
+        return evaluation.C, lambda: self.gradient(evaluation), evaluation.c, evaluation.hand_T
+
+    def gradient(self, evaluation: Evaluation) -> np.ndarray:
+        self.gradients += not evaluation.swept
+        return evaluation.gradient()
 
     def cost(self, x_vec: np.ndarray) -> float:
         return self.at(x_vec.reshape(self.shape, order="F")).C
@@ -534,7 +552,7 @@ class _Evaluations:
     def everything(self, x_vec: np.ndarray) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
         """(C, dC/dx* as a flat vector, the unweighted terms, the final hand pose)."""
         evaluation = self.at(x_vec.reshape(self.shape, order="F"))
-        return evaluation.C, evaluation.gradient().ravel(order="F"), evaluation.c, evaluation.hand_T
+        return evaluation.C, self.gradient(evaluation).ravel(order="F"), evaluation.c, evaluation.hand_T
 
 
 class _CostCallback(ca.Callback):
@@ -691,6 +709,11 @@ def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
     recorder = _IterationRecorder(x_sym.numel(), ng, on_iterate)
     opts = {"ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": max_iter,
             "ipopt.limited_memory_max_history": 30,
+            # L-BFGS's initial Hessian σI with σ the mean of s'y/s's (IPOPT's default, the
+            # smaller: long steps that backtrack) and y'y/s'y: on seven reference solves the
+            # line search's extra rollouts fell from 152 to 30 and six took 15–41 % less
+            # time, basket placement 2 16 % more; costs within 0.5 % (benchmarks/HISTORY.md).
+            "ipopt.limited_memory_initialization": "scalar3",
             "ipopt.tol": tol, "ipopt.acceptable_tol": 1e3, "ipopt.acceptable_iter": 10,
             "ipopt.acceptable_obj_change_tol": obj_change_rtol,
             "ipopt.print_level": print_level, "print_time": False, "ipopt.sb": "yes",
@@ -782,6 +805,8 @@ def solve_on_continuum(graph: ReachGraph, run: Callable[..., Solution], **option
                             f"{replay.held} of {replay.samples} perturbed replays); the pull to the "
                             f"nearest learned grasp did not converge ({second.reason})")
             first.grasp.update(bullet_quality=replay.quality, bullet_robustness=replay.robustness)
+            for key in ("rollouts", "gradients"):
+                first.solver_stats[key] += second.solver_stats[key]
             return first
         second.timings["solve_s"] += replay_s
         held = (replay if isinstance(replay, str) else
@@ -794,6 +819,8 @@ def solve_on_continuum(graph: ReachGraph, run: Callable[..., Solution], **option
     second.iteration += first.iterations
     second.iterations += first.iterations
     second.timings["solve_s"] += first.timings["solve_s"]
+    for key in ("rollouts", "gradients"):
+        second.solver_stats[key] += first.solver_stats[key]
     return second
 
 

@@ -221,6 +221,10 @@ def test_rprop_sweeps_back_from_every_iterate_but_its_last(cylinder_graph, monke
     solution = solve(graph, "rprop", window=3, max_iter=8)
     assert solution.iterations >= 4 and len(sweeps) == solution.iterations - 1
     assert sweeps[:3] == ["fused"] * 3  # the stall rule cannot fire before iteration 4
+    assert solution.solver_stats["gradients"] == len(sweeps)
+    # One rollout per iteration, and one more only if the verdict's best iterate was swept
+    # by the fused call, which keeps no rollout.
+    assert solution.solver_stats["rollouts"] - solution.iterations in (0, 1)
 
 
 def test_hard_constraints_on_a_compiled_graph_say_to_run_uncompiled(cylinder_graph, monkeypatch):
@@ -242,6 +246,9 @@ def test_ipopt_with_bounds_alone_skips_second_order_corrections(cylinder_graph, 
     without = solve(graph, "ipopt", max_iter=8)
     np.testing.assert_array_equal(without.x, with_soc.x)
     assert without.iterations == with_soc.iterations and len(rollouts) < with_soc_rollouts
+    assert without.solver_stats["rollouts"] == len(rollouts)  # what the solution reports
+    assert with_soc.solver_stats["rollouts"] == with_soc_rollouts
+    assert without.iterations <= without.solver_stats["gradients"] <= len(rollouts)
 
 
 def test_unknown_solver_lists_the_valid_ones(cylinder_graph):
