@@ -600,10 +600,24 @@ def learn_rrt(object_name: str, *, budget: int = 400, step: float = 0.08, accept
                        np.array(tried), np.array(tried_q))
 
 
+def likely_to_fail(distances: np.ndarray, ok: np.ndarray, vote: int) -> bool:
+    """Whether a candidate grasp would most likely fail: most of the ``vote`` tried grasps
+    nearest to it failed. ``distances``: from the candidate to every tried grasp (``ok``
+    saying which held), then to the candidates already picked, which count as untried:
+    a candidate nearest to one of those is not refused. A vote, not the nearest alone:
+    where the valid region is porous the nearest is often a failure beside valid grasps
+    (``benchmarks/HISTORY.md``, release 34)."""
+    tried = len(ok)
+    if int(np.argmin(distances)) >= tried:
+        return False
+    nearest = np.argsort(distances[:tried])[:vote]
+    return 2 * int(np.sum(~ok[nearest])) > len(nearest)
+
+
 def learn_frontier(object_name: str, *, budget: int = 2000, step: float = 0.1,
                    accept: float = 0.0, seed: int = 0, workers: int = 1, batch: int = 8,
                    explore: float = 0.12, directions: int = 6, spacing: float = 0.7,
-                   quiet: bool = False,
+                   vote: int = 3, quiet: bool = False,
                    config: EvaluatorConfig | None = None, hand: str = "right",
                    executor: str = "local", address: str | None = None) -> LearnResult:
     """RRT-style exploration that spends its evaluations where they add grasps.
@@ -613,12 +627,14 @@ def learn_frontier(object_name: str, *, budget: int = 2000, step: float = 0.1,
     valid region need not be connected), or a step of ε from a valid node. The
     node is drawn with weight 1/n², n the grasps tried within ε of it (the
     frontier first), and of ``directions`` random steps the one farthest from
-    everything tried is taken, unless the grasp tried nearest to it failed. A
-    candidate within ``spacing`` ε of a grasp already tried is not evaluated.
+    everything tried is taken, unless most of the ``vote`` grasps tried nearest to
+    it failed. A candidate within ``spacing`` ε of a grasp already tried is not
+    evaluated.
     Extensions inside the valid region mostly succeed, so a valid grasp costs
     far fewer evaluations than with the RRT's uniform samples, which step off
     the region's edge (``benchmarks/grasp_eval.py``).
     """
+    require(is_integer(vote) and vote >= 1, f"vote must be an integer ≥ 1; got {vote!r}")
     config, fam, rng, progress, hand_model = _exploration_start(
         object_name, budget, step, seed, workers, config, quiet, hand)
     t0 = time.perf_counter()
@@ -650,10 +666,7 @@ def learn_frontier(object_name: str, *, budget: int = 2000, step: float = 0.1,
                     continue
                 dist = [fam.distance(seen, s) for s in steps]
                 far = np.array([d.min() for d in dist])
-                # A step whose nearest tried grasp failed would most likely fail too.
-                failed = np.array([int(np.argmin(d)) < len(known) and not ok[int(np.argmin(d))]
-                                   for d in dist])
-                far[failed] = -1.0
+                far[np.array([likely_to_fail(d, ok, vote) for d in dist], dtype=bool)] = -1.0
                 k = int(np.argmax(far))
                 if far[k] >= spacing * step:
                     picks.append((steps[k], i))
@@ -674,7 +687,7 @@ def learn_frontier(object_name: str, *, budget: int = 2000, step: float = 0.1,
         progress(evaluate.count, len(nodes), final=True)
     meta = _meta(fam, hand_model, "frontier", seed, evaluate.count, config,
                  {"step": step, "accept": accept, "batch": batch, "explore": explore,
-                  "directions": directions, "spacing": spacing})
+                  "directions": directions, "spacing": spacing, "vote": vote})
     task_map = _build_map(fam, hand_model, nodes, quality, parent, meta)
     return LearnResult(task_map, evaluate.count, len(nodes), time.perf_counter() - t0,
                        np.array(tried), np.array(tried_q))

@@ -214,6 +214,23 @@ def test_frontier_exploration_steps_from_its_nodes_and_is_the_same_for_any_worke
             assert fam.distance(m.params[parent], m.params[k]) == pytest.approx(0.1, rel=1e-6)
 
 
+def test_a_frontier_step_is_refused_where_most_of_its_nearest_tried_grasps_failed():
+    from casadi_reachgrasp.map_learning import learn_frontier, likely_to_fail
+
+    ok = np.array([False, True, True, False, False])  # the tried grasps: which held
+    # Nearest first: a failure, then two valid grasps, then failures beyond.
+    d = np.array([0.05, 0.06, 0.07, 0.30, 0.40])
+    assert likely_to_fail(d, ok, 1)  # the nearest alone failed
+    assert not likely_to_fail(d, ok, 3)  # outvoted by the two valid ones beside it
+    assert likely_to_fail(d, ok, 5)  # three of five failed
+    assert not likely_to_fail(np.array([0.30, 0.05, 0.06, 0.08, 0.50]), ok, 1)
+    # Nearest to a candidate already picked (the last distance): not refused.
+    assert not likely_to_fail(np.append(d, 0.01), ok, 3)
+    assert likely_to_fail(np.array([0.05]), np.array([False]), 3)  # one tried grasp, failed
+    with pytest.raises(ValueError, match="vote must be an integer ≥ 1"):
+        learn_frontier("cylinder", budget=4, quiet=True, vote=0)
+
+
 def test_grasp_family_poses_are_rotations_with_the_grasp_axis_along_the_curve():
     fam = grasp_family(arrangement("basket"))
     rng = np.random.default_rng(0)
