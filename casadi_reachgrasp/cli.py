@@ -178,7 +178,9 @@ def cmd_solve(args: argparse.Namespace) -> int:
         print(stance_line(solution.stance))
     if solution.min_distance_m is not None:
         print(f"smallest SSV distance {1000 * solution.min_distance_m:.1f} mm ({solution.closest_pair})")
-    print(f"solve time {solution.timings['solve_s']:.3f} s (build {solution.timings['build_s']:.2f} s)")
+    stats = solution.solver_stats
+    print(f"solve time {solution.timings['solve_s']:.3f} s: {stats['rollouts']} rollouts, "
+          f"{stats['gradients']} gradients (build {solution.timings['build_s']:.2f} s)")
     try:
         if args.csv:
             csv_path, side = write_solution(args.csv, solution, graph, args.problem)

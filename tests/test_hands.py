@@ -1,6 +1,8 @@
 """Either hand: per-side data mirrored from the URDF, capsules that enclose every mesh
 vertex, collision roles from the kinematic tree, and honest left-hand verdicts."""
 
+import json
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -127,5 +129,9 @@ def test_talos_grasps_the_stick_on_a_table_and_passes_check(capsys, tmp_path, ha
     out = capsys.readouterr().out
     assert code == 0, out
     assert "converged after" in out and "NOT converged" not in out
+    # What the solve took, as the sidecar records it.
+    stats = json.loads(csv.with_suffix(".json").read_text())["solver_stats"]
+    assert f": {stats['rollouts']} rollouts, {stats['gradients']} gradients (build" in out
+    assert stats["rollouts"] >= stats["gradients"] >= 1
     assert f"SKIP grasp: no evaluator for this hand (talos, {hand})" in out
     assert "PASS collisions" in out and "PASS robot" in out
