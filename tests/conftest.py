@@ -13,7 +13,8 @@ if os.environ.get("CI"):
     settings.load_profile("ci")
 
 # The CLI compiles by default; the tests run its commands on the virtual machine (each
-# new structure would compile for about 40 s). tests/test_compile.py compiles for real.
+# new structure would compile for about 40 s). tests/test_compile.py and
+# tests/test_reproduce.py (the longest test, faster compiled) compile for real.
 os.environ.setdefault("REACHGRASP_COMPILE", "0")
 
 from casadi_reachgrasp.controller import WholeBodyController

@@ -5,12 +5,19 @@ import json
 import numpy as np
 
 from casadi_reachgrasp.cli import main
+from casadi_reachgrasp.codegen import compiler
 from casadi_reachgrasp.scene import rotation_z
 
 
-def test_reproduce_meets_every_claim_and_writes_figures_and_table(tmp_path, capsys):
+def test_reproduce_meets_every_claim_and_writes_figures_and_table(tmp_path, capsys, monkeypatch):
+    # Compiled, as a user runs it, when the machine has a C compiler: its three structures
+    # compile in about 2 min into a cache of its own, and the whole run then takes about
+    # 7 min, where on the virtual machine it took 12-14 min, the suite's long pole.
+    monkeypatch.setenv("REACHGRASP_CACHE", str(tmp_path / "cache"))
+    compiled = compiler() is not None
     out, csv_dir = tmp_path / "plots", tmp_path / "csv"
-    code = main(["reproduce", "--out", str(out), "--solver", "rprop", "--csv-dir", str(csv_dir)])
+    code = main(["reproduce", "--out", str(out), "--solver", "rprop", "--csv-dir", str(csv_dir),
+                 "--compile" if compiled else "--no-compile"])
     printed = capsys.readouterr().out
     assert "NOT MET" not in printed, printed
     assert code == 0
@@ -19,6 +26,7 @@ def test_reproduce_meets_every_claim_and_writes_figures_and_table(tmp_path, caps
                  "fig9_basket_placements.png"):
         assert (out / name).stat().st_size > 10_000
     results = (out / "RESULTS.md").read_text()
+    assert ("compiled to C" in results) == compiled
     assert results.count("| basket placement=") == 3 and results.count("| cylinder_table goal=") == 2
     assert "- [ ]" not in results and results.count("- [x]") == 11
     # Every run's trajectory is kept, with its sidecar, for `reachgrasp check`.
