@@ -600,15 +600,17 @@ def learn_rrt(object_name: str, *, budget: int = 400, step: float = 0.08, accept
                        np.array(tried), np.array(tried_q))
 
 
-def likely_to_fail(distances: np.ndarray, ok: np.ndarray, vote: int) -> bool:
+def likely_to_fail(distances: np.ndarray, ok: np.ndarray, vote: int,
+                   within: float = np.inf) -> bool:
     """Whether a candidate grasp would most likely fail: most of the ``vote`` tried grasps
     nearest to it failed. ``distances``: from the candidate to every tried grasp (``ok``
     saying which held), then to the candidates already picked, which count as untried:
-    a candidate nearest to one of those is not refused. A vote, not the nearest alone:
-    where the valid region is porous the nearest is often a failure beside valid grasps
-    (``benchmarks/HISTORY.md``, release 34)."""
+    a candidate nearest to one of those is not refused, nor one with no tried grasp
+    closer than ``within`` (unexplored space, where far failures say little). A vote,
+    not the nearest alone: where the valid region is porous the nearest is often a
+    failure beside valid grasps (``benchmarks/HISTORY.md``, release 34)."""
     tried = len(ok)
-    if int(np.argmin(distances)) >= tried:
+    if int(np.argmin(distances)) >= tried or distances[:tried].min() >= within:
         return False
     nearest = np.argsort(distances[:tried])[:vote]
     return 2 * int(np.sum(~ok[nearest])) > len(nearest)
@@ -616,7 +618,7 @@ def likely_to_fail(distances: np.ndarray, ok: np.ndarray, vote: int) -> bool:
 
 def learn_frontier(object_name: str, *, budget: int = 2000, step: float = 0.1,
                    accept: float = 0.0, seed: int = 0, workers: int = 1, batch: int = 8,
-                   explore: float = 0.12, directions: int = 6, spacing: float = 0.7,
+                   explore: float = 0.2, directions: int = 6, spacing: float = 0.7,
                    vote: int = 3, quiet: bool = False,
                    config: EvaluatorConfig | None = None, hand: str = "right",
                    executor: str = "local", address: str | None = None) -> LearnResult:
@@ -624,7 +626,9 @@ def learn_frontier(object_name: str, *, budget: int = 2000, step: float = 0.1,
 
     Each candidate is either, with probability ``explore``, the farthest of 8
     uniform samples from every grasp tried so far (a new root when valid: the
-    valid region need not be connected), or a step of ε from a valid node. The
+    valid region need not be connected; not a sample where most of the ``vote``
+    grasps tried nearest to it failed, one of them within 2ε), or a step of ε
+    from a valid node. The
     node is drawn with weight 1/n², n the grasps tried within ε of it (the
     frontier first), and of ``directions`` random steps the one farthest from
     everything tried is taken, unless most of the ``vote`` grasps tried nearest to
@@ -653,8 +657,12 @@ def learn_frontier(object_name: str, *, budget: int = 2000, step: float = 0.1,
                 seen = np.vstack([known] + [c[None, :] for c, _ in picks])
                 if rng.random() < explore:
                     samples = fam.lower + rng.random((8, fam.dim)) * fam.span
-                    far = [fam.distance(seen, s).min() for s in samples]
-                    picks.append((samples[int(np.argmax(far))], -1))
+                    dist = [fam.distance(seen, s) for s in samples]
+                    far = np.array([d.min() for d in dist])
+                    # Not where the grasps tried within 2ε mostly failed: that is explored.
+                    far[np.array([likely_to_fail(d, ok, vote, 2 * step) for d in dist], dtype=bool)] = -1.0
+                    if far.max() >= 0:
+                        picks.append((samples[int(np.argmax(far))], -1))
                     continue
                 i = int(rng.choice(len(nodes), p=weights / weights.sum()))
                 d = rng.normal(size=(directions, fam.dim))

@@ -227,6 +227,10 @@ def test_a_frontier_step_is_refused_where_most_of_its_nearest_tried_grasps_faile
     # Nearest to a candidate already picked (the last distance): not refused.
     assert not likely_to_fail(np.append(d, 0.01), ok, 3)
     assert likely_to_fail(np.array([0.05]), np.array([False]), 3)  # one tried grasp, failed
+    # An exploration sample: refused only where the failures are near (within 2ε).
+    assert likely_to_fail(d, ok, 5, within=0.2)
+    assert not likely_to_fail(d + 0.15, ok, 5, within=0.2)  # the nearest 0.20 away: unexplored
+    assert likely_to_fail(d + 0.149, ok, 5, within=0.2)
     with pytest.raises(ValueError, match="vote must be an integer ≥ 1"):
         learn_frontier("cylinder", budget=4, quiet=True, vote=0)
 
