@@ -334,9 +334,10 @@ def project_run(variant: str, cwd: Path) -> dict:
     if variant == "map":
         cmd += ["--set", "goal=map"]
     wall, done = _timed(cmd, cwd)
-    solve = re.search(r"solve time ([0-9.]+) s \(build ([0-9.]+) s\)", done.stdout)
+    solve = re.search(r"solve time ([0-9.]+) s(?:: [^(]*)? \(build ([0-9.]+) s\)", done.stdout)
     if done.returncode != 0 or solve is None:
-        raise SystemExit(f"{' '.join(cmd)} failed (exit {done.returncode}):\n{done.stdout}{done.stderr}")
+        why = f"exit {done.returncode}" if done.returncode else "no solve-time line in its output"
+        raise SystemExit(f"{' '.join(cmd)} failed ({why}):\n{done.stdout}{done.stderr}")
     return {"wall_s": wall, "solve_s": float(solve.group(1)), "build_s": float(solve.group(2)),
             "converged": done.stdout.startswith("converged")}
 
