@@ -1,13 +1,13 @@
 """Does the coarse-to-fine scoring of map seeds pick the grasp that scoring every grasp picks?
 
-    python benchmarks/seed_scoring.py [--seeds 64] [--refine 24] [--no-compile]
+    python benchmarks/seed_scoring.py [--seeds N] [--refine N] [--best N] [--no-compile]
 
 For 21 map problems (the stick at six placements and with the left hand, the basket
 at its three placements, three more and with the left hand, the mug at seven yaws),
 the initial guess scores straight reaches to every usable map grasp
 (``map_seeds=256``, more than any committed map has). From those scores it replays
-the default rule: ``--seeds`` grasps spread over the map (farthest-point sampling),
-then the ``--refine`` grasps nearest to each of the two cheapest. It prints, per
+the rule (by default ``MapTarget``'s: 40, 16, 3): ``--seeds`` grasps spread over the map (farthest-point sampling),
+then the ``--refine`` grasps nearest to each of the ``--best`` cheapest. It prints, per
 problem, how many reaches each rule scores, the grasp each picks and its cost.
 """
 
@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 
 from casadi_reachgrasp.codegen import compiler
+from casadi_reachgrasp.map_cost import MapTarget
 from casadi_reachgrasp.problem import farthest_points
 from casadi_reachgrasp.problem_files import load_problem_module
 
@@ -30,8 +31,10 @@ CASES = ([("cylinder_table", {"goal": "map", **kw}) for kw in
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--seeds", type=int, default=64, help="spread grasps scored first")
-    parser.add_argument("--refine", type=int, default=24, help="then this many around each of the best two")
+    parser.add_argument("--seeds", type=int, default=MapTarget.seeds, help="spread grasps scored first")
+    parser.add_argument("--refine", type=int, default=MapTarget.refine, help="then this many around each of the best")
+    parser.add_argument("--best", type=int, default=MapTarget.refine_best,
+                        help="how many of the cheapest seeds are refined around")
     parser.add_argument("--no-compile", action="store_true", help="run on CasADi's virtual machine")
     args = parser.parse_args()
     compile_ = not args.no_compile and compiler() is not None
@@ -43,7 +46,7 @@ def main() -> None:
         best = min(scores, key=scores.get)
         spread = pm.usable[farthest_points(pm.points[pm.usable], args.seeds)]
         scored = set(spread.tolist())
-        for i in sorted(spread, key=scores.get)[:2]:
+        for i in sorted(spread, key=scores.get)[:args.best]:
             scored |= {int(j) for j in pm.nearest_k(pm.points[i], args.refine)[1]}
         pick = min(scored, key=scores.get)
         same += pick == best

@@ -18,8 +18,8 @@ against the same attractors unshifted and a cold start), for map problems the ti
 one nearest-grasp Callback call and the chosen grasp, and the median wall time
 of `reachgrasp solve` as a whole process with the cache warm, for the problem
 and for a placement never seen before. The map problems' build includes
-scoring straight reaches to 64 spread map grasps and to the neighbours of the best
-two (the initial guess).
+scoring straight reaches to 40 spread map grasps and to the neighbours of the best
+three (the initial guess).
 """
 
 from __future__ import annotations

@@ -260,7 +260,7 @@ class MapTarget(CostTerm):
     on. ``tolerance_m``: the largest embedded distance to the map that still
     counts as "on the map". ``seeds``: how many map grasps, spread over the map, the
     initial guess compares (1: one grasp, by ``seed_rule``); ``refine``: then
-    the grasps nearest to each of the two cheapest (none with one seed). ``seed_rule``,
+    the grasps nearest to each of the ``refine_best`` cheapest (none with one seed). ``seed_rule``,
     with one seed: "centroid", the grasp nearest the map's centroid (in the embedding),
     or "turned", of the 16 grasps nearest the centre of the map's positions the one
     turned most like the hand at the start (no cost is scored). ``min_robustness``: with a
@@ -278,8 +278,12 @@ class MapTarget(CostTerm):
     scene_object: str = ""
     axis_weight: float = 0.01  # w_a [m²]
     tolerance_m: float = 0.01
-    seeds: int = 64  # map grasps scored for the initial guess (ReachGraph.initial_guess)
-    refine: int = 24
+    # The initial guess's scoring (ReachGraph.initial_guess): 40 spread grasps, then 16 around
+    # each of the 3 cheapest pick the grasp that scoring every grasp picks on 21 of 21 map
+    # problems, as do its neighbours 32-48 and 12-24 (benchmarks/seed_scoring.py).
+    seeds: int = 40
+    refine: int = 16
+    refine_best: int = 3
     min_robustness: float = 0.75
     surface_halfwidth: float = 0.0
     seed_rule: str = "centroid"
@@ -297,6 +301,8 @@ class MapTarget(CostTerm):
                 f"{self.name}: seed_rule must be one of {', '.join(SEED_RULES)}; got {self.seed_rule!r}")
         require(is_integer(self.refine) and self.refine >= 0,
                 f"{self.name}: refine must be an integer ≥ 0; got {self.refine!r}")
+        require(is_integer(self.refine_best) and self.refine_best >= 1,
+                f"{self.name}: refine_best must be an integer ≥ 1; got {self.refine_best!r}")
         require(is_number(self.min_robustness) and 0 <= self.min_robustness <= 1,
                 f"{self.name}: min_robustness must lie in [0, 1]; got {self.min_robustness!r}")
         require(is_number(self.surface_halfwidth) and 0 <= self.surface_halfwidth <= 0.5,

@@ -586,13 +586,13 @@ class ReachGraph:
         With a task map the goal is itself a choice: straight-line reaches to
         ``map_term.seeds`` map grasps spread over the map (farthest-point
         sampling in the embedding) are scored with the full cost, then the
-        ``map_term.refine`` grasps nearest to each of the two cheapest, and the
+        ``map_term.refine`` grasps nearest to each of the ``refine_best`` cheapest, and the
         cheapest of all starts the descent. The NN pull is sticky between
         neighbouring grasps, so this coarse pass is what lets distant parts of
-        the map compete; ``seed_costs`` keeps every score. (64 seeds and 24
-        neighbours pick the same grasp as scoring every grasp on 21 of 21 map
-        problems, with 76–92 reaches scored instead of 119–215:
-        ``benchmarks/seed_scoring.py``.)
+        the map compete; ``seed_costs`` keeps every score. (40 seeds and 16
+        neighbours of each of the 3 cheapest pick the same grasp as scoring every
+        grasp on 21 of 21 map problems, with 55–77 reaches scored instead of
+        119–215: ``benchmarks/seed_scoring.py``.)
 
         With a free stance the goals are scored from q0's stance first; then
         stances toward the best goal are scored with the reach to it
@@ -634,8 +634,8 @@ class ReachGraph:
         else:
             seeds = pm.usable[farthest_points(pm.points[pm.usable], term.seeds)]
         costs = self._score_reaches(seeds, reach, "scoring map seeds")
-        if term.seeds > 1 and term.refine > 0:  # then around the two cheapest
-            near = {int(j) for i in sorted(costs, key=costs.get)[:2]
+        if term.seeds > 1 and term.refine > 0:  # then around the cheapest few
+            near = {int(j) for i in sorted(costs, key=costs.get)[:term.refine_best]
                     for j in pm.nearest_k(pm.points[i], term.refine)[1]}
             costs.update(self._score_reaches(np.array(sorted(near - set(costs)), dtype=int), reach,
                                              "scoring their neighbours"))

@@ -33,7 +33,7 @@ DEFAULTS = dict(
     w_path=1e-3,  # weight of the hand's path length
     w_velocity=1e-3,  # weight of the hand's final velocity
     w_map=1e3,  # weight of the pull toward the nearest map grasp
-    map_seeds=64,  # map grasps whose straight reaches are scored, then 24 around the best two (1: the central one)
+    map_seeds=40,  # map grasps whose straight reaches are scored, then 16 around each of the best three (1: the central one)
     map_seed="centroid",  # with map_seeds=1: centroid (nearest the map's centroid) or turned (a central grasp turned like the hand)
     map_surface=0.0,  # 0: pull to the nearest map grasp; > 0: to the map as a continuum (0.04: ε/2)
     min_robustness=0.75,  # the share of its 8 perturbed replays a map grasp must hold in

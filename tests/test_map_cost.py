@@ -88,9 +88,9 @@ def test_initial_guess_is_the_cheapest_straight_reach_to_a_map_grasp(cylinder_pr
     graph = problem.build()
     pm = graph.placed_map
     spread = pm.usable[farthest_points(pm.points[pm.usable], 8)]
-    cheapest = sorted(spread, key=graph.seed_costs.get)[:2]
+    cheapest = sorted(spread, key=graph.seed_costs.get)[:graph.map_term.refine_best]
     around = {int(j) for i in cheapest for j in pm.nearest_k(pm.points[i], graph.map_term.refine)[1]}
-    assert set(graph.seed_costs) == set(spread.tolist()) | around  # the 8, then around the best two
+    assert set(graph.seed_costs) == set(spread.tolist()) | around  # the 8, then around the best three
     assert len(graph.seed_costs) > 8
     best = min(graph.seed_costs, key=graph.seed_costs.get)
     q0 = problem.q0
