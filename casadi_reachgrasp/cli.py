@@ -124,7 +124,7 @@ def compiled_note(graph) -> str:
 
 def cmd_solve(args: argparse.Namespace) -> int:
     from .export import stance_line, write_solution
-    from .solvers import SOLVERS, solve
+    from .solvers import SOLVERS, penalty_note, solve
 
     if args.solver not in SOLVERS:
         raise UnknownNameError("solver", args.solver, SOLVERS)
@@ -161,6 +161,11 @@ def cmd_solve(args: argparse.Namespace) -> int:
     print(f"{status} after {solution.iterations} iterations: {solution.reason}")
     print(f"cost {solution.cost:.6g}; terms: "
           + ", ".join(f"{k}={v:.4g}" for k, v in solution.terms.items()))
+    note = penalty_note(solution.terms, dict(zip(graph.term_names, graph.weights.tolist())),
+                        solution.cost)
+    if note:
+        one_seed = graph.map_term is not None and graph.map_term.seeds == 1
+        print(f"warning: {note}" + (" (map_seeds > 1 scores several grasps)" if one_seed else ""))
     hand = solution.hand[:, -1]
     print(f"final hand [{' '.join(graph.controller.task_names())}] = "
           f"[{' '.join(f'{v:.4f}' for v in hand)}]")

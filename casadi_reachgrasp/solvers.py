@@ -229,6 +229,30 @@ def acceptance(graph: ReachGraph, Q: np.ndarray, grasp: dict,
     return goal_failures(graph, Q, grasp) + safety_failures(graph, Q, D, held)
 
 
+# The terms that only price closeness to a limit or an obstacle: on a good motion they are
+# a small part of the cost, since the descent moves away from what they price.
+PENALTY_TERMS = {"joint_range": "the penalty near the joints' range ends: a joint ends pressed against its range",
+                 "collision": "the collision penalty: swept-sphere volumes stay within the collision margin",
+                 "swept_collision": "the swept-path penalty: the arm's path crosses an obstacle"}
+PENALTY_SHARE = 0.5
+
+
+def penalty_note(terms: dict[str, float], weights: dict[str, float], cost: float) -> str | None:
+    """A warning when most of ``cost`` is one of :data:`PENALTY_TERMS` (``terms`` unweighted,
+    ``weights`` by term name): the descent then stalled pressed against a limit or an
+    obstacle, which the verdict allows (the motion is within its limits and clear), though
+    a motion from another start is likely far cheaper. None otherwise."""
+    if not np.isfinite(cost) or cost <= 0:
+        return None
+    shares = {name: weights[name] * terms[name] / cost for name in PENALTY_TERMS
+              if name in terms and name in weights}
+    name = max(shares, key=shares.get, default=None)
+    if name is None or shares[name] < PENALTY_SHARE:
+        return None
+    return (f"{100 * shares[name]:.0f} % of the final cost is {name}, {PENALTY_TERMS[name]}; "
+            "the descent stalled there, and another start may find a far cheaper motion")
+
+
 SAFE_FALLBACK_TRIES = 20  # iterates, cheapest first, tried for a safe one when the best is not
 
 

@@ -392,3 +392,20 @@ def test_rprop_takes_per_coordinate_first_steps_and_refuses_a_wrong_shape():
     for bad in (np.full((2, 1), 0.1), np.array([[0.1, 0.0]]), np.array([[0.1, np.nan]])):
         with pytest.raises(ProblemError, match="initial_step must be a positive number or"):
             rprop(cost_grad, x0, ["c"], initial_step=bad)
+
+
+def test_a_cost_that_is_mostly_a_penalty_gets_a_warning():
+    from casadi_reachgrasp.solvers import penalty_note
+
+    weights = {"joint_limits": 1.0, "joint_range": 1e4, "collision": 1e4, "task_map": 1e3}
+    # The centroid seed at basket placement 2: converged at 23.4, pressed against a joint's range.
+    stalled = {"joint_limits": 1.001, "joint_range": 0.002206, "collision": 2.2e-5, "task_map": 4.0e-5}
+    note = penalty_note(stalled, weights, 23.3976)
+    assert note is not None and note.startswith("94 % of the final cost is joint_range")
+    # A good motion: its penalties are a small part of its cost.
+    good = {"joint_limits": 0.4336, "joint_range": 0.0, "collision": 2.0e-7, "task_map": 4.0e-8}
+    assert penalty_note(good, weights, 0.4368) is None
+    # The share is of the weighted cost, and an infeasible (infinite) cost gets no note.
+    assert penalty_note({"collision": 3e-5, "joint_limits": 0.5}, weights, 0.8) is None
+    assert "collision" in penalty_note({"collision": 5e-5, "joint_limits": 0.3}, weights, 0.8)
+    assert penalty_note(stalled, weights, float("inf")) is None
