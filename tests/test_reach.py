@@ -409,3 +409,29 @@ def test_a_cost_that_is_mostly_a_penalty_gets_a_warning():
     assert penalty_note({"collision": 3e-5, "joint_limits": 0.5}, weights, 0.8) is None
     assert "collision" in penalty_note({"collision": 5e-5, "joint_limits": 0.3}, weights, 0.8)
     assert penalty_note(stalled, weights, float("inf")) is None
+
+
+def test_the_readmes_python_examples_run_as_written():
+    """The three examples under the README's *Python problem API*, in order, in one
+    namespace: the exact target solved, the moved problem warm-started on the model
+    already built (on the virtual machine, as the other tests run: test_compile.py
+    compiles), and the task map in place of the exact target."""
+    import re
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    section = readme[readme.index("## Python problem API"):readme.index("## File formats")]
+    exact, warm, with_map = re.findall(r"```python\n(.*?)```", section, re.S)
+    ns: dict = {}
+    exec(exact, ns)
+    assert str(ns["graph"].cost_grad).startswith(
+        "cost_grad:(attractors[6x12])->(C,dC_dx[6x12],c[5],hand_T[9])")
+    assert ns["solution"].converged, ns["solution"].reason
+    exec(warm.replace("compile=True", "compile=False"), ns)  # asserts the model is reused
+    assert ns["again"].converged and ns["again"].solver_stats["gradients"] <= 3
+    target_line = next(line for line in exact.splitlines() if "ExactTarget(" in line)
+    ns = {}
+    exec(exact.split("graph = problem.build()")[0].replace(target_line, ""), ns)
+    exec(with_map, ns)
+    graph = ns["problem"].build()
+    assert graph.placed_map is not None and len(graph.seed_costs) > 40  # seeds, then around the best
