@@ -706,6 +706,19 @@ class ReachGraph:
         x[:3, :K] += (new - old)[:, None] * (np.arange(1, K + 1) / K)[None, :]
         return x
 
+    def attractors_toward(self, x: np.ndarray, task_point: np.ndarray,
+                          hand_end: np.ndarray) -> np.ndarray:
+        """The decision ``x`` with its attractors moved by the hand's offset from
+        ``hand_end`` (its final task value under ``x``) to ``task_point``: attractor k of
+        K by (k+1)/K of it, as :meth:`shifted_attractors` moves them with a goal, the
+        angles' offsets wrapped to (−π, π]."""
+        x = np.array(x, dtype=float)
+        d = np.asarray(task_point, float) - np.asarray(hand_end, float)
+        d[3:] = np.arctan2(np.sin(d[3:]), np.cos(d[3:]))
+        K = self.problem.attractor_config.attractors
+        x[:len(d), :K] += d[:, None] * (np.arange(1, K + 1) / K)[None, :]
+        return x
+
     def goal_task_point(self) -> np.ndarray:
         """Where the initial attractors lead: the exact target, else the grasped object."""
         targets = [t for t in self.problem.costs.terms if isinstance(t, ExactTarget)]

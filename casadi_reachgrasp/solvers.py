@@ -800,9 +800,11 @@ def solve_on_continuum(graph: ReachGraph, run: Callable[..., Solution], **option
     from its best iterate with the pull to the nearest learned grasp, so that the
     motion ends at a grasp the Bullet evaluator has tried: a pose between two valid
     grasps need not hold (3 of the 6 basket runs of ``benchmarks/map_travel.py`` that
-    ended between grasps fail ``reachgrasp check``). The Solution is the second run's,
-    with both runs' iterations, history and hand history, and both reasons. The second
-    run pulls only to grasps clear of the map term's ``clear_of`` obstacles.
+    ended between grasps fail ``reachgrasp check``). That second run, the snap
+    (:func:`_snap`), heads for the nearest learned grasps in turn if the pull alone does
+    not converge. The Solution is the snap's, with both stages' iterations, history and
+    hand history, and both reasons. The snap pulls only to grasps clear of the map
+    term's ``clear_of`` obstacles.
 
     When the second run does not converge but the first did (the learned grasps nearest
     the continuum's end are blocked, as beside an obstacle), the first run's final pose is
@@ -814,7 +816,7 @@ def solve_on_continuum(graph: ReachGraph, run: Callable[..., Solution], **option
     surface, pm.surface = pm.surface, None
     try:
         with pm.clear_grasps_only():
-            second = run(graph, **{**options, "x0": first.x})
+            second = _snap(graph, run, first, options)
     finally:
         pm.surface = surface
     if first.converged and not second.converged:
@@ -846,6 +848,44 @@ def solve_on_continuum(graph: ReachGraph, run: Callable[..., Solution], **option
     for key in ("rollouts", "gradients"):
         second.solver_stats[key] += first.solver_stats[key]
     return second
+
+
+# Learned grasps nearest the continuum's end that the snap heads for, one by one, when the
+# pull from that end does not converge. On 11 basket scenes with a bottle (placements 0-2,
+# the bottle moved or resized) where it did not, one of the 3 converged in 9.
+SNAP_TRIES = 3
+ORDINALS = ("nearest", "2nd nearest", "3rd nearest")
+
+
+def _snap(graph: ReachGraph, run: Callable[..., Solution], first: Solution, options: dict) -> Solution:
+    """The second run of :func:`solve_on_continuum`: the pull to the nearest learned grasp
+    from the continuum's end; if that does not converge, from the attractors moved toward
+    each of the :data:`SNAP_TRIES` learned grasps nearest that end in turn
+    (:meth:`ReachGraph.attractors_toward`), until one converges. The pull alone creeps:
+    past an obstacle it spends its 100 iterations 1–5 cm short of the grasp. The
+    cheapest converged run is the Solution (else the cheapest), with every run's time."""
+    plain = run(graph, **{**options, "x0": first.x})
+    if plain.converged:
+        return plain
+    e = np.array(graph.final_embedding(first.x)).ravel()
+    _, near = graph.placed_map.nearest_k(e, SNAP_TRIES)
+    tries = [plain]
+    for rank, index in enumerate(near.tolist()):
+        x0 = graph.attractors_toward(first.x, graph.map_task_point(index), first.hand[:, -1])
+        attempt = run(graph, **{**options, "x0": x0})
+        attempt.reason = (f"from the attractors moved toward grasp #{index} ({ORDINALS[rank]} "
+                          f"the continuum's end): {attempt.reason}")
+        tries.append(attempt)
+        if attempt.converged:
+            break
+    best = min(tries, key=lambda s: (not s.converged, s.cost))
+    for other in (t for t in tries if t is not best):
+        best.timings["solve_s"] += other.timings["solve_s"]
+        for key in ("rollouts", "gradients"):
+            best.solver_stats[key] += other.solver_stats[key]
+    if best is not plain:
+        best.reason += f" (from the continuum's end itself: {plain.reason})"
+    return best
 
 
 def _replay_final_pose(graph: ReachGraph, q_T: np.ndarray):

@@ -433,3 +433,46 @@ def test_clear_of_names_objects_of_the_scene():
         problem.build()
     with pytest.raises(ValueError, match="clear_of must be a tuple of scene object names"):
         MapTarget(map_path="m.npz", map_object="basket", scene_object="basket", clear_of=("", 3))
+
+
+def test_attractors_toward_a_grasp_move_each_by_its_share_of_the_hands_offset(cylinder_graph):
+    graph = cylinder_graph
+    x = graph.x0
+    K = x.shape[1]
+    hand_end = np.array([0.40, -0.10, 0.60, 3.0, 1.2, -3.0])
+    target = np.array([0.45, -0.05, 0.58, -3.0, 1.1, 3.0])  # the angles cross ±π
+    moved = graph.attractors_toward(x, target, hand_end)
+    offset = np.array([0.05, 0.05, -0.02, 2 * np.pi - 6.0, -0.1, 6.0 - 2 * np.pi])
+    np.testing.assert_allclose(moved[:, -1] - x[:, -1], offset, atol=1e-12)  # the last: all of it
+    np.testing.assert_allclose(moved[:, 0] - x[:, 0], offset / K, atol=1e-12)  # the first: 1/K
+
+
+def test_the_snap_heads_for_the_nearest_grasps_in_turn_when_the_pull_alone_fails(
+        cylinder_problem_module):
+    """The control flow of the continuum's second stage, with a scripted solver: the pull
+    from the continuum's end and the run toward the nearest grasp fail, the run toward
+    the 2nd nearest converges; it is the Solution, though costlier, with every run's time."""
+    from types import SimpleNamespace
+
+    from casadi_reachgrasp.solvers import SNAP_TRIES, _snap
+
+    graph = cylinder_problem_module.make_problem(goal="map", steps=20, attractors=4,
+                                                 map_seeds=1).build()
+    first = solve(graph, "rprop", max_iter=3)
+    starts = []
+
+    def scripted(g, x0, **_):
+        starts.append(x0)
+        ok = len(starts) == 3
+        return SimpleNamespace(converged=ok, cost=1.0 if ok else 0.5, reason="stopped",
+                               timings={"solve_s": 1.0}, solver_stats={"rollouts": 2, "gradients": 1})
+
+    best = _snap(graph, scripted, first, {})
+    assert len(starts) == 3 and np.array_equal(starts[0], first.x)
+    e = np.array(graph.final_embedding(first.x)).ravel()
+    _, near = graph.placed_map.nearest_k(e, SNAP_TRIES)
+    for start, index in zip(starts[1:], near[:2]):
+        np.testing.assert_allclose(start, graph.attractors_toward(
+            first.x, graph.map_task_point(int(index)), first.hand[:, -1]))
+    assert best.converged and best.reason.startswith(f"from the attractors moved toward grasp #{near[1]}")
+    assert best.timings["solve_s"] == 3.0 and best.solver_stats["rollouts"] == 6

@@ -35,12 +35,13 @@ def test_reproduce_meets_every_claim_and_writes_figures_and_table(tmp_path, caps
     assert "## With a bottle" in results and "Final hands pairwise" in results
     # Placement 0 with the bottle (paper Fig. 8's mechanism): the bottle blocks the
     # handle's middle, and from one seed there the hand slides along the map's continuum
-    # to a free stretch. The learned grasps nearest that end are within the bottle's
-    # margin, so `solve` keeps the continuum's end because the Bullet replay holds it.
+    # to a free stretch. The pull from there to the nearest learned grasp creeps past the
+    # bottle, so the snap heads for the learned grasps nearest that end in turn, and ends
+    # on one.
     side = json.loads((csv_dir / "basket_bottle_placement0_rprop.json").read_text())
     grasp = side["grasp"]
-    assert side["converged"] and "holds in the Bullet replay" in side["reason"], side["reason"]
-    assert grasp["bullet_quality"] > 0 and grasp["bullet_robustness"] >= 0.75
+    assert side["converged"] and "moved toward grasp" in side["reason"], side["reason"]
+    assert grasp["map_distance_m"] <= 0.01
     R = rotation_z(grasp["object_yaw"])
     first = R.T @ (np.array(side["hand_history"][0][:3]) - grasp["object_position"])
     final = np.array(grasp["hand_position_in_object"])
