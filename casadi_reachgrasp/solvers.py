@@ -862,8 +862,8 @@ def _snap(graph: ReachGraph, run: Callable[..., Solution], first: Solution, opti
     from the continuum's end; if that does not converge, from the attractors moved toward
     each of the :data:`SNAP_TRIES` learned grasps nearest that end in turn
     (:meth:`ReachGraph.attractors_toward`), until one converges. The pull alone creeps:
-    past an obstacle it spends its 100 iterations 1–5 cm short of the grasp. The
-    cheapest converged run is the Solution (else the cheapest), with every run's time."""
+    past an obstacle it spends its 100 iterations 1–5 cm short of the grasp. The run
+    that converges is the Solution (if none does, the cheapest), with every run's time."""
     plain = run(graph, **{**options, "x0": first.x})
     if plain.converged:
         return plain
