@@ -33,7 +33,7 @@ from .costs import BuildContext, Collision, CostTerm, default_collision_pairs
 from .exceptions import ProblemError, ReachGraspError
 from .kinematics import KinematicTree
 from .map_cost import MapTarget
-from .rollout import Rollout, stage_pullback
+from .rollout import Rollout, cost_and_seeds, stage_pullback
 from .ssv import SSV, segment_segment_distance, ssv_values
 
 
@@ -285,7 +285,12 @@ class MotionModel:
             "trajectory_cost", [Q_s, X_s, S_s, env, *params], [ca.dot(W_s, c_traj), c_traj, hand_T],
             ["Q", "X", "S", "env"] + [p.name() for p in params], ["C", "c", "hand_T"])
         self.forward, self.forward_untaped = self.rollout.function, self.rollout.untaped
-        self.trajectory_cost = compile_with([trajectory_cost])[0] if compile_with else trajectory_cost
+        # The backward sweep starts from the cost's seeds: compiled with the cost, as the
+        # steps are (a swept-path term's reverse pass is a third of a gradient otherwise).
+        seeds = cost_and_seeds(trajectory_cost, self.env_dim)
+        if compile_with:
+            trajectory_cost, seeds = compile_with([trajectory_cost, seeds])
+        self.trajectory_cost = trajectory_cost
 
         def verdict() -> list[ca.Function]:
             """A solver's verdict on one posture: the hand task, every pair's SSV distance
@@ -314,7 +319,7 @@ class MotionModel:
             "trajectory_verdict_gated", [Q_v, env],
             gated.map(T + 1, "thread", 2)(Q_v, ca.repmat(env, 1, T + 1)),
             ["Q", "env"], ["hand", "D", "held", "exact"])
-        self.adjoint_from = self.rollout.adjoint_from(trajectory_cost, "adjoint_from")
+        self.adjoint_from = self.rollout.adjoint_from(trajectory_cost, "adjoint_from", seeds=seeds)
         self.adjoint = self.rollout.adjoint(trajectory_cost, "adjoint", from_state=self.adjoint_from)
 
     def structure_key(self) -> str:

@@ -126,6 +126,23 @@ def _first_param(cost: ca.Function) -> int:
     return 4 if cost.n_in() > 3 and cost.name_in(3) == "env" else 3
 
 
+def cost_and_seeds(cost: ca.Function, env_dim: int) -> ca.Function:
+    """``cost_and_seeds: (Q, X, S, env, *params) -> (*cost's outputs, ∂C/∂Q, ∂C/∂X, ∂C/∂S)``
+    of a trajectory cost (see :meth:`Rollout.cost_gradient`): what the backward sweep
+    starts from. Its own function, so that it can be compiled: a swept-path term's
+    reverse pass on the virtual machine was 30 ms of a 41 ms gradient."""
+    first = _first_param(cost)
+    Q, X, S = (ca.MX.sym(cost.name_in(i), cost.sparsity_in(i)) for i in range(3))
+    env = ca.MX.sym("env", env_dim)
+    params = [ca.MX.sym(cost.name_in(i), cost.sparsity_in(i)) for i in range(first, cost.n_in())]
+    outputs = cost.call([Q, X, S, *([env] if first == 4 else []), *params], True, False)
+    names_out = [cost.name_out(i) for i in range(cost.n_out())] + ["dC_dQ", "dC_dX", "dC_dS"]
+    return ca.Function("cost_and_seeds", [Q, X, S, env, *params],
+                       [*outputs, ca.gradient(outputs[0], Q), ca.gradient(outputs[0], X),
+                        ca.gradient(outputs[0], S)],
+                       ["Q", "X", "S", "env"] + [p.name() for p in params], names_out)
+
+
 def _nodes(*exprs: ca.MX) -> list[ca.MX]:
     """The nodes of the graph of ``exprs``, in a fixed order."""
     seen, nodes, stack = set(), [], list(exprs)
@@ -313,10 +330,12 @@ class Rollout:
                  [from_state.name_out(i) for i in range(len(outputs))] + ["dC_dq0"])
         return ca.Function(name, [A, Q, X, S, Z, q0, env, *params], [*outputs, g_q0], *names)
 
-    def adjoint_from(self, cost: ca.Function, name: str = "rollout_adjoint_from") -> ca.Function:
+    def adjoint_from(self, cost: ca.Function, name: str = "rollout_adjoint_from",
+                     seeds: ca.Function | None = None) -> ca.Function:
         """The backward sweep of :attr:`function_from`: ``name: (attractors, Q, X, S, tape,
         q_start, x_start, x_prev_start, held, schedule, env, *params) -> (C, dC/dx*,
-        *extras, dC/dq_start, dC/dx_start, dC/dx_prev_start, dC/dheld)``."""
+        *extras, dC/dq_start, dC/dx_start, dC/dx_prev_start, dC/dheld)``. ``seeds``:
+        :func:`cost_and_seeds` of ``cost``, perhaps compiled (else built here)."""
         c = self.controller
         T, K, n = self.config.steps, self.config.attractors, c.tree.robot.nq
         dim, n_stage = c.TASK_DIM, self.stage.numel_out()
@@ -327,22 +346,13 @@ class Rollout:
         q_s, x_s, xp_s = ca.MX.sym("q_start", n), ca.MX.sym("x_start", dim), ca.MX.sym("x_prev_start", dim)
         held, schedule = ca.MX.sym("held", c.held_dim), ca.MX.sym("schedule", K, T)
         env = ca.MX.sym("env", self.env_dim)
-        first = _first_param(cost)
-        scene = [env] if first == 4 else []
-        params = [ca.MX.sym(cost.name_in(i), cost.sparsity_in(i)) for i in range(first, cost.n_in())]
+        params = [ca.MX.sym(cost.name_in(i), cost.sparsity_in(i))
+                  for i in range(_first_param(cost), cost.n_in())]
         R = A @ schedule
         H, E = ca.repmat(held, 1, T), ca.repmat(env, 1, T)
-        outputs = cost.call([Q, X, S, *scene, *params])
-
         # Seeds ∂C/∂(Q, X, S); the terminal stage term is folded into ∂C/∂q_T.
-        Q_s, X_s = ca.MX.sym("Q", n, T + 1), ca.MX.sym("X", dim, T + 1)
-        S_s = ca.MX.sym("S", n_stage, T + 1)
-        env_s = ca.MX.sym("env", self.env_dim)
-        P_s = [ca.MX.sym(p.name(), p.sparsity()) for p in params]
-        C_s = cost.call([Q_s, X_s, S_s, *([env_s] if scene else []), *P_s])[0]
-        seeds = ca.Function("cost_seeds", [Q_s, X_s, S_s, env_s, *P_s],
-                            [ca.gradient(C_s, Q_s), ca.gradient(C_s, X_s), ca.gradient(C_s, S_s)])
-        gQ, gX, gS_all = seeds(Q, X, S, env, *params)
+        *outputs, gQ, gX, gS_all = (seeds or cost_and_seeds(cost, self.env_dim)).call(
+            [Q, X, S, env, *params], True, False)
         gQ = ca.horzcat(gQ[:, :-1], gQ[:, -1] + self.stage_pullback(Q[:, -1], env, gS_all[:, -1]))
         gS = gS_all[:, :-1]
 

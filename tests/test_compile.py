@@ -4,6 +4,7 @@ placement of the scene, a new start posture or new weights compile nothing."""
 import numpy as np
 import pytest
 
+from casadi_reachgrasp import SweptCollision
 from casadi_reachgrasp.codegen import compiler
 from casadi_reachgrasp.motion_model import clear_models
 from casadi_reachgrasp.problem_files import load_problem_module
@@ -59,6 +60,24 @@ def test_a_new_placement_reuses_the_compiled_step_and_matches_the_virtual_machin
         np.testing.assert_array_equal(np.array(graph.motion(x)[0]), np.array(taped[3]))
     # The two placements really are different problems.
     assert abs(float(first.cost(first.x0)) - float(second.cost(first.x0))) > 1e-6
+
+    # A trajectory term (the swept paths, here through the stick the hand closes on)
+    # leaves the step as it is; its seeds of the backward sweep compile with the cost.
+    def swept(compile_):
+        problem = module.make_problem(steps=30, attractors=6)
+        problem.add_cost(SweptCollision(obstacles=("stick",)))
+        return problem.build(compile=compile_)
+
+    graph, reference = swept(True), swept(False)
+    assert graph.structure_key() == first.structure_key()
+    new = sorted(set(libraries(tmp_path)) - set(compiled_once))
+    assert [n.split("_")[0] for n in new] == ["cost", "trajectory"], new  # cost_and_seeds, trajectory_cost
+    x = reference.x0 + np.random.default_rng(4).normal(0, 0.01, reference.x0.shape)
+    C, g, c, _ = (np.array(v) for v in graph.cost_grad(x))
+    C_vm, g_vm, c_vm, _ = (np.array(v) for v in reference.cost_grad(x))
+    assert c_vm[graph.model.term_names.index("swept_collision")] > 1e-5  # the term is in play
+    np.testing.assert_allclose(c, c_vm, rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(g, g_vm, rtol=1e-7, atol=1e-9 * np.abs(g_vm).max())
 
 
 def test_gcc_alone_gets_the_flags_that_skip_its_slow_passes(tmp_path, monkeypatch):
