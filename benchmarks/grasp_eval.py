@@ -22,8 +22,8 @@ import time
 import numpy as np
 
 from casadi_reachgrasp.grasp_eval import EvaluatorConfig
-from casadi_reachgrasp.map_learning import (coverage, evaluations, grasp_family, learn_frontier,
-                                          learn_grid, learn_rrt)
+from casadi_reachgrasp.map_learning import (FRONTIER_STEP, coverage, evaluations, grasp_family,
+                                          learn_frontier, learn_grid, learn_rrt)
 from casadi_reachgrasp.scene import arrangement
 
 
@@ -32,7 +32,7 @@ def main() -> None:
     parser.add_argument("--object", default="cylinder")
     parser.add_argument("--budget", type=int, default=600, help="RRT evaluations")
     parser.add_argument("--step", type=float, default=0.08, help="RRT step ε (normalised box)")
-    parser.add_argument("--frontier-step", type=float, default=0.1, help="the frontier explorer's ε")
+    parser.add_argument("--frontier-step", type=float, default=FRONTIER_STEP, help="the frontier explorer's ε")
     parser.add_argument("--grid", type=int, nargs=4, default=(9, 8, 4, 8), metavar=("NU", "NPSI", "ND", "NBETA"))
     parser.add_argument("--speed-budget", type=int, default=200, help="evaluations for the speed test")
     parser.add_argument("--seed", type=int, default=0, help="the RRT's and the frontier explorer's seed")
@@ -95,8 +95,8 @@ def main() -> None:
                   f"{n} {100 * v:.0f}%" for n, v in zip(("u", "psi", "d", "beta"), span)))
     per = frontier.evaluations / max(frontier.valid, 1)
     cov = coverage(fam, grid_valid, frontier.task_map.params, args.frontier_step)
-    # Two decimals and one: the aims are 5 and 80 %, and the explorer's seeds give 5.0-5.3x
-    # and 78-85 %, so a rounded figure could read as met when it is not.
+    # Two decimals and one: the aims are 5 and 80 %, and the explorer's seeds give 5.3-5.4x
+    # and 81-93 %, so a rounded figure could read as met when it is not.
     print(f"grid/rrt evaluations per valid grasp: {grid_per / per:.2f}; coverage of the grid's "
           f"valid region: {100 * cov:.1f} %")
 

@@ -283,8 +283,8 @@ def cmd_track(args: argparse.Namespace) -> int:
 def cmd_learn_map(args: argparse.Namespace) -> int:
     from .export import check_writable
     from .grasp_eval import EvaluatorConfig, Perturbations, load_hand
-    from .map_learning import (MESH_GRID, available_cpus, grasp_family, grid_points, learn_frontier,
-                               learn_grid, learn_rrt, score_robustness, worker_count)
+    from .map_learning import (FRONTIER_STEP, MESH_GRID, available_cpus, grasp_family, grid_points,
+                               learn_frontier, learn_grid, learn_rrt, score_robustness, worker_count)
     from .scene import MeshObject, arrangement, mesh_meta, mesh_spec
 
     if args.mesh:
@@ -343,7 +343,7 @@ def cmd_learn_map(args: argparse.Namespace) -> int:
     if args.method == "rrt":
         result = learn_rrt(args.object, budget=tasks, step=args.step or 0.08, seed=args.seed, **run)
     elif args.method == "frontier":
-        result = learn_frontier(args.object, budget=tasks, step=args.step or 0.1, seed=args.seed,
+        result = learn_frontier(args.object, budget=tasks, step=args.step or FRONTIER_STEP, seed=args.seed,
                                 **run)
     else:
         result = learn_grid(args.object, budget=args.budget, counts=counts, **run)
@@ -616,7 +616,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "whole grid)")
     p.add_argument("--step", type=_bounded(float, 0.0, 1.0, low_open=True),
                    help="RRT step ε in the grasp-parameter box normalised to unit edges, "
-                        "in (0, 1] (default 0.08; frontier: 0.1)")
+                        "in (0, 1] (default 0.08; frontier: 0.11)")
     p.add_argument("--grid", type=positive_int, nargs="+", metavar="N",
                    help="grid points per grasp parameter, each ≥ 1 (grid method; default 11 8 5 8 "
                         "over u, ψ, d, β; 5 5 4 4 4 4 over a mesh's x, y, z, r)")

@@ -600,6 +600,13 @@ def learn_rrt(object_name: str, *, budget: int = 400, step: float = 0.08, accept
                        np.array(tried), np.array(tried_q))
 
 
+# The frontier explorer's step ε (unit box). At 0.1 one seed of eight covered under 80 % of
+# the grid's valid grasps; at 0.11 all eight cover 81–93 % at 5.3× fewer evaluations per
+# valid grasp than the grid (``benchmarks/HISTORY.md``, release 37), still finer than the
+# grid's own spacing (1/8 of the box along u, ψ and β).
+FRONTIER_STEP = 0.11
+
+
 def likely_to_fail(distances: np.ndarray, ok: np.ndarray, vote: int,
                    within: float = np.inf) -> bool:
     """Whether a candidate grasp would most likely fail: most of the ``vote`` tried grasps
@@ -616,7 +623,7 @@ def likely_to_fail(distances: np.ndarray, ok: np.ndarray, vote: int,
     return 2 * int(np.sum(~ok[nearest])) > len(nearest)
 
 
-def learn_frontier(object_name: str, *, budget: int = 2000, step: float = 0.1,
+def learn_frontier(object_name: str, *, budget: int = 2000, step: float = FRONTIER_STEP,
                    accept: float = 0.0, seed: int = 0, workers: int = 1, batch: int = 8,
                    explore: float = 0.2, directions: int = 6, spacing: float = 0.7,
                    vote: int = 3, quiet: bool = False,

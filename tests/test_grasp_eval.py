@@ -200,7 +200,7 @@ def test_rrt_is_the_same_for_one_and_two_workers():
 
 
 def test_frontier_exploration_steps_from_its_nodes_and_is_the_same_for_any_workers():
-    from casadi_reachgrasp.map_learning import learn_frontier
+    from casadi_reachgrasp.map_learning import FRONTIER_STEP, learn_frontier
 
     one = learn_frontier("cylinder", budget=16, workers=1, seed=3, quiet=True)
     two = learn_frontier("cylinder", budget=16, workers=2, seed=3, quiet=True)
@@ -211,7 +211,8 @@ def test_frontier_exploration_steps_from_its_nodes_and_is_the_same_for_any_worke
     for k, parent in enumerate(m.parent):
         assert parent < k
         if parent >= 0:  # an extension: one step ε from its node
-            assert fam.distance(m.params[parent], m.params[k]) == pytest.approx(0.1, rel=1e-6)
+            assert fam.distance(m.params[parent], m.params[k]) == pytest.approx(m.meta["step"], rel=1e-6)
+    assert m.meta["step"] == FRONTIER_STEP
 
 
 def test_a_frontier_step_is_refused_where_most_of_its_nearest_tried_grasps_failed():
