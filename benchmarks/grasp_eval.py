@@ -77,9 +77,8 @@ def main() -> None:
               f"RRT run of {args.speed_budget}, start-up included: {whole[1]:.1f} and {whole[2]:.1f}",
               flush=True)
 
-    # Ray last: once its threads run, a forked local worker died at start-up in one run.
-    if "local" in args.executor:
-        rates("local")
+    for executor in args.executor:
+        rates(executor)
 
     rrt = learn_rrt(args.object, budget=args.budget, step=args.step, workers=2, quiet=True, seed=args.seed)
     grid = learn_grid(args.object, counts=tuple(args.grid), workers=2, quiet=True)
@@ -99,8 +98,6 @@ def main() -> None:
               f"the grid; {100 * cov:.1f}% ({round(cov * len(grid_valid))} of {len(grid_valid)}) of "
               f"the grid's valid grasps within its step {eps} of a node; spread over the box: " + ", ".join(
                   f"{n} {100 * v:.0f}%" for n, v in zip(("u", "psi", "d", "beta"), span)))
-    if "ray" in args.executor:
-        rates("ray")
     per = frontier.evaluations / max(frontier.valid, 1)
     cov = coverage(fam, grid_valid, frontier.task_map.params, args.frontier_step)
     # Two decimals and one: the aims are 5 and 80 %, and the explorer's seeds give 5.3-5.4x

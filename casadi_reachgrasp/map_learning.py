@@ -21,6 +21,7 @@ any number of workers.
 from __future__ import annotations
 
 import dataclasses
+import gc
 import json
 import os
 import signal
@@ -316,11 +317,16 @@ class Evaluations:
             try:
                 if masked:
                     signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+                # The parent's objects frozen while it forks, so that a worker's garbage
+                # collector never finalises what it inherited: after the Ray executor had
+                # run in this process, both workers segfaulted in Ray's library that way.
+                gc.freeze()
                 try:
                     self.pool = ProcessPoolExecutor(self.workers, initializer=_init_subprocess,
                                                     initargs=(object_name, config, side))
-                    list(self.pool.map(_ready, range(self.workers)))
+                    list(self.pool.map(_ready, range(self.workers)))  # forks every worker
                 finally:
+                    gc.unfreeze()
                     if masked:  # a Ctrl-C held back is raised here
                         signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
             except BaseException:

@@ -1,6 +1,8 @@
 """The Bullet grasp evaluator, map learning (a few evaluations) and map files."""
 
+import gc
 import json
+import os
 import xml.etree.ElementTree as ET
 from functools import partial
 
@@ -12,7 +14,7 @@ from casadi_reachgrasp.check import GraspReplay
 from casadi_reachgrasp.exceptions import ProblemError
 from casadi_reachgrasp.grasp_eval import (EvaluatorConfig, GraspEvaluator, hand_with_simplified_hulls,
                                           load_hand, simplified_hull)
-from casadi_reachgrasp.map_learning import grasp_family, learn_rrt
+from casadi_reachgrasp.map_learning import available_cpus, grasp_family, learn_rrt
 from casadi_reachgrasp.scene import arrangement
 from casadi_reachgrasp.task_map import MapError, TaskMap, load_map
 
@@ -346,3 +348,41 @@ def test_a_replay_simulates_the_hand_as_the_maps_grasps_were(monkeypatch):
         assert replay.quality == 0.0 and built[-1] == hulls and replay.hull_tolerance_m == hulls
     replay_grasp(problem.robot, problem.q0, meta)  # an older sidecar: the URDF's meshes
     assert built[-1] == 0.0
+
+
+class _Finalised:
+    """Garbage in a reference cycle, so that only a garbage collector frees it; freeing
+    it writes the pid of the process that did."""
+
+    def __init__(self, path: str) -> None:
+        self.path, self.me = path, self
+
+    def __del__(self) -> None:
+        with open(self.path, "a") as f:
+            f.write(f"{os.getpid()}\n")
+
+
+def _collect_in_worker(_) -> int:
+    gc.collect()
+    return os.getpid()
+
+
+@pytest.mark.skipif(available_cpus() < 2, reason="a worker pool needs two CPUs")
+def test_a_forked_worker_never_finalises_what_it_inherited(tmp_path):
+    """After the Ray executor had run in a process, the local workers forked from it
+    segfaulted in Ray's library: their garbage collector finalised Ray's objects they had
+    inherited. The parent's objects are frozen while it forks, and only it frees them."""
+    from casadi_reachgrasp.map_learning import Evaluations
+
+    log = tmp_path / "finalised.txt"
+    gc.disable()  # the cycle stays uncollected until the workers are up
+    try:
+        _Finalised(str(log))
+        with Evaluations("cylinder", 2, EvaluatorConfig(), tasks=2) as evaluate:
+            assert evaluate.pool is not None
+            workers = set(evaluate.pool.map(_collect_in_worker, range(8)))
+    finally:
+        gc.enable()
+    gc.collect()
+    assert os.getpid() not in workers
+    assert log.read_text().split() == [str(os.getpid())]
