@@ -76,6 +76,7 @@ def test_a_new_placement_reuses_the_compiled_step_and_matches_the_virtual_machin
     C, g, c, _ = (np.array(v) for v in graph.cost_grad(x))
     C_vm, g_vm, c_vm, _ = (np.array(v) for v in reference.cost_grad(x))
     assert c_vm[graph.model.term_names.index("swept_collision")] > 1e-5  # the term is in play
+    np.testing.assert_allclose(C, C_vm, rtol=1e-9)
     np.testing.assert_allclose(c, c_vm, rtol=1e-9, atol=1e-15)
     np.testing.assert_allclose(g, g_vm, rtol=1e-7, atol=1e-9 * np.abs(g_vm).max())
 
