@@ -196,6 +196,16 @@ class CollisionPair:
     margin_m: float
 
 
+def _differentiable(kind: str, *gates: str) -> dict:
+    """Function options marking which of ``(*gates, A, B, r, other, margin)`` carry
+    derivatives: a capsule's ends do, and so does ``other`` when it is another robot
+    capsule ("self"); the radius, the margin, the gates and a scene SSV's numbers are
+    constants of a motion (nothing differentiates with respect to the scene). Without
+    this every reverse sweep through a pair computes, zero-fills and copies their
+    adjoints as well: 12-15 % of a gradient (HISTORY, release 38)."""
+    return {"is_diff_in": [False] * len(gates) + [True, True, False, kind == "self", False]}
+
+
 @functools.lru_cache(maxsize=None)  # one SX build per kind (5 ms each), shared by its groups
 def _pair_function(kind: str) -> ca.Function:
     """``pair_<kind>: (a, b, r, other, margin) -> (d, penalty)`` for a robot capsule
@@ -211,7 +221,8 @@ def _pair_function(kind: str) -> ca.Function:
         other = ca.SX.sym("other", SSV_SIZES[cls])
         d = capsule_distance(a, b, r, symbolic_ssv(cls, other))
     return ca.Function(f"pair_{kind}", [a, b, r, other, margin], [d, proximity_penalty(d, margin)],
-                       ["a", "b", "r", "other", "margin"], ["d", "penalty"], {"cse": True})
+                       ["a", "b", "r", "other", "margin"], ["d", "penalty"],
+                       {"cse": True, **_differentiable(kind)})
 
 
 _SSV_CLASS = {"self": Capsule, "Capsule": Capsule, "Rss": Rss, "Sphere": Sphere}
@@ -298,20 +309,24 @@ def _gated_penalties(kind: str, n: int) -> ca.Function:
     syms = [ca.MX.sym("A", 3, n), ca.MX.sym("B", 3, n), ca.MX.sym("r", 1, n),
             ca.MX.sym("other", m, n), ca.MX.sym("margin", 1, n)]
     if kind == "Sphere":
-        return ca.Function(f"gated_{kind}", syms, [ca.sum2(full.map(n)(*syms)[1])], names, ["penalty"])
+        return ca.Function(f"gated_{kind}", syms, [ca.sum2(full.map(n)(*syms)[1])], names, ["penalty"],
+                           _differentiable(kind))
     one = [ca.SX.sym("A", 3), ca.SX.sym("B", 3), ca.SX.sym("r"), ca.SX.sym("other", m), ca.SX.sym("margin")]
-    penalty = ca.Function(f"penalty_{kind}", one, [full(*one)[1]])
-    zero = ca.Function(f"far_{kind}", one, [ca.SX(1, 1)])
-    switch = ca.Function.conditional(f"gate_{kind}", [zero], penalty)
+    penalty = ca.Function(f"penalty_{kind}", one, [full(*one)[1]], _differentiable(kind))
+    zero = ca.Function(f"far_{kind}", one, [ca.SX(1, 1)], _differentiable(kind))
+    switch = ca.Function.conditional(f"gate_{kind}", [zero], penalty, _differentiable(kind, "near"))
     # At most steps no pair of a kind is near: one switch for the whole block then skips
     # the n per-pair calls (and their derivatives' zero-filling), in every sweep.
     mask = ca.MX.sym("near", 1, n)
-    pairs = ca.Function(f"pairs_{kind}", [mask, *syms], [ca.sum2(switch.map(n)(mask, *syms))])
-    none = ca.Function(f"none_near_{kind}", [mask, *syms], [ca.MX(1, 1)])
-    block = ca.Function.conditional(f"block_{kind}", [none], pairs)
+    pairs = ca.Function(f"pairs_{kind}", [mask, *syms], [ca.sum2(switch.map(n)(mask, *syms))],
+                        _differentiable(kind, "mask"))
+    none = ca.Function(f"none_near_{kind}", [mask, *syms], [ca.MX(1, 1)], _differentiable(kind, "mask"))
+    block = ca.Function.conditional(f"block_{kind}", [none], pairs, _differentiable(kind, "any", "mask"))
     near = ca.MX.sym("near", 1, n)
     total = block(ca.mmax(near), near, *syms)
-    return ca.Function(f"gated_{kind}", [*syms, near], [total], names + ["near"], ["penalty"])
+    flags = _differentiable(kind)["is_diff_in"] + [False]  # and the near mask
+    return ca.Function(f"gated_{kind}", [*syms, near], [total], names + ["near"], ["penalty"],
+                       {"is_diff_in": flags})
 
 
 def gated_penalty(kind: str, A: ca.MX, B: ca.MX, r: ca.MX, other: ca.MX, margin: ca.MX) -> ca.MX:

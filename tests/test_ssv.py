@@ -173,6 +173,24 @@ def test_gated_penalties_equal_the_full_ones_with_their_derivatives(kind, layout
 
 
 @pytest.mark.parametrize("kind", ["self", "Capsule", "Rss", "Sphere"])
+def test_a_pair_block_carries_derivatives_only_through_what_moves_with_q(kind):
+    """The reverse sweeps of a gated block, first and second order (the avoidance
+    gradient and its adjoint), compute adjoints for the capsule ends, and for the other
+    SSV only where it is another robot capsule: none for the radius, the margin, the
+    near mask or a scene SSV's numbers, which are constants of a motion."""
+    from casadi_reachgrasp.collision import _gated_penalties
+
+    n = 5
+    first = _gated_penalties(kind, n).reverse(1)
+    second = first.reverse(1)
+    for fn, prefix in ((first, "adj_"), (second, "adj2_")):
+        nnz = {fn.name_out(i): fn.sparsity_out(i).nnz() for i in range(fn.n_out())}
+        assert nnz[prefix + "A"] == nnz[prefix + "B"] == 3 * n
+        assert nnz[prefix + "other"] == (7 * n if kind == "self" else 0)
+        assert nnz[prefix + "r"] == nnz[prefix + "margin"] == nnz.get(prefix + "near", 0) == 0
+
+
+@pytest.mark.parametrize("kind", ["self", "Capsule", "Rss", "Sphere"])
 def test_gated_distances_are_exact_within_the_gate_and_lower_bounds_beyond(kind):
     """The verdict's gated distances: exact (bit for bit) where flagged, which is
     wherever the distance is below the gate; elsewhere a lower bound of at least the
