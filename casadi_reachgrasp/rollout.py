@@ -143,6 +143,13 @@ def cost_and_seeds(cost: ca.Function, env_dim: int) -> ca.Function:
                        ["Q", "X", "S", "env"] + [p.name() for p in params], names_out)
 
 
+def _held(x: ca.MX) -> list[ca.MX]:
+    """``x`` through an identity that carries no derivative (CasADi's ``is_diff_in``):
+    a constant to a reverse sweep, the same numbers to the forward one."""
+    arg = ca.MX.sym("x", x.sparsity())
+    return ca.Function("held_constant", [arg], [arg], {"is_diff_in": [False]}).call([x])
+
+
 def _nodes(*exprs: ca.MX) -> list[ca.MX]:
     """The nodes of the graph of ``exprs``, in a fixed order."""
     seen, nodes, stack = set(), [], list(exprs)
@@ -408,7 +415,12 @@ class Rollout:
                      and hash(call.dep(0)) == hash(q) and hash(call.dep(1)) == hash(env)]
         if penalties:
             P, grad_P = c.avoidance_value_gradient().call([q, env], True, False)
-            stage = ca.graph_substitute(stage, penalties, [P] * len(penalties))
+            # The stage prices P + ∇Pᵀ(q − q) with P, ∇P and the second q held constant:
+            # P's value and gradient, the gradient the one the step computed for the
+            # avoidance (on the tape), so the backward sweep does not differentiate the
+            # pairs a second time for the stage (8 % of a gradient's instructions).
+            P_stage = _held(P)[0] + ca.dot(_held(grad_P)[0], q - _held(q)[0])
+            stage = ca.graph_substitute(stage, penalties, [P_stage] * len(penalties))
             q_next = c.step_expression(q, x_next, held, env, avoidance_gradient=grad_P)
         else:
             q_next = c.step_expression(q, x_next, held, env)

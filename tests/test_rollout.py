@@ -144,7 +144,9 @@ def test_the_taped_adjoint_step_calls_only_reverses_and_equals_the_flat_one(cyli
     """The compiled path's adjoint step reads the forward's tape: it calls no forward
     piece (not even the free-joint trial solve or the pairs' near bounds, whose
     derivatives are zero), each kind of pair is priced once a step for the stage and
-    the avoidance and its gradient once, and it gives the flat step's reverse derivative."""
+    the avoidance and its gradient once, the backward sweep differentiates the pairs
+    once (the avoidance gradient's reverse: the stage's gradient is read from the
+    tape), and it gives the flat step's reverse derivative."""
     graph = cylinder_graph
     rollout = graph.rollout
     step, adjoint = rollout._taped_steps()
@@ -156,9 +158,11 @@ def test_the_taped_adjoint_step_calls_only_reverses_and_equals_the_flat_one(cyli
         for name in (f"near_{kind}", f"adj1_gated_{kind}"):
             assert step_calls.count(name) == groups.count(kind), name
     assert "collision_penalty" not in step_calls and "adj1_collision_penalty" not in step_calls
-    # The adjoint calls the reverse of each piece the step calls, and nothing else.
-    assert set(adjoint_calls) == {f"adj1_{name}" for name in step_calls
-                                  if name != "free_joints" and not name.startswith("near_")}
+    # The adjoint calls the reverse of each piece the step calls, and nothing else, but
+    # for the pairs' values and the held constants the stage prices them with.
+    assert set(adjoint_calls) == {f"adj1_{name}" for name in step_calls if name != "free_joints"
+                                  and not name.startswith(("near_", "gated_", "held_constant"))}
+    assert not any(name.startswith("adj1_gated_") for name in adjoint_calls)
 
     A = graph.attractors_of(graph.x0)
     Q, X, _ = rollout(graph.problem.q0, A, graph.env_values)
