@@ -202,7 +202,7 @@ def _differentiable(kind: str, *gates: str) -> dict:
     capsule ("self"); the radius, the margin, the gates and a scene SSV's numbers are
     constants of a motion (nothing differentiates with respect to the scene). Without
     this every reverse sweep through a pair computes, zero-fills and copies their
-    adjoints as well: 12-15 % of a gradient (HISTORY, release 38)."""
+    adjoints as well: 14 % of a gradient's instructions (HISTORY, release 38)."""
     return {"is_diff_in": [False] * len(gates) + [True, True, False, kind == "self", False]}
 
 

@@ -143,11 +143,11 @@ def cost_and_seeds(cost: ca.Function, env_dim: int) -> ca.Function:
                        ["Q", "X", "S", "env"] + [p.name() for p in params], names_out)
 
 
-def _held(x: ca.MX) -> list[ca.MX]:
+def _held(x: ca.MX) -> ca.MX:
     """``x`` through an identity that carries no derivative (CasADi's ``is_diff_in``):
     a constant to a reverse sweep, the same numbers to the forward one."""
     arg = ca.MX.sym("x", x.sparsity())
-    return ca.Function("held_constant", [arg], [arg], {"is_diff_in": [False]}).call([x])
+    return ca.Function("held_constant", [arg], [arg], {"is_diff_in": [False]}).call([x])[0]
 
 
 def _nodes(*exprs: ca.MX) -> list[ca.MX]:
@@ -416,10 +416,10 @@ class Rollout:
         if penalties:
             P, grad_P = c.avoidance_value_gradient().call([q, env], True, False)
             # The stage prices P + ∇Pᵀ(q − q) with P, ∇P and the second q held constant:
-            # P's value and gradient, the gradient the one the step computed for the
-            # avoidance (on the tape), so the backward sweep does not differentiate the
-            # pairs a second time for the stage (8 % of a gradient's instructions).
-            P_stage = _held(P)[0] + ca.dot(_held(grad_P)[0], q - _held(q)[0])
+            # P's value and gradient, the gradient read from the tape (the step's own ∇P
+            # for the avoidance), so the backward sweep differentiates the pairs once,
+            # not again for the stage (8 % of a gradient's instructions).
+            P_stage = _held(P) + ca.dot(_held(grad_P), q - _held(q))
             stage = ca.graph_substitute(stage, penalties, [P_stage] * len(penalties))
             q_next = c.step_expression(q, x_next, held, env, avoidance_gradient=grad_P)
         else:
