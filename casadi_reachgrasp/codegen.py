@@ -29,8 +29,12 @@ from .progress import progress_bar
 DEFAULT_FLAGS = ("-O2", "-march=native")
 # Partial-redundancy elimination and code hoisting find nothing to gain in CasADi's
 # straight-line code, whose common subexpressions are already shared, but took a
-# third of gcc's time on the adjoint step; without them it runs as fast.
-GCC_FLAGS = ("-O2", "-fno-tree-pre", "-fno-code-hoisting", "-march=native")
+# third of gcc's time on the adjoint step; without them it runs as fast. gcc 12's -O2
+# vectorizes only under its "very cheap" cost model, which leaves the step's copy loops
+# (its tape, the pairs' gathers) scalar because their operands might alias; the dynamic
+# model checks at run time: a gradient 8-10 % faster, at the same compile time.
+GCC_FLAGS = ("-O2", "-fno-tree-pre", "-fno-code-hoisting", "-ftree-vectorize",
+             "-fvect-cost-model=dynamic", "-march=native")
 
 
 def cache_dir() -> Path:
