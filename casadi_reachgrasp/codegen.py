@@ -32,9 +32,11 @@ DEFAULT_FLAGS = ("-O2", "-march=native")
 # third of gcc's time on the adjoint step; without them it runs as fast. gcc 12's -O2
 # vectorizes only under its "very cheap" cost model, which leaves the step's copy loops
 # (its tape, the pairs' gathers) scalar because their operands might alias; the dynamic
-# model checks at run time: a gradient 8-10 % faster, at the same compile time.
+# model checks at run time. Nothing reads errno, so sqrt needs no errno branch, and
+# calls into libm need no PLT jump. A gradient 10 % faster, at the same compile time
+# (HISTORY, release 39).
 GCC_FLAGS = ("-O2", "-fno-tree-pre", "-fno-code-hoisting", "-ftree-vectorize",
-             "-fvect-cost-model=dynamic", "-march=native")
+             "-fvect-cost-model=dynamic", "-fno-math-errno", "-fno-plt", "-march=native")
 
 
 def cache_dir() -> Path:
