@@ -33,10 +33,13 @@ DEFAULT_FLAGS = ("-O2", "-march=native")
 # vectorizes only under its "very cheap" cost model, which leaves the step's copy loops
 # (its tape, the pairs' gathers) scalar because their operands might alias; the dynamic
 # model checks at run time. Nothing reads errno, so sqrt needs no errno branch, and
-# calls into libm need no PLT jump. A gradient 10 % faster, at the same compile time
-# (HISTORY, release 39).
+# calls into libm need no PLT jump. Before C99, CasADi's generated C computes fmax, fmin
+# and fabs with comparisons, which gcc inlines, where C99's are libm calls: the same
+# numbers but for NaN arguments (which then propagate further, not less) and signed
+# zeros. Together a gradient 13 % faster, at the same compile time (HISTORY, release 39).
 GCC_FLAGS = ("-O2", "-fno-tree-pre", "-fno-code-hoisting", "-ftree-vectorize",
-             "-fvect-cost-model=dynamic", "-fno-math-errno", "-fno-plt", "-march=native")
+             "-fvect-cost-model=dynamic", "-fno-math-errno", "-fno-plt", "-std=gnu89",
+             "-march=native")
 
 
 def cache_dir() -> Path:
