@@ -186,7 +186,7 @@ def plot_pregrasp_travel(runs: Sequence[tuple[str, object, object]], path: str |
     position at every iteration in the object frame (side view of the handle's
     plane), over the map's grasps coloured by the cost of a straight reach to them."""
     fig, axes = plt.subplots(1, len(runs), figsize=(5.2 * len(runs), 4.8), squeeze=False,
-                             layout="constrained")
+                             layout="constrained", sharex=True, sharey=True)  # comparable panels
     colour = None
     for ax, (label, graph, solution) in zip(axes[0], runs):
         pm, grasp = graph.placed_map, solution.grasp

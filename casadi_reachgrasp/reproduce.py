@@ -7,9 +7,10 @@ Writes into an output folder (default ``plots/``):
 - ``fig8_basket_pregrasp_travel.png``: the final hand pose over the
   iterations, in the basket's frame, over the handle's map;
 - ``fig8_basket_bottle_travel.png``: the same, from one seed, with a bottle
-  standing in the basket before the handle's middle;
-- ``fig8_basket_bottle_snapshots.png``: those runs' postures at the end of the
-  motion at five iterations of the descent, as the paper's Fig. 8 shows them;
+  standing in the basket before the handle's middle, and at placement 1 without;
+- ``fig8_basket_bottle_snapshots.png``: Fig. 8's three runs (:data:`FIG8_SCENES`):
+  the postures at the end of the motion at five iterations of the descent, as the
+  paper's Fig. 8 shows them;
 - ``fig9_basket_placements.png``: the three basket placements and the grasps
   chosen for them;
 - ``RESULTS.md``: every run as a table (iterations, times, joint-limit
@@ -175,23 +176,64 @@ def single_seed_descents(basket: list[Run], compile: bool,
     return out
 
 
-BOTTLE = {"bottle": 0.34, "map_seeds": 1, "map_seed": "turned", "map_surface": CONTINUUM_HALFWIDTH}
+ONE_SEED = {"map_seeds": 1, "map_seed": "turned", "map_surface": CONTINUUM_HALFWIDTH}
+BOTTLE = {"bottle": 0.34, **ONE_SEED}
+# Fig. 8's three scenes. With the bottle before the handle's middle the handle offers two
+# free ends, and placements 0 and 1 both end at the +x one (the bottle runs at all three
+# placements show it); so at placement 1 the basket is empty, its middle free, as at the
+# paper's third placement, whose grasp is the handle's centre.
+FIG8_SCENES = ((0, True), (1, False), (2, True))
+MIN_FIG8_TRAVEL_M = 0.10  # at least two of Fig. 8's hands travel this far (net) ...
+MIN_FIG8_SEPARATION_M = 0.05  # ... and its three grasps lie pairwise this far apart
 
 
 def bottle_descents(csv_dir: Path, compile: bool, log: Callable[[str], None] = print) -> list[Run]:
-    """The basket's placements with a bottle before the handle's middle (:data:`BOTTLE`),
-    from one seed turned like the hand, on the continuous map: the middle is blocked, so
-    the descent has a reason to slide along the handle (paper Fig. 8)."""
+    """From one seed turned like the hand, on the continuous map: the basket's placements
+    with a bottle before the handle's middle (:data:`BOTTLE`), where the middle is blocked,
+    so the descent has a reason to slide along the handle (paper Fig. 8), then placement 1
+    with the basket empty (:data:`FIG8_SCENES`)."""
     from .problem_files import load_problem_module
 
     make_problem = load_problem_module("basket").make_problem
     runs = []
-    for placement in (0, 1, 2):
-        overrides = {"placement": placement, **BOTTLE}
+    for placement, bottle in [(0, True), (1, True), (2, True), (1, False)]:
+        overrides = {"placement": placement, **(BOTTLE if bottle else ONE_SEED)}
+        name = f"basket_{'bottle' if bottle else 'empty'}_placement{placement}_rprop"
         graph = make_problem(**overrides).build(compile=compile)
-        runs.append(_solve_and_check(f"basket_bottle_placement{placement}_rprop", "basket", overrides,
-                                     graph, "rprop", csv_dir, log))
+        runs.append(_solve_and_check(name, "basket", overrides, graph, "rprop", csv_dir, log))
     return runs
+
+
+def fig8_runs(bottle: Sequence[Run]) -> list[Run]:
+    """Of :func:`bottle_descents`' runs, Fig. 8's three (:data:`FIG8_SCENES`)."""
+    return [next(r for r in bottle if r.overrides["placement"] == placement
+                 and bool(r.overrides.get("bottle")) == with_bottle)
+            for placement, with_bottle in FIG8_SCENES]
+
+
+def fig8_claims(bottle: Sequence[Run]) -> list[tuple[str, bool]]:
+    """Fig. 8 from one seed: two of the three hands travel, each run ends cheaper than it
+    started, converged and passing the checks, at grasps pairwise apart."""
+    runs = fig8_runs(bottle)
+    label = {id(r): f"placement {r.overrides['placement']} "
+                    f"({'bottle' if r.overrides.get('bottle') else 'empty'})" for r in runs}
+    travels = [hand_travel_m(r) for r in runs]
+    out = [(f"Fig. 8, one seed: at least two final hands travel ≥ {100 * MIN_FIG8_TRAVEL_M:.0f} cm "
+            f"(net, in the basket's frame; " + ", ".join(f"{label[id(r)]} {100 * t:.1f} cm"
+                                                        for r, t in zip(runs, travels)) + ")",
+            sum(t >= MIN_FIG8_TRAVEL_M for t in travels) >= 2)]
+    for a, b in itertools.combinations(runs, 2):
+        d = np.linalg.norm(np.subtract(a.solution.grasp["hand_position_in_object"],
+                                       b.solution.grasp["hand_position_in_object"]))
+        out.append((f"Fig. 8, one seed: {label[id(a)]} and {label[id(b)]} end {100 * d:.1f} cm "
+                    f"apart (≥ {100 * MIN_FIG8_SEPARATION_M:.0f} cm)", d >= MIN_FIG8_SEPARATION_M))
+    for r in runs:
+        s = r.solution
+        out.append((f"Fig. 8, one seed: {label[id(r)]} ends at {s.cost:.4f}, below its first "
+                    f"iterate's {s.history[0]['total']:.4f}, converged and passing the grasp, "
+                    "collision and robot checks",
+                    s.cost < s.history[0]["total"] and s.converged and r.checks_passed))
+    return out
 
 
 def hand_travel_m(run: Run) -> float:
@@ -318,22 +360,32 @@ def results_markdown(cylinder: list[Run], basket: list[Run], checks: list[tuple[
                   "it before the handle's middle, from one seed (`--set map_seeds=1 --set "
                   "map_seed=turned`: of the 16 grasps nearest the map's centre, the one turned most "
                   "like the hand at the start; no straight reach is scored), on the continuous map "
-                  f"(`--set map_surface={CONTINUUM_HALFWIDTH}`). `fig8_basket_bottle_travel.png` "
-                  "shows the final hand at every iteration.", "",
-                  "| placement | first iterate: cost | end: cost | converged | final hand's net move "
-                  "[cm] | final hand along the handle, x [m] | nearest learned grasp | grasp check "
-                  "| collision check | robot check |",
-                  "|---|---|---|---|---|---|---|---|---|---|"]
+                  f"(`--set map_surface={CONTINUUM_HALFWIDTH}`); last, placement 1 with the basket "
+                  "empty, from the same seed. Fig. 8's three runs are placements 0 and 2 with the "
+                  "bottle and placement 1 empty: with the bottle at all three, the handle offers "
+                  "three placements two free ends. `fig8_basket_bottle_travel.png` shows the final "
+                  "hand at every iteration.", "",
+                  "| placement | basket | first iterate: cost | end: cost | converged | final hand's "
+                  "net move [cm] | final hand along the handle, x [m] | nearest learned grasp | "
+                  "grasp check | collision check | robot check |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in bottle:
             s = r.solution
             x = s.grasp["hand_position_in_object"][0]  # along the handle
             verdicts = [("pass" if v.passed else "**FAIL**") + f": {v.detail}" for v in r.verdicts]
-            lines.append(f"| {r.overrides['placement']} | {s.history[0]['total']:.4f} | {s.cost:.4f} | "
+            lines.append(f"| {r.overrides['placement']} | {'bottle' if r.overrides.get('bottle') else 'empty'} | "
+                         f"{s.history[0]['total']:.4f} | {s.cost:.4f} | "
                          f"{'yes' if s.converged else '**no**'} | {100 * hand_travel_m(r):.1f} | "
                          f"{x:+.3f} | {fmt_grasp(s)} | " + " | ".join(verdicts) + " |")
-        hands = [np.array(r.solution.grasp["hand_position_in_object"]) for r in bottle]
-        gaps = [f"{100 * np.linalg.norm(a - b):.1f}" for a, b in itertools.combinations(hands, 2)]
-        lines += ["", f"Final hands pairwise (placements 0–1, 0–2, 1–2): {', '.join(gaps)} cm."]
+
+        def pairwise(runs: Sequence[Run]) -> str:
+            hands = [np.array(r.solution.grasp["hand_position_in_object"]) for r in runs]
+            return ", ".join(f"{100 * np.linalg.norm(a - b):.1f}" for a, b in itertools.combinations(hands, 2))
+
+        with_bottle = [r for r in bottle if r.overrides.get("bottle")]
+        lines += ["", f"Final hands pairwise (placements 0–1, 0–2, 1–2), Fig. 8's three runs: "
+                      f"{pairwise(fig8_runs(bottle))} cm; all three with the bottle: "
+                      f"{pairwise(with_bottle)} cm."]
     lines += ["", "## What must be shown", ""]
     lines += [f"- [{'x' if ok else ' '}] {text}" for text, ok in checks]
     lines += ["", "## Figures", "",
@@ -342,9 +394,9 @@ def results_markdown(cylinder: list[Run], basket: list[Run], checks: list[tuple[
               "- `fig8_basket_pregrasp_travel.png`: the final hand position at every iteration "
               "in the basket's frame, over the handle map coloured by the cost of a straight "
               "reach to each grasp (the initial choice).",
-              "- `fig8_basket_bottle_travel.png`: the same for the runs with the bottle (its "
-              "outline in grey), from one seed.",
-              "- `fig8_basket_bottle_snapshots.png`: those runs' postures at the end of the "
+              "- `fig8_basket_bottle_travel.png`: the same for the runs from one seed (the "
+              "bottle's outline in grey).",
+              "- `fig8_basket_bottle_snapshots.png`: Fig. 8's three runs' postures at the end of the "
               "motion at five iterations spread over the descent, close up on the basket, "
               "with the final hand's track so far (as the paper's Fig. 8).",
               "- `fig9_basket_placements.png`: the three placements and their chosen grasps.", ""]
@@ -363,7 +415,7 @@ def reproduce(out_dir: str | os.PathLike = "plots", *, solvers: Sequence[str] = 
     with tempfile.TemporaryDirectory() as tmp:
         # Into a temporary folder first: an interrupted run leaves no trajectories behind.
         cylinder, basket = run_cases(solvers, Path(tmp), compile=compile, log=log)
-        log("the basket with a bottle before the handle's middle, from one seed:")
+        log("the basket from one seed, with a bottle before the handle's middle (and placement 1 empty):")
         bottle = bottle_descents(Path(tmp), compile, log)
         if csv_dir:
             for path in sorted(Path(tmp).iterdir()):
@@ -381,20 +433,24 @@ def reproduce(out_dir: str | os.PathLike = "plots", *, solvers: Sequence[str] = 
     plot_pregrasp_travel([(f"placement {r.overrides['placement']}", r.graph, r.solution) for r in b],
                          out / "fig8_basket_pregrasp_travel.png",
                          title=f"Basket handle: the final hand over the {first} iterations (paper Fig. 8)")
-    plot_pregrasp_travel([(f"placement {r.overrides['placement']}, bottle, one seed: "
+    def scene(r: Run) -> str:
+        return f"placement {r.overrides['placement']}, {'bottle' if r.overrides.get('bottle') else 'empty'}"
+
+    plot_pregrasp_travel([(f"{scene(r)}, one seed: "
                            f"{'converged' if r.solution.converged else 'NOT converged'}", r.graph, r.solution)
                           for r in bottle], out / "fig8_basket_bottle_travel.png",
-                         title="A bottle before the handle's middle: the final hand over the "
-                               "RPROP iterations from one seed, on the continuous map")
-    plot_posture_snapshots([(f"placement {r.overrides['placement']}, bottle", r.graph, r.solution)
-                            for r in bottle], out / "fig8_basket_bottle_snapshots.png",
-                           title="A bottle before the handle's middle: the posture at the end of "
-                                 "the motion over the RPROP iterations from one seed (paper Fig. 8)")
+                         title="A bottle before the handle's middle (last: placement 1 empty): the final "
+                               "hand over the RPROP iterations from one seed, on the continuous map")
+    plot_posture_snapshots([(scene(r), r.graph, r.solution) for r in fig8_runs(bottle)],
+                           out / "fig8_basket_bottle_snapshots.png",
+                           title="Paper Fig. 8 from one seed: a bottle before the handle's middle "
+                                 "at placements 0 and 2, the basket empty at 1; the posture at the "
+                                 "end of the motion over the RPROP iterations")
     plot_postures([(f"placement {r.overrides['placement']}: grasp #{r.solution.grasp['map_index']}",
                     r.graph, r.solution) for r in b], out / "fig9_basket_placements.png",
                   title="Three basket placements and the chosen grasps (paper Fig. 9)",
                   view=(55, -100))  # from above: the placements side by side
-    checks = claims(cylinder, basket)
+    checks = claims(cylinder, basket) + fig8_claims(bottle)
     log("the basket from one seed (map_seeds=1):")
     single = single_seed_descents(basket, compile, log)
     atomic_write(out / "RESULTS.md", results_markdown(cylinder, basket, checks, compiled=compile,

@@ -28,9 +28,9 @@ def test_reproduce_meets_every_claim_and_writes_figures_and_table(tmp_path, caps
     results = (out / "RESULTS.md").read_text()
     assert ("compiled to C" in results) == compiled
     assert results.count("| basket placement=") == 3 and results.count("| cylinder_table goal=") == 2
-    assert "- [ ]" not in results and results.count("- [x]") == 11
+    assert "- [ ]" not in results and results.count("- [x]") == 18
     # Every run's trajectory is kept, with its sidecar, for `reachgrasp check`.
-    assert len(list(csv_dir.glob("*.csv"))) == 8 and len(list(csv_dir.glob("*.json"))) == 8
+    assert len(list(csv_dir.glob("*.csv"))) == 9 and len(list(csv_dir.glob("*.json"))) == 9
     # With the bottle, from one seed: each placement's row, and the final hands' distances.
     assert "## With a bottle" in results and "Final hands pairwise" in results
     # Placement 0 with the bottle (paper Fig. 8's mechanism): the bottle blocks the
