@@ -649,9 +649,11 @@ def build_parser() -> argparse.ArgumentParser:
         parents=[common],
         description="Solve the cylinder (exact target and task map) and the three basket "
                     "placements, each basket placement also from one seed and with a bottle "
-                    "before the handle's middle; check every solution as `reachgrasp check` "
+                    "before the handle's middle, and placement 1 empty from that seed (Fig. 8's "
+                    "third scene); check every solution as `reachgrasp check` "
                     "does, and write fig7_cylinder_exact_vs_map.png, "
                     "fig8_basket_pregrasp_travel.png, fig8_basket_bottle_travel.png, "
+                    "fig8_basket_bottle_snapshots.png, "
                     "fig9_basket_placements.png and RESULTS.md. Exits 1 if a claim of the paper "
                     "is not met (RESULTS.md says which).")
     p.add_argument("--out", default="plots", metavar="DIR", help="output folder (default plots)")
