@@ -182,7 +182,8 @@ BOTTLE = {"bottle": 0.34, **ONE_SEED}
 # free ends, and placements 0 and 1 both end at the +x one (the bottle runs at all three
 # placements show it); so at placement 1 the basket is empty, its middle free, as at the
 # paper's third placement, whose grasp is the handle's centre.
-FIG8_SCENES = ((0, True), (1, False), (2, True))
+FIG8_SCENES = ((0, "bottle"), (1, "empty"), (2, "bottle"))
+ONE_SEED_SCENES = ((0, "bottle"), (1, "bottle"), (2, "bottle"), (1, "empty"))  # all that is run
 MIN_FIG8_TRAVEL_M = 0.10  # at least two of Fig. 8's hands travel this far (net) ...
 MIN_FIG8_SEPARATION_M = 0.05  # ... and its three grasps lie pairwise this far apart
 
@@ -196,27 +197,34 @@ def bottle_descents(csv_dir: Path, compile: bool, log: Callable[[str], None] = p
 
     make_problem = load_problem_module("basket").make_problem
     runs = []
-    for placement, bottle in [(0, True), (1, True), (2, True), (1, False)]:
-        overrides = {"placement": placement, **(BOTTLE if bottle else ONE_SEED)}
-        name = f"basket_{'bottle' if bottle else 'empty'}_placement{placement}_rprop"
+    for placement, contents in ONE_SEED_SCENES:
+        overrides = {"placement": placement, **(BOTTLE if contents == "bottle" else ONE_SEED)}
+        name = f"basket_{contents}_placement{placement}_rprop"
         graph = make_problem(**overrides).build(compile=compile)
         runs.append(_solve_and_check(name, "basket", overrides, graph, "rprop", csv_dir, log))
     return runs
 
 
+def basket_contents(run: Run) -> str:
+    """A one-seed run's basket: "bottle" or "empty"."""
+    return "bottle" if run.overrides.get("bottle") else "empty"
+
+
+def scene_label(run: Run) -> str:
+    return f"placement {run.overrides['placement']}, {basket_contents(run)}"
+
+
 def fig8_runs(bottle: Sequence[Run]) -> list[Run]:
     """Of :func:`bottle_descents`' runs, Fig. 8's three (:data:`FIG8_SCENES`)."""
-    return [next(r for r in bottle if r.overrides["placement"] == placement
-                 and bool(r.overrides.get("bottle")) == with_bottle)
-            for placement, with_bottle in FIG8_SCENES]
+    return [next(r for r in bottle if (r.overrides["placement"], basket_contents(r)) == scene)
+            for scene in FIG8_SCENES]
 
 
 def fig8_claims(bottle: Sequence[Run]) -> list[tuple[str, bool]]:
     """Fig. 8 from one seed: two of the three hands travel, each run ends cheaper than it
     started, converged and passing the checks, at grasps pairwise apart."""
     runs = fig8_runs(bottle)
-    label = {id(r): f"placement {r.overrides['placement']} "
-                    f"({'bottle' if r.overrides.get('bottle') else 'empty'})" for r in runs}
+    label = {id(r): f"placement {r.overrides['placement']} ({basket_contents(r)})" for r in runs}
     travels = [hand_travel_m(r) for r in runs]
     out = [(f"Fig. 8, one seed: at least two final hands travel ≥ {100 * MIN_FIG8_TRAVEL_M:.0f} cm "
             f"(net, in the basket's frame; " + ", ".join(f"{label[id(r)]} {100 * t:.1f} cm"
@@ -362,8 +370,8 @@ def results_markdown(cylinder: list[Run], basket: list[Run], checks: list[tuple[
                   "like the hand at the start; no straight reach is scored), on the continuous map "
                   f"(`--set map_surface={CONTINUUM_HALFWIDTH}`); last, placement 1 with the basket "
                   "empty, from the same seed. Fig. 8's three runs are placements 0 and 2 with the "
-                  "bottle and placement 1 empty: with the bottle at all three, the handle offers "
-                  "three placements two free ends. `fig8_basket_bottle_travel.png` shows the final "
+                  "bottle and placement 1 empty: with the bottle at all three placements the "
+                  "handle has only two free ends for them. `fig8_basket_bottle_travel.png` shows the final "
                   "hand at every iteration.", "",
                   "| placement | basket | first iterate: cost | end: cost | converged | final hand's "
                   "net move [cm] | final hand along the handle, x [m] | nearest learned grasp | "
@@ -373,7 +381,7 @@ def results_markdown(cylinder: list[Run], basket: list[Run], checks: list[tuple[
             s = r.solution
             x = s.grasp["hand_position_in_object"][0]  # along the handle
             verdicts = [("pass" if v.passed else "**FAIL**") + f": {v.detail}" for v in r.verdicts]
-            lines.append(f"| {r.overrides['placement']} | {'bottle' if r.overrides.get('bottle') else 'empty'} | "
+            lines.append(f"| {r.overrides['placement']} | {basket_contents(r)} | "
                          f"{s.history[0]['total']:.4f} | {s.cost:.4f} | "
                          f"{'yes' if s.converged else '**no**'} | {100 * hand_travel_m(r):.1f} | "
                          f"{x:+.3f} | {fmt_grasp(s)} | " + " | ".join(verdicts) + " |")
@@ -382,7 +390,7 @@ def results_markdown(cylinder: list[Run], basket: list[Run], checks: list[tuple[
             hands = [np.array(r.solution.grasp["hand_position_in_object"]) for r in runs]
             return ", ".join(f"{100 * np.linalg.norm(a - b):.1f}" for a, b in itertools.combinations(hands, 2))
 
-        with_bottle = [r for r in bottle if r.overrides.get("bottle")]
+        with_bottle = [r for r in bottle if basket_contents(r) == "bottle"]
         lines += ["", f"Final hands pairwise (placements 0–1, 0–2, 1–2), Fig. 8's three runs: "
                       f"{pairwise(fig8_runs(bottle))} cm; all three with the bottle: "
                       f"{pairwise(with_bottle)} cm."]
@@ -433,15 +441,12 @@ def reproduce(out_dir: str | os.PathLike = "plots", *, solvers: Sequence[str] = 
     plot_pregrasp_travel([(f"placement {r.overrides['placement']}", r.graph, r.solution) for r in b],
                          out / "fig8_basket_pregrasp_travel.png",
                          title=f"Basket handle: the final hand over the {first} iterations (paper Fig. 8)")
-    def scene(r: Run) -> str:
-        return f"placement {r.overrides['placement']}, {'bottle' if r.overrides.get('bottle') else 'empty'}"
-
-    plot_pregrasp_travel([(f"{scene(r)}, one seed: "
+    plot_pregrasp_travel([(f"{scene_label(r)}, one seed: "
                            f"{'converged' if r.solution.converged else 'NOT converged'}", r.graph, r.solution)
                           for r in bottle], out / "fig8_basket_bottle_travel.png",
                          title="A bottle before the handle's middle (last: placement 1 empty): the final "
                                "hand over the RPROP iterations from one seed, on the continuous map")
-    plot_posture_snapshots([(scene(r), r.graph, r.solution) for r in fig8_runs(bottle)],
+    plot_posture_snapshots([(scene_label(r), r.graph, r.solution) for r in fig8_runs(bottle)],
                            out / "fig8_basket_bottle_snapshots.png",
                            title="Paper Fig. 8 from one seed: a bottle before the handle's middle "
                                  "at placements 0 and 2, the basket empty at 1; the posture at the "
