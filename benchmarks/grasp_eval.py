@@ -21,10 +21,11 @@ import time
 
 import numpy as np
 
-from casadi_reachgrasp.grasp_eval import EvaluatorConfig
-from casadi_reachgrasp.map_learning import (FRONTIER_STEP, coverage, evaluations, grasp_family,
-                                          learn_frontier, learn_grid, learn_rrt)
-from casadi_reachgrasp.scene import arrangement
+from casadi_reachgrasp.learn.evaluator import EvaluatorConfig
+from casadi_reachgrasp.learn.executors import evaluations
+from casadi_reachgrasp.learn.explorers import FRONTIER_STEP, coverage, learn_frontier, learn_grid, learn_rrt
+from casadi_reachgrasp.scene.arrangements import arrangement
+from casadi_reachgrasp.taskmaps.families import grasp_family
 
 
 def main() -> None:

@@ -50,11 +50,11 @@ def export_scene(variant: str) -> dict:
     """``cylinder_table`` (goal exact or map) as plain data for the KOMO process."""
     import pinocchio as pin
 
-    from casadi_reachgrasp.costs import ExactTarget
-    from casadi_reachgrasp.map_cost import MapTarget
-    from casadi_reachgrasp.motion_model import collision_layout
-    from casadi_reachgrasp.problem_files import load_problem_module, make_problem
-    from casadi_reachgrasp.ssv import Capsule, Rss, Sphere
+    from casadi_reachgrasp.apps.problem_files import load_problem_module, make_problem
+    from casadi_reachgrasp.model.ssv import Capsule, Rss, Sphere
+    from casadi_reachgrasp.reach.costs import ExactTarget
+    from casadi_reachgrasp.reach.map_cost import MapTarget
+    from casadi_reachgrasp.reach.motion_model import collision_layout
 
     problem = make_problem(load_problem_module("cylinder_table"),
                            {"goal": "exact" if variant == "exact" else "map"})

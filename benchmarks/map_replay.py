@@ -19,9 +19,10 @@ import time
 
 import numpy as np
 
-from casadi_reachgrasp.grasp_eval import EvaluatorConfig, GraspEvaluator, load_hand
-from casadi_reachgrasp.scene import arrangement
-from casadi_reachgrasp.task_map import load_map
+from casadi_reachgrasp.learn.evaluator import EvaluatorConfig, GraspEvaluator
+from casadi_reachgrasp.learn.hand import load_hand
+from casadi_reachgrasp.scene.arrangements import arrangement
+from casadi_reachgrasp.taskmaps.task_map import load_map
 
 
 def main() -> None:

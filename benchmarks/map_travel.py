@@ -40,11 +40,12 @@ from pathlib import Path
 
 import numpy as np
 
-from casadi_reachgrasp.check import check_solution
-from casadi_reachgrasp.codegen import compiler
-from casadi_reachgrasp.export import write_solution
-from casadi_reachgrasp.problem_files import load_problem_module
-from casadi_reachgrasp.solvers import solve, solve_rprop
+from casadi_reachgrasp import solve
+from casadi_reachgrasp.apps.problem_files import load_problem_module
+from casadi_reachgrasp.io.check import check_solution
+from casadi_reachgrasp.io.export import write_solution
+from casadi_reachgrasp.reach.codegen import compiler
+from casadi_reachgrasp.solvers.rprop import solve_rprop
 
 U_EDGES = (0.3, 0.9, 1.3, 1.85, 2.25, 2.9)  # stretches of the handle's arc parameter u [rad]
 

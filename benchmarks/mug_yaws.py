@@ -17,11 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
-from casadi_reachgrasp.check import check_solution
-from casadi_reachgrasp.codegen import compiler
-from casadi_reachgrasp.export import write_solution
-from casadi_reachgrasp.problem_files import load_problem_module
-from casadi_reachgrasp.solvers import solve
+from casadi_reachgrasp import solve
+from casadi_reachgrasp.apps.problem_files import load_problem_module
+from casadi_reachgrasp.io.check import check_solution
+from casadi_reachgrasp.io.export import write_solution
+from casadi_reachgrasp.reach.codegen import compiler
 
 YAWS = (0.0, np.pi / 4, np.pi / 2, np.pi, -np.pi / 2)
 HANDLE_Y = 0.021  # the mug's body ends here along its frame's +y; the handle lies beyond

@@ -17,7 +17,7 @@ import casadi as ca
 import numpy as np
 
 from casadi_reachgrasp import KinematicTree, Rollout, WholeBodyController, load_robot
-from casadi_reachgrasp.codegen import compile_function
+from casadi_reachgrasp.reach.codegen import compile_function
 
 
 def median_time(fn, arg, repeats: int) -> float:

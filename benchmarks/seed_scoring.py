@@ -15,10 +15,10 @@ from __future__ import annotations
 
 import argparse
 
-from casadi_reachgrasp.codegen import compiler
-from casadi_reachgrasp.map_cost import MapTarget
-from casadi_reachgrasp.problem import farthest_points
-from casadi_reachgrasp.problem_files import load_problem_module
+from casadi_reachgrasp.apps.problem_files import load_problem_module
+from casadi_reachgrasp.reach.codegen import compiler
+from casadi_reachgrasp.reach.graph import farthest_points
+from casadi_reachgrasp.reach.map_cost import MapTarget
 
 CASES = ([("cylinder_table", {"goal": "map", **kw}) for kw in
           ({}, {"stick_y": 0.25}, {"stick_y": 0.10}, {"stick_y": -0.15}, {"stick_x": 0.45},

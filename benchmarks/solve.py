@@ -36,10 +36,10 @@ from pathlib import Path
 import numpy as np
 
 from casadi_reachgrasp import solve, solve_warm
-from casadi_reachgrasp.solvers import WARM_START_CARRIED
-from casadi_reachgrasp.motion_model import clear_models
-from casadi_reachgrasp.problem_files import load_problem_module
-from casadi_reachgrasp.controller import ControllerConfig
+from casadi_reachgrasp.apps.problem_files import load_problem_module
+from casadi_reachgrasp.reach.controller import ControllerConfig
+from casadi_reachgrasp.reach.motion_model import clear_models
+from casadi_reachgrasp.solvers.warm import WARM_START_CARRIED
 
 CASES = [("cylinder_table", {}), ("cylinder_table", {"goal": "map"}), ("basket", {"placement": 1})]
 # Placements of each problem that none of the others uses: one built in this process,
@@ -50,7 +50,7 @@ FRESH_PLACEMENT = {"cylinder_table": {"stick_x": 0.40, "stick_y": 0.05, "stick_y
                    "basket": {"yaw": 1.42}}
 # The object moved 5 cm, for the warm start from the previous solution's attractors.
 WARM_MOVE = {"cylinder_table": {"stick_x": 0.38 + 0.05}, "basket": {"basket_x": 0.42 + 0.05}}
-CLI = "import sys; from casadi_reachgrasp.cli import main; sys.exit(main(sys.argv[1:]))"
+CLI = "import sys; from casadi_reachgrasp.apps.cli import main; sys.exit(main(sys.argv[1:]))"
 
 
 def median_time(fn, repeats: int) -> float:

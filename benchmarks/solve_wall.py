@@ -18,7 +18,7 @@ import json
 import time
 
 from casadi_reachgrasp import solve, solve_warm
-from casadi_reachgrasp.problem_files import load_problem_module
+from casadi_reachgrasp.apps.problem_files import load_problem_module
 
 CASES = [("cylinder_table", {}, {"stick_x": 0.43}), ("cylinder_table", {"goal": "map"}, {"stick_x": 0.43}),
          ("basket", {"placement": 1}, {"basket_x": 0.47})]

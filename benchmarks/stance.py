@@ -19,12 +19,12 @@ from pathlib import Path
 
 import numpy as np
 
-from casadi_reachgrasp.check import check_solution
-from casadi_reachgrasp.codegen import compiler
-from casadi_reachgrasp.export import write_solution
-from casadi_reachgrasp.plotting import plot_stances
-from casadi_reachgrasp.problem_files import load_problem_module
-from casadi_reachgrasp.solvers import solve
+from casadi_reachgrasp import solve
+from casadi_reachgrasp.apps.problem_files import load_problem_module
+from casadi_reachgrasp.io.check import check_solution
+from casadi_reachgrasp.io.export import write_solution
+from casadi_reachgrasp.reach.codegen import compiler
+from casadi_reachgrasp.viz.plots import plot_stances
 
 CASES = [("placement 0", {"placement": 0}), ("placement 1", {"placement": 1}),
          ("placement 2", {"placement": 2})] + [

@@ -19,12 +19,12 @@ from pathlib import Path
 
 import numpy as np
 
-from casadi_reachgrasp.check import check_solution
-from casadi_reachgrasp.codegen import compiler
-from casadi_reachgrasp.export import write_solution
-from casadi_reachgrasp.plotting import plot_tracking
-from casadi_reachgrasp.problem_files import load_problem_module
-from casadi_reachgrasp.tracking import Tracker
+from casadi_reachgrasp.apps.problem_files import load_problem_module
+from casadi_reachgrasp.io.check import check_solution
+from casadi_reachgrasp.io.export import write_solution
+from casadi_reachgrasp.reach.codegen import compiler
+from casadi_reachgrasp.solvers.tracking import Tracker
+from casadi_reachgrasp.viz.plots import plot_tracking
 
 CASES = [  # label, problem, overrides, velocity [m/s], tracker options
     ("stick, exact target", "cylinder_table", {}, (0.0, 0.05), {}),

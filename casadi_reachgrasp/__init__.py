@@ -1,20 +1,33 @@
 """casadi_reachgrasp: choose which grasp to take while optimising how to reach it.
 
-The pipeline (DESIGN §1): robot → kinematic tree → whole-body controller →
-attractor rollout → costs → solver → solution.
+The pipeline (docs/design.md §1), one subpackage per stage, each importing only the
+ones before it: ``model`` (robot, kinematics, capsules) → ``scene`` → ``taskmaps`` →
+``reach`` (controller, rollout, costs, the graph) → ``solvers`` → ``learn`` (the Bullet
+evaluator) → ``io`` (export, check) → ``viz`` → ``apps`` (the command line).
 """
 
-from .controller import ControllerConfig, WholeBodyController
-from .costs import (Collision, CostTerm, ExactTarget, FinalHandVelocity, JointLimits, JointRange,
-                    PathLength, SweptCollision)
-from .exceptions import (OutputPathError, ProblemError, ReachGraspError, ShapeError,
-                         UnknownNameError)
-from .kinematics import KinematicTree
-from .problem import ReachGraph, ReachProblem
-from .robot import Robot, RobotSpec, load_robot
-from .rollout import AttractorConfig, Rollout
-from .scene import Cylinder, Scene, Table
-from .solvers import Solution, solve, solve_warm
+from .apps.api import solve
+from .exceptions import OutputPathError, ProblemError, ReachGraspError, ShapeError, UnknownNameError
+from .model.kinematics import KinematicTree
+from .model.robot import Robot, load_robot
+from .model.specs import RobotSpec
+from .reach.controller import ControllerConfig, WholeBodyController
+from .reach.costs import (
+                          Collision,
+                          CostTerm,
+                          ExactTarget,
+                          FinalHandVelocity,
+                          JointLimits,
+                          JointRange,
+                          PathLength,
+                          SweptCollision,
+)
+from .reach.graph import ReachGraph
+from .reach.problem import ReachProblem
+from .reach.rollout import AttractorConfig, Rollout
+from .scene.objects import Cylinder, Scene, Table
+from .solvers.solution import Solution
+from .solvers.warm import solve_warm
 
 __all__ = [
     "AttractorConfig", "Collision", "ControllerConfig", "CostTerm", "Cylinder", "ExactTarget",

@@ -13,8 +13,8 @@ hand must grasp the handle off-centre (the scene of ``benchmarks/map_travel.py
 import numpy as np
 
 from casadi_reachgrasp import ReachProblem, SweptCollision
-from casadi_reachgrasp.scene import Bottle
-from casadi_reachgrasp.problem import add_map_target, add_motion_costs, add_stance, with_overrides
+from casadi_reachgrasp.reach.problem import add_map_target, add_motion_costs, add_stance, with_overrides
+from casadi_reachgrasp.scene.objects import Bottle
 
 PLACEMENTS = {0: (0.42, -0.45), 1: (0.42, -0.22), 2: (0.42, 0.12)}  # basket floor centre (x, y) [m]
 

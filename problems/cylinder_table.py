@@ -10,8 +10,7 @@ the optimiser choose among the stick's learned grasps (paper Fig. 7).
 """
 
 from casadi_reachgrasp import ExactTarget, ReachProblem
-from casadi_reachgrasp.problem import add_map_target, add_motion_costs, add_stance, with_overrides
-
+from casadi_reachgrasp.reach.problem import add_map_target, add_motion_costs, add_stance, with_overrides
 
 DEFAULTS = dict(
     robot="g1_with_hands",  # an example-robot-data robot with a RobotSpec: g1_with_hands or talos

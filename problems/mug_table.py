@@ -12,8 +12,8 @@ them as the handle turns.
 import numpy as np
 
 from casadi_reachgrasp import ReachProblem, Table
-from casadi_reachgrasp.problem import add_map_target, add_motion_costs, add_stance, with_overrides
-from casadi_reachgrasp.scene import MeshObject
+from casadi_reachgrasp.reach.problem import add_map_target, add_motion_costs, add_stance, with_overrides
+from casadi_reachgrasp.scene.objects import MeshObject
 
 MUG = "pybullet_data:objects/mug.obj"
 

@@ -17,10 +17,10 @@ if os.environ.get("CI"):
 # tests/test_reproduce.py (the longest test, faster compiled) compile for real.
 os.environ.setdefault("REACHGRASP_COMPILE", "0")
 
-from casadi_reachgrasp.controller import WholeBodyController
-from casadi_reachgrasp.kinematics import KinematicTree
-from casadi_reachgrasp.robot import load_robot
-from casadi_reachgrasp.rollout import Rollout
+from casadi_reachgrasp.model.kinematics import KinematicTree
+from casadi_reachgrasp.model.robot import load_robot
+from casadi_reachgrasp.reach.controller import WholeBodyController
+from casadi_reachgrasp.reach.rollout import Rollout
 
 
 @pytest.fixture(scope="session")
@@ -68,7 +68,7 @@ def random_configurations(robot, n, seed):
 
 @pytest.fixture(scope="session")
 def cylinder_problem_module():
-    from casadi_reachgrasp.problem_files import load_problem_module
+    from casadi_reachgrasp.apps.problem_files import load_problem_module
 
     return load_problem_module("cylinder_table")
 

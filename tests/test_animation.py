@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from casadi_reachgrasp.animation import decimated
-from casadi_reachgrasp.cli import EXIT_BAD_INPUT, main
+from casadi_reachgrasp.apps.cli import main
+from casadi_reachgrasp.apps.cli_common import EXIT_BAD_INPUT
+from casadi_reachgrasp.viz.animation import decimated
 
 SMALL = ["--set", "steps=20", "--set", "attractors=4"]
 

@@ -12,10 +12,11 @@ from pathlib import Path
 
 import pytest
 
-from casadi_reachgrasp.cli import EXIT_BAD_INPUT, EXIT_INTERRUPTED, main
+from casadi_reachgrasp.apps.cli import main
+from casadi_reachgrasp.apps.cli_common import EXIT_BAD_INPUT, EXIT_INTERRUPTED
 from casadi_reachgrasp.exceptions import ProblemError, TrajectoryFileError
-from casadi_reachgrasp.export import read_trajectory
-from casadi_reachgrasp.map_learning import available_cpus
+from casadi_reachgrasp.io.export import read_trajectory
+from casadi_reachgrasp.learn.executors import available_cpus
 
 SMALL = ["--set", "steps=20", "--set", "attractors=4"]  # builds in about a second
 
@@ -57,7 +58,7 @@ def test_a_plot_that_would_overwrite_the_csv_is_refused(capsys, tmp_path):
     ["plot-map", "MAP", "--out", "/sys/map.png"],
 ])
 def test_unwritable_system_folders_fail_before_any_work(capsys, argv):
-    from casadi_reachgrasp.task_map import maps_dir
+    from casadi_reachgrasp.taskmaps.task_map import maps_dir
 
     argv = [str(maps_dir() / "cylinder_g1_with_hands_right.npz") if a == "MAP" else a for a in argv]
     code, out, err = run(capsys, *argv)
@@ -273,7 +274,7 @@ def test_read_trajectory_returns_the_exported_rows(exported):
 def interrupt(argv: list[str], wait_for: str, cwd: Path, delay_s: float = 0.3):
     """Run the CLI, send Ctrl-C to its process group (as a terminal does) once ``wait_for``
     was printed; return the exit code, stderr and the processes left in the group."""
-    proc = subprocess.Popen([sys.executable, "-m", "casadi_reachgrasp.cli", *argv], cwd=cwd,
+    proc = subprocess.Popen([sys.executable, "-m", "casadi_reachgrasp", *argv], cwd=cwd,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
     for line in proc.stdout:
@@ -345,8 +346,8 @@ def test_a_missing_task_map_names_the_maps_there_are_and_what_to_do(capsys, sett
 
 def test_library_errors_name_the_argument():
     from casadi_reachgrasp import ReachProblem
-    from casadi_reachgrasp.map_learning import learn_rrt
-    from casadi_reachgrasp.robot import load_robot
+    from casadi_reachgrasp.learn.explorers import learn_rrt
+    from casadi_reachgrasp.model.robot import load_robot
 
     with pytest.raises(ProblemError, match="steps"):
         ReachProblem("g1_with_hands", steps=2.5)
@@ -373,7 +374,7 @@ def test_a_swept_obstacle_not_in_the_scene_is_named_with_the_valid_ones(cylinder
 
 @pytest.mark.parametrize("content", [b"not xml", b"<robot name='talos'></robot", b"\xff\xfe\x00binary"])
 def test_a_malformed_urdf_is_named_and_refused(tmp_path, content):
-    from casadi_reachgrasp.robot import load_robot
+    from casadi_reachgrasp.model.robot import load_robot
 
     urdf = tmp_path / "talos.urdf"  # a known spec, so the file itself is what fails
     urdf.write_bytes(content)

@@ -7,9 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from casadi_reachgrasp.collision import capsule_cache_key, fit_robot_capsules
-from casadi_reachgrasp.problem_files import load_problem_module
-from casadi_reachgrasp.robot import example_robot_files, files_hash, load_robot
+from casadi_reachgrasp.apps.problem_files import load_problem_module
+from casadi_reachgrasp.model.capsules import capsule_cache_key, fit_robot_capsules
+from casadi_reachgrasp.model.robot import load_robot
+from casadi_reachgrasp.model.robot_files import example_robot_files, files_hash
 
 
 def test_cached_capsules_equal_the_fitted_ones(tmp_path, monkeypatch):

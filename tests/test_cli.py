@@ -4,8 +4,9 @@ from pathlib import Path
 
 import pytest
 
-from casadi_reachgrasp.cli import EXIT_BAD_INPUT, EXIT_FAILED, main
-from casadi_reachgrasp.task_map import load_map
+from casadi_reachgrasp.apps.cli import main
+from casadi_reachgrasp.apps.cli_common import EXIT_BAD_INPUT, EXIT_FAILED
+from casadi_reachgrasp.taskmaps.task_map import load_map
 
 
 def run(capsys, *argv):
@@ -173,7 +174,7 @@ def test_check_takes_any_scene_and_skips_the_grasp_of_a_point_target(capsys, tmp
 
 
 def test_problems_lists_every_builtin_problem_with_its_keys_defaults_and_meanings(capsys):
-    from casadi_reachgrasp.problem_files import builtin_problems, load_problem_module
+    from casadi_reachgrasp.apps.problem_files import builtin_problems, load_problem_module
 
     assert main(["problems"]) == 0
     out = capsys.readouterr().out
@@ -209,7 +210,7 @@ def test_outputs_get_the_mode_the_umask_gives(tmp_path, umask, mode):
     a temporary file and renamed, it still gets 0666 less the umask, not 0600."""
     import os
 
-    from casadi_reachgrasp.export import atomic_write
+    from casadi_reachgrasp.files import atomic_write
 
     old = os.umask(umask)
     try:
@@ -247,7 +248,7 @@ def run_on_a_terminal(argv: list[str]) -> tuple[int, str]:
 
     reader = threading.Thread(target=read)
     reader.start()
-    code = "import sys; from casadi_reachgrasp.cli import main; sys.exit(main(sys.argv[1:]))"
+    code = "import sys; from casadi_reachgrasp.apps.cli import main; sys.exit(main(sys.argv[1:]))"
     proc = subprocess.run([sys.executable, "-c", code, *argv], stdin=subprocess.DEVNULL,
                           stdout=slave, stderr=slave, timeout=300)
     os.close(slave)
@@ -270,7 +271,7 @@ def test_progress_bars_show_on_a_terminal_and_stay_out_of_a_log(tmp_path):
     assert code in (0, 1) and "%|" not in quiet, quiet  # --quiet: no bar
     code, seeds = run_on_a_terminal(solve)
     assert code in (0, 1) and "scoring map seeds" in seeds and "%|" in seeds, seeds
-    code = "import sys; from casadi_reachgrasp.cli import main; sys.exit(main(sys.argv[1:]))"
+    code = "import sys; from casadi_reachgrasp.apps.cli import main; sys.exit(main(sys.argv[1:]))"
     logged = subprocess.run([sys.executable, "-c", code, *learn], capture_output=True, text=True)
     assert logged.returncode == 0 and "6/6 evaluations" in logged.stderr
     assert "%|" not in logged.stderr + logged.stdout  # in a log: plain lines only

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from casadi_reachgrasp import SweptCollision
-from casadi_reachgrasp.codegen import compiler
-from casadi_reachgrasp.motion_model import clear_models
-from casadi_reachgrasp.problem_files import load_problem_module
+from casadi_reachgrasp.apps.problem_files import load_problem_module
+from casadi_reachgrasp.reach.codegen import compiler
+from casadi_reachgrasp.reach.motion_model import clear_models
 
 pytestmark = pytest.mark.skipif(compiler() is None, reason="no C compiler on this machine")
 
@@ -82,7 +82,7 @@ def test_a_new_placement_reuses_the_compiled_step_and_matches_the_virtual_machin
 
 
 def test_gcc_alone_gets_the_flags_that_skip_its_slow_passes(tmp_path, monkeypatch):
-    from casadi_reachgrasp import codegen
+    from casadi_reachgrasp.reach import codegen
 
     fake = tmp_path / "clang"
     fake.write_text("#!/bin/sh\necho 'Debian clang version 14.0.6'\n")

@@ -10,13 +10,15 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from casadi_reachgrasp.check import GraspReplay
 from casadi_reachgrasp.exceptions import ProblemError
-from casadi_reachgrasp.grasp_eval import (EvaluatorConfig, GraspEvaluator, hand_with_simplified_hulls,
-                                          load_hand, simplified_hull)
-from casadi_reachgrasp.map_learning import available_cpus, grasp_family, learn_rrt
-from casadi_reachgrasp.scene import arrangement
-from casadi_reachgrasp.task_map import MapError, TaskMap, load_map
+from casadi_reachgrasp.learn.evaluator import EvaluatorConfig, GraspEvaluator
+from casadi_reachgrasp.learn.executors import available_cpus
+from casadi_reachgrasp.learn.explorers import learn_rrt
+from casadi_reachgrasp.learn.hand import hand_with_simplified_hulls, load_hand, simplified_hull
+from casadi_reachgrasp.learn.replay import GraspReplay
+from casadi_reachgrasp.scene.arrangements import arrangement
+from casadi_reachgrasp.taskmaps.families import grasp_family
+from casadi_reachgrasp.taskmaps.task_map import MapError, TaskMap, load_map
 
 
 @pytest.fixture(scope="module")
@@ -91,8 +93,9 @@ def test_a_grasp_scores_alike_first_or_after_others_on_a_compound_object():
     """The evaluator restores one saved world for every grasp. The basket is a compound
     body, whose cached contacts Bullet's restored state would keep: each quality must
     still equal that of a fresh evaluator's first evaluation."""
-    from casadi_reachgrasp.maps import __file__ as maps_init
     from pathlib import Path
+
+    from casadi_reachgrasp.maps import __file__ as maps_init
 
     task_map = load_map(Path(maps_init).parent / "basket_g1_with_hands_right.npz")
     picks = np.random.default_rng(1).choice(len(task_map), 16, replace=False)
@@ -113,7 +116,7 @@ def test_a_grasp_scores_alike_first_or_after_others_on_a_compound_object():
 def test_perturbations_stay_within_their_bounds_in_the_hand_frame():
     from scipy.spatial.transform import Rotation
 
-    from casadi_reachgrasp.grasp_eval import Perturbations
+    from casadi_reachgrasp.learn.evaluator import Perturbations
 
     shake = Perturbations(samples=16)
     p, q = top_grasp()
@@ -129,7 +132,7 @@ def test_perturbations_stay_within_their_bounds_in_the_hand_frame():
 
 
 def test_robustness_of_a_firm_and_of_a_failing_grasp(stick_evaluator):
-    from casadi_reachgrasp.grasp_eval import Perturbations
+    from casadi_reachgrasp.learn.evaluator import Perturbations
 
     shake = Perturbations(samples=4)
     assert stick_evaluator.robustness(*top_grasp((0.0, 0.05, 0.012)), shake) == 1.0
@@ -148,8 +151,8 @@ def test_the_grasp_check_passes_a_pose_when_most_of_its_replays_hold():
 
 
 def test_scoring_a_map_stores_each_grasps_share_and_how(tmp_path):
-    from casadi_reachgrasp.grasp_eval import Perturbations
-    from casadi_reachgrasp.map_learning import score_robustness
+    from casadi_reachgrasp.learn.evaluator import Perturbations
+    from casadi_reachgrasp.learn.explorers import score_robustness
 
     learned = learn_rrt("cylinder", budget=6, workers=1, seed=5, quiet=True).task_map
     scored = score_robustness(learned, "cylinder", perturbations=Perturbations(samples=2), quiet=True)
@@ -202,7 +205,7 @@ def test_rrt_is_the_same_for_one_and_two_workers():
 
 
 def test_frontier_exploration_steps_from_its_nodes_and_is_the_same_for_any_workers():
-    from casadi_reachgrasp.map_learning import FRONTIER_STEP, learn_frontier
+    from casadi_reachgrasp.learn.explorers import FRONTIER_STEP, learn_frontier
 
     one = learn_frontier("cylinder", budget=16, workers=1, seed=3, quiet=True)
     two = learn_frontier("cylinder", budget=16, workers=2, seed=3, quiet=True)
@@ -218,7 +221,7 @@ def test_frontier_exploration_steps_from_its_nodes_and_is_the_same_for_any_worke
 
 
 def test_a_frontier_step_is_refused_where_most_of_its_nearest_tried_grasps_failed():
-    from casadi_reachgrasp.map_learning import learn_frontier, likely_to_fail
+    from casadi_reachgrasp.learn.explorers import learn_frontier, likely_to_fail
 
     ok = np.array([False, True, True, False, False])  # the tried grasps: which held
     # Nearest first: a failure, then two valid grasps, then failures beyond.
@@ -327,10 +330,10 @@ def test_not_a_map_file(tmp_path):
 def test_a_replay_simulates_the_hand_as_the_maps_grasps_were(monkeypatch):
     """`check` (and `solve`'s replay) build the evaluator with the sidecar's hull tolerance:
     a map learned with thinned hulls is judged by the evaluator that learned it."""
-    from casadi_reachgrasp import grasp_eval
-    from casadi_reachgrasp.check import replay_grasp
-    from casadi_reachgrasp.problem_files import load_problem_module
-    from casadi_reachgrasp.scene import describe
+    from casadi_reachgrasp.apps.problem_files import load_problem_module
+    from casadi_reachgrasp.learn import replay as replay_module
+    from casadi_reachgrasp.learn.replay import replay_grasp
+    from casadi_reachgrasp.scene.objects import describe
 
     built = []
 
@@ -339,7 +342,7 @@ def test_a_replay_simulates_the_hand_as_the_maps_grasps_were(monkeypatch):
             built.append(self.config.hull_tolerance_m)
             return 0.0
 
-    monkeypatch.setattr(grasp_eval, "GraspEvaluator", Recording)
+    monkeypatch.setattr(replay_module, "GraspEvaluator", Recording)
     problem = load_problem_module("cylinder_table").make_problem(steps=20)
     meta = {"robot": problem.robot.name, "target_object": problem.target_object,
             "objects": [describe(o) for o in problem.scene.objects.values()]}
@@ -372,7 +375,7 @@ def test_a_forked_worker_never_finalises_what_it_inherited(tmp_path):
     """After the Ray executor had run in a process, the local workers forked from it
     segfaulted in Ray's library: their garbage collector finalised Ray's objects they had
     inherited. The parent's objects are frozen while it forks, and only it frees them."""
-    from casadi_reachgrasp.map_learning import Evaluations
+    from casadi_reachgrasp.learn.executors import Evaluations
 
     log = tmp_path / "finalised.txt"
     gc.disable()  # the cycle stays uncollected until the workers are up

@@ -8,9 +8,9 @@ import pinocchio as pin
 import pytest
 
 from casadi_reachgrasp import ExactTarget, ReachProblem, solve
-from casadi_reachgrasp.collision import fit_capsule, fit_robot_capsules, segment_points
-from casadi_reachgrasp.problem import add_motion_costs
-from casadi_reachgrasp.robot import load_robot
+from casadi_reachgrasp.model.capsules import fit_capsule, fit_robot_capsules, segment_points
+from casadi_reachgrasp.model.robot import load_robot
+from casadi_reachgrasp.reach.problem import add_motion_costs
 
 
 def outside(points, a, b, r):
@@ -120,7 +120,7 @@ def test_talos_capsules_cover_its_gripper_and_enclose_every_vertex():
 @pytest.mark.parametrize("solver", ["rprop", "ipopt"])
 @pytest.mark.parametrize("hand, y", [("right", -0.2), ("left", 0.2)])
 def test_talos_grasps_the_stick_on_a_table_and_passes_check(capsys, tmp_path, hand, y, solver):
-    from casadi_reachgrasp.cli import main
+    from casadi_reachgrasp.apps.cli import main
 
     csv = tmp_path / "talos.csv"
     code = main(["solve", "cylinder_table", "--solver", solver, "--set", "robot=talos", "--set", f"hand={hand}",

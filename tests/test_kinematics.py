@@ -4,12 +4,11 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 import pytest
+from conftest import random_configurations
 
 from casadi_reachgrasp.exceptions import UnknownNameError
-from casadi_reachgrasp.kinematics import KinematicTree
-from casadi_reachgrasp.robot import load_robot
-
-from conftest import random_configurations
+from casadi_reachgrasp.model.kinematics import KinematicTree
+from casadi_reachgrasp.model.robot import load_robot
 
 TOL = 1e-9
 ROBOTS = ["g1_with_hands", "talos"]

@@ -7,10 +7,10 @@ import pytest
 from conftest import central_difference
 
 from casadi_reachgrasp import solve
-from casadi_reachgrasp.map_cost import NearestGrasp, PlacedMap
-from casadi_reachgrasp.problem import farthest_points
-from casadi_reachgrasp.scene import rotation_z
-from casadi_reachgrasp.task_map import MapError, TaskMap
+from casadi_reachgrasp.reach.graph import farthest_points
+from casadi_reachgrasp.reach.map_cost import NearestGrasp, PlacedMap
+from casadi_reachgrasp.scene.poses import rotation_z
+from casadi_reachgrasp.taskmaps.task_map import MapError, TaskMap
 
 
 def random_map(n, seed=0):
@@ -202,7 +202,7 @@ def _line_descent(cylinder_problem_module, tmp_path, spacing_m: float, surface: 
     along the stick, started from the straight reach to its grasp at y = +15 cm
     (``surface``: the continuous map's half-width, 0 for the nearest grasp).
     Returns the final hand's y along the stick at every iteration, and the solution."""
-    from casadi_reachgrasp.task_map import load_map, maps_dir
+    from casadi_reachgrasp.taskmaps.task_map import load_map, maps_dir
 
     base = load_map(maps_dir() / "cylinder_g1_with_hands_right.npz")
     ys = np.arange(-0.20, 0.20 + 1e-9, spacing_m)
@@ -244,8 +244,8 @@ def test_on_the_continuous_map_the_descent_slides_where_the_nearest_grasp_holds(
     (above). As a continuum, boxes of u ± 2.5 cm around each grasp, the map lets the
     descent slide the hand toward the cheaper end; the run then ends on a learned
     grasp (the snap), cheaper than the one it started from."""
-    from casadi_reachgrasp.map_learning import grasp_family
-    from casadi_reachgrasp.scene import arrangement
+    from casadi_reachgrasp.scene.arrangements import arrangement
+    from casadi_reachgrasp.taskmaps.families import grasp_family
 
     span_u = grasp_family(arrangement("cylinder")).span[0]
     along, solution = _line_descent(cylinder_problem_module, tmp_path, 0.05, 0.025 / span_u)
@@ -259,7 +259,7 @@ def test_on_the_continuous_map_the_descent_slides_where_the_nearest_grasp_holds(
 
 @pytest.fixture(scope="module")
 def basket_continuum():
-    from casadi_reachgrasp.problem_files import load_problem_module
+    from casadi_reachgrasp.apps.problem_files import load_problem_module
 
     graph = load_problem_module("basket").make_problem(placement=1, map_seeds=1,
                                                         map_surface=0.04).build()
@@ -320,7 +320,7 @@ def test_continuous_map_cost_gradient_matches_finite_differences(basket_continuu
 
 
 def test_a_continuous_map_needs_the_grasp_parameters(cylinder_problem_module, tmp_path):
-    from casadi_reachgrasp.task_map import load_map, maps_dir
+    from casadi_reachgrasp.taskmaps.task_map import load_map, maps_dir
 
     base = load_map(maps_dir() / "cylinder_g1_with_hands_right.npz")
     bare = TaskMap(base.positions, base.quaternions, base.quality, base.parent, dict(base.meta))
@@ -334,7 +334,7 @@ def test_the_quaternion_conversions_equal_scipys_bit_for_bit():
     bit for bit as scipy does: IPOPT's path and a Bullet replay can turn on the last bit."""
     from scipy.spatial.transform import Rotation
 
-    from casadi_reachgrasp.scene import matrix_quaternion, quaternion_matrices
+    from casadi_reachgrasp.scene.poses import matrix_quaternion, quaternion_matrices
 
     rotations = Rotation.random(500, random_state=7)
     q = rotations.as_quat() * np.random.default_rng(7).uniform(0.5, 2.0, (500, 1))  # not unit
@@ -345,7 +345,7 @@ def test_the_quaternion_conversions_equal_scipys_bit_for_bit():
 
 
 def test_the_turned_seed_is_the_central_grasp_turned_most_like_the_start_hand():
-    from casadi_reachgrasp.problem_files import load_problem_module
+    from casadi_reachgrasp.apps.problem_files import load_problem_module
 
     graph = load_problem_module("basket").make_problem(placement=1, map_seeds=1,
                                                         map_seed="turned").build()
@@ -368,7 +368,7 @@ def test_the_turned_seed_is_the_central_grasp_turned_most_like_the_start_hand():
 def test_a_bottle_needs_a_height_of_zero_or_more():
     """(The descent with the bottle, Fig. 8's mechanism, is tested on reproduce's run of it:
     tests/test_reproduce.py.)"""
-    from casadi_reachgrasp.problem_files import load_problem_module
+    from casadi_reachgrasp.apps.problem_files import load_problem_module
 
     with pytest.raises(ValueError, match="bottle must be a height"):
         load_problem_module("basket").make_problem(bottle=-0.1)
@@ -381,7 +381,7 @@ def test_grasps_where_the_hand_would_cut_the_bottle_are_left_out_of_the_pull():
     clear_grasps_only() (the pull to the nearest learned grasp) the nearest is clear."""
     import pinocchio as pin
 
-    from casadi_reachgrasp.problem_files import load_problem_module
+    from casadi_reachgrasp.apps.problem_files import load_problem_module
 
     graph = load_problem_module("basket").make_problem(
         placement=2, bottle=0.34, map_seeds=1, map_surface=0.04, steps=20, attractors=4).build()
@@ -422,9 +422,9 @@ def test_grasps_where_the_hand_would_cut_the_bottle_are_left_out_of_the_pull():
 
 
 def test_clear_of_names_objects_of_the_scene():
+    from casadi_reachgrasp.apps.problem_files import load_problem_module
     from casadi_reachgrasp.exceptions import ProblemError
-    from casadi_reachgrasp.map_cost import MapTarget
-    from casadi_reachgrasp.problem_files import load_problem_module
+    from casadi_reachgrasp.reach.map_cost import MapTarget
 
     problem = load_problem_module("basket").make_problem(steps=20, attractors=4)
     term = next(t for t in problem.costs.terms if isinstance(t, MapTarget))
@@ -454,7 +454,7 @@ def test_the_snap_heads_for_the_nearest_grasps_in_turn_when_the_pull_alone_fails
     the 2nd nearest converges; it is the Solution, though costlier, with every run's time."""
     from types import SimpleNamespace
 
-    from casadi_reachgrasp.solvers import SNAP_TRIES, _snap
+    from casadi_reachgrasp.solvers.continuum import SNAP_TRIES, _snap
 
     graph = cylinder_problem_module.make_problem(goal="map", steps=20, attractors=4,
                                                  map_seeds=1).build()

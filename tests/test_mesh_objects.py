@@ -5,13 +5,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from casadi_reachgrasp.check import check_solution
-from casadi_reachgrasp.cli import EXIT_BAD_INPUT, EXIT_OK, main
-from casadi_reachgrasp.grasp_eval import GraspEvaluator, load_hand
-from casadi_reachgrasp.map_learning import grasp_family, learn_rrt
-from casadi_reachgrasp.scene import MeshObject, map_arrangement, mesh_arrangement, mesh_spec
-from casadi_reachgrasp.ssv import Capsule
-from casadi_reachgrasp.task_map import load_map
+from casadi_reachgrasp.apps.cli import main
+from casadi_reachgrasp.apps.cli_common import EXIT_BAD_INPUT, EXIT_OK
+from casadi_reachgrasp.io.check import check_solution
+from casadi_reachgrasp.learn.evaluator import GraspEvaluator
+from casadi_reachgrasp.learn.explorers import learn_rrt
+from casadi_reachgrasp.learn.hand import load_hand
+from casadi_reachgrasp.model.ssv import Capsule
+from casadi_reachgrasp.scene.arrangements import map_arrangement, mesh_arrangement, mesh_spec
+from casadi_reachgrasp.scene.objects import MeshObject
+from casadi_reachgrasp.taskmaps.families import grasp_family
+from casadi_reachgrasp.taskmaps.task_map import load_map
 
 MUG = "pybullet_data:objects/mug.obj"
 MAPS = Path(__file__).resolve().parent.parent / "maps"
@@ -103,7 +107,7 @@ def test_the_mug_is_reached_and_grasped(tmp_path):
 
 
 def test_a_urdf_object_names_its_mesh_and_scale():
-    from casadi_reachgrasp.meshes import portable_mesh_path, urdf_mesh
+    from casadi_reachgrasp.model.meshes import portable_mesh_path, urdf_mesh
 
     urdf = urdf_mesh("pybullet_data:teddy_vhacd.urdf")
     assert portable_mesh_path(urdf["mesh_path"]) == "pybullet_data:teddy2_VHACD_CHs.obj"

@@ -13,9 +13,9 @@ from hypothesis import strategies as st
 from test_ssv import fcl_capsule, fcl_distance, fcl_triangles
 
 from casadi_reachgrasp.exceptions import TrajectoryFileError
-from casadi_reachgrasp.export import read_sidecar, read_trajectory
-from casadi_reachgrasp.ssv import Capsule, Rss, Sphere, capsule_distance
-from casadi_reachgrasp.task_map import MapError, TaskMap, load_map
+from casadi_reachgrasp.io.export import read_sidecar, read_trajectory
+from casadi_reachgrasp.model.ssv import Capsule, Rss, Sphere, capsule_distance
+from casadi_reachgrasp.taskmaps.task_map import MapError, TaskMap, load_map
 
 TOL_M = 1e-6
 

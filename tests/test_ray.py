@@ -4,9 +4,10 @@ executor learns for the same seed."""
 import numpy as np
 import pytest
 
-from casadi_reachgrasp.cli import EXIT_BAD_INPUT, main
-from casadi_reachgrasp.map_learning import learn_rrt
-from casadi_reachgrasp.task_map import load_map
+from casadi_reachgrasp.apps.cli import main
+from casadi_reachgrasp.apps.cli_common import EXIT_BAD_INPUT
+from casadi_reachgrasp.learn.explorers import learn_rrt
+from casadi_reachgrasp.taskmaps.task_map import load_map
 
 pytest.importorskip("ray")
 

@@ -11,10 +11,10 @@ from conftest import central_difference
 
 from casadi_reachgrasp import Collision, JointLimits, ReachProblem, Table, solve
 from casadi_reachgrasp.exceptions import ProblemError, UnknownNameError
-from casadi_reachgrasp.export import read_trajectory, write_solution
-from casadi_reachgrasp import problem as problem_module
-from casadi_reachgrasp.motion_model import VERDICT_EXACT_WITHIN_M
-from casadi_reachgrasp.solvers import COM_TOL_M, FEET_TOL_M, safety_failures
+from casadi_reachgrasp.io.export import read_trajectory, write_solution
+from casadi_reachgrasp.reach import graph as graph_module
+from casadi_reachgrasp.reach.motion_model import VERDICT_EXACT_WITHIN_M
+from casadi_reachgrasp.solvers.verdict import COM_TOL_M, FEET_TOL_M, safety_failures
 
 SOLVERS = ["rprop", "ipopt"]
 
@@ -179,7 +179,7 @@ def test_an_evaluation_shares_one_rollout_with_the_gradient_and_the_verdict(cyli
     assert (D[~near] >= VERDICT_EXACT_WITHIN_M).all() and (D <= exact + 1e-12).all()
     assert D.min() == exact.min() and near.any() and (~near).any()
     # Were every pair beyond the gate, every distance is computed.
-    monkeypatch.setattr(problem_module, "VERDICT_EXACT_WITHIN_M", -1.0)
+    monkeypatch.setattr(graph_module, "VERDICT_EXACT_WITHIN_M", -1.0)
     np.testing.assert_array_equal(graph.verdict(Q)[1], exact)
     np.testing.assert_allclose(held, np.array(graph.controller.held_targets.map(Q.shape[1])(Q)),
                                rtol=0, atol=1e-15)
@@ -192,7 +192,7 @@ def test_a_numeric_function_equals_the_casadi_call_in_every_thread(cylinder_grap
     each), and refuses inputs of the wrong size."""
     from concurrent.futures import ThreadPoolExecutor
 
-    from casadi_reachgrasp.codegen import NumericFunction
+    from casadi_reachgrasp.reach.codegen import NumericFunction
 
     graph = cylinder_graph
     numeric = graph.numeric_cost_grad
@@ -279,7 +279,7 @@ def test_a_target_out_of_reach_gives_a_safe_motion(cylinder_problem_module, stic
 
 def test_converged_needs_limits_kept_and_feet_held(cylinder_graph, cylinder_solutions):
     """The verdict re-reads the motion: a joint past its limit or feet that move are named."""
-    from casadi_reachgrasp.solvers import acceptance
+    from casadi_reachgrasp.solvers.verdict import acceptance
 
     solution = cylinder_solutions["rprop"]
     D = np.array(cylinder_graph.distances(solution.attractors))
@@ -319,7 +319,7 @@ def test_a_stick_turned_on_a_square_table_is_reached(cylinder_problem_module):
 def test_a_graph_bound_to_a_reused_model_equals_a_fresh_build(cylinder_problem_module):
     """A new placement and new weights reuse the structural model in-process, and the
     bound graph gives the very numbers of a graph built from nothing."""
-    from casadi_reachgrasp.motion_model import clear_models
+    from casadi_reachgrasp.reach.motion_model import clear_models
 
     small = dict(steps=30, attractors=6)
     first = cylinder_problem_module.make_problem(**small).build()
@@ -345,7 +345,7 @@ def test_a_warm_start_follows_the_moved_stick(cylinder_problem_module, cylinder_
     new optimum: far cheaper than unshifted (which miss the exact target by 5 cm), and
     the warm solve converges in a few evaluations to a motion that passes acceptance."""
     from casadi_reachgrasp import solve_warm
-    from casadi_reachgrasp.solvers import WARM_START_OPTIONS
+    from casadi_reachgrasp.solvers.warm import WARM_START_OPTIONS
 
     previous = cylinder_solutions["rprop"]
     moved = cylinder_problem_module.make_problem(stick_x=0.43).build()
@@ -379,7 +379,7 @@ def test_rprop_takes_per_coordinate_first_steps_and_refuses_a_wrong_shape():
     coordinate given a step of 0.5 reaches its minimum at 0.5 in one step), and an array
     of another shape or with a step ≤ 0 is refused with a clear error."""
     from casadi_reachgrasp.exceptions import ProblemError
-    from casadi_reachgrasp.solvers import rprop
+    from casadi_reachgrasp.solvers.rprop import rprop
 
     def cost_grad(x):
         d = x - np.array([[0.5, 0.01]])
@@ -395,7 +395,7 @@ def test_rprop_takes_per_coordinate_first_steps_and_refuses_a_wrong_shape():
 
 
 def test_a_cost_that_is_mostly_a_penalty_gets_a_warning():
-    from casadi_reachgrasp.solvers import penalty_note
+    from casadi_reachgrasp.solvers.verdict import penalty_note
 
     weights = {"joint_limits": 1.0, "joint_range": 1e4, "collision": 1e4, "task_map": 1e3}
     # The centroid seed at basket placement 2: converged at 23.4, pressed against a joint's range.

@@ -4,9 +4,9 @@ import json
 
 import numpy as np
 
-from casadi_reachgrasp.cli import main
-from casadi_reachgrasp.codegen import compiler
-from casadi_reachgrasp.scene import rotation_z
+from casadi_reachgrasp.apps.cli import main
+from casadi_reachgrasp.reach.codegen import compiler
+from casadi_reachgrasp.scene.poses import rotation_z
 
 
 def test_reproduce_meets_every_claim_and_writes_figures_and_table(tmp_path, capsys, monkeypatch):

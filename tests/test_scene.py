@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from casadi_reachgrasp import ProblemError
-from casadi_reachgrasp.scene import Basket, Cylinder, Table
+from casadi_reachgrasp.scene.objects import Basket, Cylinder, Table
 
 
 def test_basket_handle_is_a_continuous_capsule_chain_over_the_rim():
@@ -45,7 +45,8 @@ def test_bad_sizes_are_rejected():
 def test_a_load_inside_the_grasped_object_is_carried_not_a_fixture_of_its_replay():
     """A bottle standing in the basket is left out of the Bullet replay's fixtures (held
     fixed it would stop the lift); the table under the basket and a block beside it stay."""
-    from casadi_reachgrasp.scene import Block, arrangement_around, stands_inside
+    from casadi_reachgrasp.scene.arrangements import arrangement_around, stands_inside
+    from casadi_reachgrasp.scene.objects import Block
 
     basket = Basket("basket", position=(0.42, -0.22, 0.40), yaw=np.pi / 2)
     table = Table("table", position=tuple(basket.to_world([0.0, -0.12, 0.0])), yaw=np.pi / 2)

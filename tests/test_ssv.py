@@ -5,8 +5,14 @@ import fcl
 import numpy as np
 import pytest
 
-from casadi_reachgrasp.ssv import (Capsule, Rss, Sphere, capsule_distance, proximity_penalty,
-                                   segment_rectangle_distance)
+from casadi_reachgrasp.model.ssv import (
+    Capsule,
+    Rss,
+    Sphere,
+    capsule_distance,
+    proximity_penalty,
+    segment_rectangle_distance,
+)
 
 TOL = 1e-6
 rng = np.random.default_rng(11)
@@ -136,7 +142,7 @@ def test_gated_penalties_equal_the_full_ones_with_their_derivatives(kind, layout
     and Hessian-vector products (the adjoint of the avoidance gradient) are unchanged,
     for pairs spread from overlapping to far, and where every pair is far (the switch
     that skips the whole block)."""
-    from casadi_reachgrasp.collision import _pair_function, gated_penalty
+    from casadi_reachgrasp.model.collision import _pair_function, gated_penalty
 
     n = 24
     size = {"self": 7, "Capsule": 7, "Rss": 12}[kind]
@@ -178,7 +184,7 @@ def test_a_pair_block_carries_derivatives_only_through_what_moves_with_q(kind):
     gradient and its adjoint), compute adjoints for the capsule ends, and for the other
     SSV only where it is another robot capsule: none for the radius, the margin, the
     near mask or a scene SSV's numbers, which are constants of a motion."""
-    from casadi_reachgrasp.collision import _gated_penalties
+    from casadi_reachgrasp.model.collision import _gated_penalties
 
     n = 5
     first = _gated_penalties(kind, n).reverse(1)
@@ -195,7 +201,7 @@ def test_gated_distances_are_exact_within_the_gate_and_lower_bounds_beyond(kind)
     """The verdict's gated distances: exact (bit for bit) where flagged, which is
     wherever the distance is below the gate; elsewhere a lower bound of at least the
     gate, so that no penetration and no close pair is ever hidden. Spheres: all exact."""
-    from casadi_reachgrasp.collision import _gated_distances, _pair_function
+    from casadi_reachgrasp.model.collision import _gated_distances, _pair_function
 
     n = 40
     A = rng.uniform(-0.1, 0.1, (3, n))
@@ -234,8 +240,9 @@ def test_a_thin_post_crossed_between_two_poses_is_seen_by_the_swept_paths(g1, g1
     from one to the other go through it. The swept penetration is the sampled reference's,
     and its gradient (with which a descent goes around the post) is the central
     differences'."""
-    from casadi_reachgrasp.collision import CollisionModel, CollisionPair, fit_robot_capsules
-    from casadi_reachgrasp.scene import Bottle
+    from casadi_reachgrasp.model.capsules import fit_robot_capsules
+    from casadi_reachgrasp.model.collision import CollisionModel, CollisionPair
+    from casadi_reachgrasp.scene.objects import Bottle
 
     capsules = fit_robot_capsules(g1)
     palm = next(c for c in capsules if "palm" in c.name and "right" in c.name)
@@ -279,7 +286,7 @@ def test_a_thin_post_crossed_between_two_poses_is_seen_by_the_swept_paths(g1, g1
 def test_the_reach_gradient_with_the_swept_paths_matches_finite_differences():
     """The swept term takes the scene as an input of the trajectory cost; through the
     whole reach its gradient is still exact (the seed's straight reach crosses the bottle)."""
-    from casadi_reachgrasp.problem_files import load_problem_module
+    from casadi_reachgrasp.apps.problem_files import load_problem_module
 
     graph = load_problem_module("basket").make_problem(
         placement=1, bottle=0.34, map_seeds=1, map_seed="turned", steps=40, attractors=6).build()

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from casadi_reachgrasp.cli import main
+from casadi_reachgrasp.apps.cli import main
 
 SMALL = ["--set", "steps=20", "--set", "attractors=4"]
 BROWSER = next((b for b in ("chromium", "chromium-browser", "google-chrome") if shutil.which(b)), None)
@@ -48,7 +48,7 @@ def test_view_serves_the_page_on_localhost(exported):
     import sys
     import time
 
-    code = "import sys; from casadi_reachgrasp.cli import main; sys.exit(main(sys.argv[1:]))"
+    code = "import sys; from casadi_reachgrasp.apps.cli import main; sys.exit(main(sys.argv[1:]))"
     proc = subprocess.Popen([sys.executable, "-c", code, "view", str(exported), "--port", "0"],
                             stdout=subprocess.PIPE, text=True)
     try:
@@ -68,8 +68,8 @@ def test_view_serves_the_page_on_localhost(exported):
 
 
 def test_the_page_carries_the_task_maps_grasps_and_the_chosen_one(tmp_path):
-    from casadi_reachgrasp.task_map import load_map, maps_dir
-    from casadi_reachgrasp.viewer import viewer_data
+    from casadi_reachgrasp.taskmaps.task_map import load_map, maps_dir
+    from casadi_reachgrasp.viz.viewer import viewer_data
 
     csv = tmp_path / "map.csv"
     assert main(["solve", "--quiet", "--no-compile", "--csv", str(csv), "--set", "goal=map",

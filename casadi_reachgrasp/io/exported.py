@@ -1,0 +1,43 @@
+"""An exported solution read back: the trajectory, its sidecar and the scene it describes.
+
+The readers here are shared by ``reachgrasp check``, ``animate`` and ``view``; they
+rebuild the robot and the scene from the sidecar alone, never from the optimiser.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..exceptions import TrajectoryFileError
+from ..model.robot import load_robot
+from .export import read_sidecar, read_trajectory
+
+
+def read_exported(csv_path: str | Path) -> tuple[dict, object, np.ndarray, float]:
+    """An exported trajectory and its JSON sidecar, validated: (sidecar, robot, Q (nq ×
+    rows), dt [s]).
+
+    The sidecar must be JSON naming the robot and the time step, the CSV's
+    columns must be the robot's joints and every value a finite number;
+    TrajectoryFileError names the defect.
+    """
+    if not Path(csv_path).is_file():
+        raise TrajectoryFileError(f"{csv_path} does not exist; export a solution with "
+                                  "`reachgrasp solve --csv PATH`")
+    meta = read_sidecar(csv_path)
+    header, data = read_trajectory(csv_path)
+    steps = meta.get("steps")
+    if isinstance(steps, int) and len(data) != steps + 1:
+        raise TrajectoryFileError(f"{csv_path} has {len(data)} rows, but its sidecar says "
+                                  f"{steps} steps ({steps + 1} rows): the file was cut short or "
+                                  "edited; re-export it with `reachgrasp solve --csv`")
+    robot = load_robot(meta["robot"], active_hand=str(meta.get("hand_side", "right")))
+    joints = header[1:1 + robot.nq]
+    if joints != robot.names:
+        missing = [n for n in robot.names if n not in header]
+        extra = [n for n in joints if n not in robot.names]
+        raise TrajectoryFileError(
+            f"{csv_path}: the columns after t must be the {robot.nq} joints of {meta['robot']} in "
+            f"order; missing {missing[:5]}, unexpected {extra[:5]}")
+    return meta, robot, data[:, 1:1 + robot.nq].T, float(meta["dt_s"])
