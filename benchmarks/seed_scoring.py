@@ -17,8 +17,8 @@ import argparse
 
 from casadi_reachgrasp.apps.problem_files import load_problem_module
 from casadi_reachgrasp.reach.codegen import compiler
-from casadi_reachgrasp.reach.graph import farthest_points
 from casadi_reachgrasp.reach.map_cost import MapTarget
+from casadi_reachgrasp.reach.seeding import farthest_points
 
 CASES = ([("cylinder_table", {"goal": "map", **kw}) for kw in
           ({}, {"stick_y": 0.25}, {"stick_y": 0.10}, {"stick_y": -0.15}, {"stick_x": 0.45},

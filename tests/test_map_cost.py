@@ -7,8 +7,8 @@ import pytest
 from conftest import central_difference
 
 from casadi_reachgrasp import solve
-from casadi_reachgrasp.reach.graph import farthest_points
 from casadi_reachgrasp.reach.map_cost import NearestGrasp, PlacedMap
+from casadi_reachgrasp.reach.seeding import farthest_points
 from casadi_reachgrasp.scene.poses import rotation_z
 from casadi_reachgrasp.taskmaps.task_map import MapError, TaskMap
 

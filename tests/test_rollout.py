@@ -187,7 +187,7 @@ def test_the_taped_adjoint_step_calls_only_reverses_and_equals_the_flat_one(cyli
 def test_nested_mapaccum_equals_casadis_mapaccum():
     """The rollout's own nesting of the sweeps gives CasADi's mapaccum, forward and
     backward, for lengths that are and are not powers of the block size."""
-    from casadi_reachgrasp.reach.rollout import nested_mapaccum
+    from casadi_reachgrasp.reach.mapaccum import nested_mapaccum
 
     x, y, u, w = ca.MX.sym("x", 2), ca.MX.sym("y"), ca.MX.sym("u"), ca.MX.sym("w", 3)
     f = ca.Function("f", [x, y, u, w], [x * u + y, y + ca.sum1(x), ca.sin(x) * w[0] + u, ca.vertcat(u, w)])

@@ -8,23 +8,22 @@ its exact gradient.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
-from ..exceptions import ProblemError, require
+from ..exceptions import ProblemError
 from ..model.collision import CollisionModel
 from ..model.kinematics import KinematicTree
-from ..progress import progress_bar
-from ..scene.arrangements import map_arrangement
-from ..scene.robot_contacts import MeshScene
-from ..taskmaps.families import grasp_family
 from .codegen import NumericFunction
-from .costs import STANCE_ROWS, ExactTarget, StanceStep, parameter_values
-from .map_cost import MapSurface, MapTarget, NearestGrasp, PlacedMap
+from .costs import STANCE_ROWS, StanceStep, parameter_values
+from .map_cost import MapTarget, NearestGrasp
+from .map_placement import MapPlacement
 from .motion_model import VERDICT_EXACT_WITHIN_M, MotionModel, cached_model, collision_layout, keep_model, model_key
+from .seeding import Seeding
+from .start_guard import check_start_posture
+from .task_points import TaskPoints
 
 
 @dataclass
@@ -33,21 +32,6 @@ class TermValues:
 
     values: dict[str, float]
     total: float
-
-
-def farthest_points(points: np.ndarray, n: int) -> np.ndarray:
-    """Indices of n points spread over ``points`` (greedy farthest-point sampling,
-    starting at the point nearest the centroid)."""
-    n = min(n, len(points))
-    chosen = [int(np.argmin(np.linalg.norm(points - points.mean(axis=0), axis=1)))]
-    d = np.linalg.norm(points - points[chosen[0]], axis=1)
-    while len(chosen) < n:
-        chosen.append(int(np.argmax(d)))
-        d = np.minimum(d, np.linalg.norm(points - points[chosen[-1]], axis=1))
-    return np.array(chosen)
-
-
-ROLL_SEEDS = 8  # rolls about an exact target's grasp axis tried for the initial guess
 
 
 class Evaluation:
@@ -81,7 +65,7 @@ class Evaluation:
         return Q, X, hand, D, self.c, held
 
 
-class ReachGraph:
+class ReachGraph(MapPlacement, Seeding, TaskPoints):
     """The transcribed problem: C(x*), dC/dx* and the motion, as CasADi Functions.
 
     One problem's numbers (the start posture, the scene, the weights, the terms'
@@ -134,7 +118,7 @@ class ReachGraph:
         else:
             self.collision = model.collision
         self.env_values = layout.env_values() if layout and layout.pairs else np.zeros(0)
-        self.start_allowance_m = self._check_start_posture()  # before any compile
+        self.start_allowance_m = check_start_posture(self)  # before any compile
         self.compile_s = 0.0
         if model is None:
             model = MotionModel(problem, layout, self.collision, tree, compile=compile, verbose=verbose)
@@ -171,82 +155,9 @@ class ReachGraph:
             self.x0 = self.decision(self.rollout.initial_attractors(problem.q0, self.goal_task_point()))
         self.build_s = time.perf_counter() - t_start - self.compile_s
 
-    def place_map(self, position: np.ndarray, R: np.ndarray) -> PlacedMap:
-        """The problem's task map placed with its object at (position, R) in the world."""
-        robot, term = self.problem.robot, self.map_term
-        roll = self.problem.controller_config.hand_roll
-        placed = PlacedMap(self.task_map, np.asarray(position, float), R, robot.grasp_axis,
-                           term.axis_weight, robot.approach_axis if roll else None,
-                           term.min_robustness)
-        if term.clear_of:
-            placed.blocked = self._grasps_blocked(placed, R, term.clear_of)
-        if term.surface_halfwidth > 0:
-            if self._map_family is None:  # the object's grasp family, as the map was learned
-                self._map_family = grasp_family(map_arrangement(self.task_map.meta))
-            placed.surface = MapSurface(placed, self._map_family, term.surface_halfwidth, R,
-                                        robot.grasp_axis, robot.approach_axis)
-        elif placed.blocked.size:  # no continuum: the pull is to the nearest clear grasp
-            placed.drop_blocked()
-        return placed
-
-    def _grasps_blocked(self, placed: PlacedMap, R_obj: np.ndarray,
-                        obstacles: tuple[str, ...]) -> np.ndarray:
-        """Indices of the map's grasps at which one of the hand's capsules (rigid in the
-        hand frame: the fingers are not in q) would cut one of the ``obstacles``' SSVs."""
-        ctx, robot, capsules = self.context, self.problem.robot, self.collision.capsules
-        unknown = [o for o in obstacles if o not in ctx.scene_ssvs]
-        if unknown:
-            raise ProblemError(f"{self.map_term.name}: clear_of names {unknown}, not in the scene; "
-                               f"its objects are: {sorted(ctx.scene_ssvs)}")
-        roles = robot.segment_roles({c.name: c.frame for c in capsules.values()})
-        hand = [capsules[name] for name, role in roles.items() if role == "hand"]
-        q0 = self.problem.q0
-        p_h, R_h = (np.array(v) for v in self.tree.frame_pose(robot.hand_frame)(q0))
-        ends = np.zeros((2, len(hand), 3))  # each capsule's two ends in the hand frame
-        for k, c in enumerate(hand):
-            p_l, R_l = (np.array(v) for v in self.tree.frame_pose(c.frame)(q0))
-            for j, end in enumerate((c.a, c.b)):
-                ends[j, k] = R_h.T @ (p_l.ravel() + R_l @ end - p_h.ravel())
-        rotations = np.einsum("ij,njk->nik", R_obj, placed.task_map.rotations())
-        n, m = len(rotations), len(hand)
-        # Every hand capsule at every grasp, in the world: 3 × (n·m) ends.
-        A, B = ((placed.positions[:, None, :] + np.einsum("nij,mj->nmi", rotations, e)).reshape(-1, 3).T
-                for e in ends)
-        radii = np.tile([c.radius for c in hand], n)
-        blocked = np.zeros(n, bool)
-        for ssv in (name for o in obstacles for name in ctx.scene_ssvs[o]):
-            d = self.collision.capsule_distances(A, B, radii, ssv, self.env_values)
-            blocked |= (d.reshape(n, m) < 0).any(axis=1)
-        return np.flatnonzero(blocked)
-
     def structure_key(self) -> str:
         """The key of the compiled step (:func:`motion_model.structure_key`)."""
         return self.model.structure_key()
-
-    def _check_start_posture(self) -> np.ndarray:
-        """Refuse a scene that cuts the robot's start posture; return, per SSV pair, how
-        far the capsule model overlaps at the start where the real meshes do not.
-
-        The capsules enclose the meshes, so at q0 a pair can overlap by a few
-        millimetres while the meshes are clear. Only then are the URDF meshes
-        consulted (coal, exact): a real contact is a ProblemError naming the links,
-        the objects and the depth; otherwise that start overlap is each pair's
-        allowance in the verdict (it counts as a penetration only deeper than that).
-        """
-        if self.collision is None or not self.collision.pairs:
-            return np.zeros(0)
-        problem = self.problem
-        d0 = np.array(self.collision.distances(problem.q0, self.env_values)).ravel()
-        if d0.min() >= 0 or not problem.scene.objects:
-            return np.minimum(d0, 0.0)
-        meshes = MeshScene(problem.robot, list(problem.scene.objects.values()),
-                           target=problem.target_object)
-        contacts = sorted((d, a, b) for d, a, b in meshes.distances(problem.q0) if d <= 0)
-        if contacts:
-            where = "; ".join(f"{a} is {1000 * -d:.1f} mm inside {b}" for d, a, b in contacts[:5])
-            raise ProblemError(f"the scene cuts the robot's start posture ({len(contacts)} mesh "
-                               f"contact(s)): {where}; move those objects away from the robot")
-        return np.minimum(d0, 0.0)
 
     def _wrap(self) -> None:
         """cost, terms, cost_grad, motion, ... of the decision alone: this problem's
@@ -387,203 +298,6 @@ class ReachGraph:
         return {"base_x": float(base[0]), "base_y": float(base[1]), "base_yaw": float(base[2]),
                 "origin": [float(v) for v in self.stance_term.origin],
                 "moved_m": float(np.hypot(*move[:2])), "turned_rad": float(move[2])}
-
-    def _central_grasp(self) -> int:
-        """The usable map grasp nearest to the map's centroid."""
-        pm = self.placed_map
-        P = pm.positions[pm.usable]
-        return int(pm.usable[np.argmin(np.linalg.norm(P - P.mean(axis=0), axis=1))])
-
-    def _initial_stance(self, goal: np.ndarray, target: list) -> np.ndarray:
-        """The free stance's move that the descent starts from: of six stances on the
-        line from q0's toward ``goal`` (a task point; ``target``: its map target, if
-        any), up to ``max_move_m``, the one whose straight reach to it costs least."""
-        ahead = goal[:2] - self.problem.q0[:2]
-        ahead /= max(float(np.linalg.norm(ahead)), 1e-9)
-        moves = [np.array([*(t * ahead), 0.0]) for t in np.linspace(0.0, self.stance_term.max_move_m, 6)]
-        X = [self.decision(self.rollout.initial_attractors(self.start_posture(m), goal), m) for m in moves]
-        P = [np.repeat(np.asarray(t)[:, None], len(X), axis=1) for t in target]
-        costs = np.array(self._cost_p.map(len(X), "thread", 2)(np.hstack(X), *P)).ravel()
-        return moves[int(np.argmin(costs))]
-
-    def initial_guess(self) -> np.ndarray:
-        """The initial attractors: a straight line to the goal point.
-
-        The goal's roll about the grasp axis is a choice: :data:`ROLL_SEEDS` rolls
-        are scored with the full cost and the cheapest starts the descent.
-        With a task map the goal is itself a choice: straight-line reaches to
-        ``map_term.seeds`` map grasps spread over the map (farthest-point
-        sampling in the embedding) are scored with the full cost, then the
-        ``map_term.refine`` grasps nearest to each of the ``refine_best`` cheapest, and the
-        cheapest of all starts the descent. The NN pull is sticky between
-        neighbouring grasps, so this coarse pass is what lets distant parts of
-        the map compete; ``seed_costs`` keeps every score. (40 seeds and 16
-        neighbours of each of the 3 cheapest pick the same grasp as scoring every
-        grasp on 21 of 21 map problems, with 55–77 reaches scored instead of
-        119–215: ``benchmarks/seed_scoring.py``.)
-
-        With a free stance the goals are scored from q0's stance first; then
-        stances toward the best goal are scored with the reach to it
-        (:meth:`_initial_stance`), and if one of them wins the goals are scored
-        again from there.
-        """
-        x, goal, target = self._scored_start(None)
-        if self.stance_term is None:
-            return x
-        move = self._initial_stance(goal, target)
-        return self._scored_start(move)[0] if np.any(move) else x
-
-    def _scored_start(self, move: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, list]:
-        """The cheapest scored straight reach from the stance moved by ``move`` (see
-        :meth:`initial_guess`): its decision, its goal task point and its map target
-        (empty without a map)."""
-        q0 = self.start_posture(move)
-        x_start = np.array(self.controller.hand_task(q0)).ravel()  # once, for every reach
-
-        def reach(goal: np.ndarray) -> np.ndarray:
-            return self.decision(self.rollout.initial_attractors(q0, goal, x_start), move)
-
-        if self.placed_map is None:
-            goal = self.goal_task_point()
-            if self.controller.TASK_DIM < 6:
-                return reach(goal), goal, []
-            # The target fixes the grasp axis but not the roll about it: the hand may close
-            # around the object from above or below, so straight-line reaches with rolls all
-            # around the axis are scored, the initial posture's roll first.
-            goals = [np.array([*goal[:5], np.arctan2(np.sin(roll), np.cos(roll))])
-                     for roll in goal[5] + np.linspace(0.0, 2 * np.pi, ROLL_SEEDS, endpoint=False)]
-            X = [reach(g) for g in goals]
-            costs = np.array(self._cost_p.map(len(X), "thread", 2)(np.hstack(X))).ravel()
-            best = int(np.argmin(costs))
-            return X[best], goals[best], []
-        pm, term = self.placed_map, self.map_term
-        if term.seeds == 1 and term.seed_rule == "turned":
-            seeds = np.array([self._turned_seed(q0)])
-        else:
-            seeds = pm.usable[farthest_points(pm.points[pm.usable], term.seeds)]
-        costs = self._score_reaches(seeds, reach, "scoring map seeds")
-        if term.seeds > 1 and term.refine > 0:  # then around the cheapest few
-            near = {int(j) for i in sorted(costs, key=costs.get)[:term.refine_best]
-                    for j in pm.nearest_k(pm.points[i], term.refine)[1]}
-            costs.update(self._score_reaches(np.array(sorted(near - set(costs)), dtype=int), reach,
-                                             "scoring their neighbours"))
-        self.seed_costs = costs
-        best = min(costs, key=costs.get)
-        return reach(self.map_task_point(best)), self.map_task_point(best), [pm.points[best]]
-
-    TURNED_SEED_POOL = 16  # central grasps the "turned" seed rule chooses among
-
-    def _turned_seed(self, q0: np.ndarray) -> int:
-        """The one seed of ``seed_rule="turned"``: of the usable grasps nearest the centre of
-        the map's positions, the one whose grasp axis and approach direction are nearest
-        the hand's at ``q0``. The centroid rule's grasp may be turned far from the start
-        (a 2.9 rad roll on the basket), and its straight reach then ends off the map."""
-        pm = self.placed_map
-        P = pm.positions[pm.usable]
-        central = pm.usable[np.argsort(np.linalg.norm(P - P.mean(axis=0), axis=1))[:self.TURNED_SEED_POOL]]
-        hand = np.array(self.model.hand_pose(q0)).ravel()
-        turn = np.linalg.norm(pm.axes[central] - hand[3:6], axis=1) ** 2
-        if pm.approaches is not None:
-            turn += np.linalg.norm(pm.approaches[central] - hand[6:9], axis=1) ** 2
-        return int(central[np.argmin(turn)])
-
-    def _score_reaches(self, grasps: np.ndarray, reach: Callable[[np.ndarray], np.ndarray],
-                       description: str) -> dict[int, float]:
-        """The cost of the straight reach to each map grasp in ``grasps`` (batched, two
-        threads), with a progress bar on a terminal."""
-        pm = self.placed_map
-        X = [reach(self.map_task_point(i)) for i in grasps]
-        bar = progress_bar(len(grasps), description, quiet=not self._verbose, unit="reach")
-        chunk = max(len(grasps), 1) if bar is None else 32  # one batched call, unless a bar shows progress
-        costs: list[float] = []
-        for start in range(0, len(grasps), chunk):
-            part = grasps[start:start + chunk]
-            batch = self._cost_p.map(len(part), "thread", 2)
-            costs += np.array(batch(np.hstack(X[start:start + chunk]), pm.points[part].T)).ravel().tolist()
-            if bar is not None:
-                bar.update(len(part))
-        if bar is not None:
-            bar.close()
-        return dict(zip(np.asarray(grasps).tolist(), costs))
-
-    def goal_position(self) -> np.ndarray | None:
-        """Where the reach goes [m, world]: the exact target, else the grasped object's
-        (or the map's object's) origin; None without either."""
-        targets = [t for t in self.problem.costs.terms if isinstance(t, ExactTarget)]
-        if targets:
-            return np.asarray(targets[0].position, float)
-        name = self.map_term.scene_object if self.map_term is not None else self.problem.target_object
-        return None if name is None else np.asarray(self.problem.scene[name].p, float)
-
-    def shifted_attractors(self, attractors: np.ndarray, previous: "ReachGraph") -> np.ndarray:
-        """A warm start: ``attractors`` solved for ``previous``, moved with the goal.
-
-        Attractor k of K moves by (k+1)/K of the goal's displacement from
-        ``previous`` to this graph, so the last one follows the object and the
-        first barely moves off the start. After a 5 cm move this lands within
-        3 % of a cold solve's cost (0.1 % with a map; ``benchmarks/solve.py``);
-        unshifted, the old attractors miss an exact target by the whole move.
-        """
-        x = np.array(attractors, dtype=float)
-        require(x.shape == self.x0.shape, f"attractors must be {self.x0.shape[0]} × "
-                f"{self.x0.shape[1]}; got {x.shape}")
-        new, old = self.goal_position(), previous.goal_position()
-        if new is None or old is None:
-            return x
-        K = self.problem.attractor_config.attractors
-        x[:3, :K] += (new - old)[:, None] * (np.arange(1, K + 1) / K)[None, :]
-        return x
-
-    def attractors_toward(self, x: np.ndarray, task_point: np.ndarray,
-                          hand_end: np.ndarray) -> np.ndarray:
-        """The decision ``x`` with its attractors moved by the hand's offset from
-        ``hand_end`` (its final task value under ``x``) to ``task_point``: attractor k of
-        K by (k+1)/K of it, as :meth:`shifted_attractors` moves them with a goal, the
-        angles' offsets wrapped to (−π, π]."""
-        x = np.array(x, dtype=float)
-        d = np.asarray(task_point, float) - np.asarray(hand_end, float)
-        d[3:] = np.arctan2(np.sin(d[3:]), np.cos(d[3:]))
-        K = self.problem.attractor_config.attractors
-        x[:len(d), :K] += d[:, None] * (np.arange(1, K + 1) / K)[None, :]
-        return x
-
-    def goal_task_point(self) -> np.ndarray:
-        """Where the initial attractors lead: the exact target, else the grasped object."""
-        targets = [t for t in self.problem.costs.terms if isinstance(t, ExactTarget)]
-        if targets:
-            return self.task_point(np.asarray(targets[0].position), np.asarray(targets[0].axis))
-        if self.placed_map is not None:
-            return self.map_task_point(self._central_grasp())
-        if self.problem.target_object is not None:
-            obj = self.problem.scene[self.problem.target_object]
-            return self.task_point(obj.p, getattr(obj, "axis", obj.R[:, 1]))
-        raise ProblemError("the problem has no target: add an ExactTarget cost or an object "
-                           "with add_object(..., grasp=True)")
-
-    def task_point(self, position: np.ndarray, axis: np.ndarray,
-                   approach: np.ndarray | None = None) -> np.ndarray:
-        """The hand task point [x, y, z, φ, θ(, ρ)] of a position, grasp axis and
-        approach direction; without an approach the roll is the initial posture's."""
-        R_ref = np.asarray(self.controller.config.polar_frame)
-        a = R_ref.T @ (axis / np.linalg.norm(axis))
-        point = [*position, np.arctan2(a[1], a[0]), np.arctan2(np.hypot(a[0], a[1]), a[2])]
-        if self.controller.TASK_DIM == 6:
-            if approach is None:
-                point.append(float(self.controller.hand_task(self.problem.q0)[5]))
-            else:
-                n = R_ref.T @ np.asarray(approach, float)
-                e2 = np.array([-a[1], a[0], 0.0])
-                # e2 × a written out, as np.cross computes it (bit for bit), at a
-                # twentieth of its time: the map's seeds take 93 of these a build.
-                e2_x_a = np.array([a[0] * a[2], a[1] * a[2], -a[1] * a[1] - a[0] * a[0]])
-                point.append(np.arctan2(n @ e2, n @ e2_x_a))
-        return np.array(point)
-
-    def map_task_point(self, index: int) -> np.ndarray:
-        """The hand task point of the placed map's grasp ``index``."""
-        pm = self.placed_map
-        approach = pm.approaches[index] if pm.approaches is not None else None
-        return self.task_point(pm.positions[index], pm.axes[index], approach)
 
     def term_values(self, attractors: np.ndarray) -> TermValues:
         return self.values_of_terms(np.array(self.terms(attractors)).ravel())

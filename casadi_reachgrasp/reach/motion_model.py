@@ -31,11 +31,12 @@ from ..model.capsules import LinkCapsule, fit_robot_capsules
 from ..model.collision import CollisionModel, CollisionPair
 from ..model.kinematics import KinematicTree
 from ..model.ssv import SSV, segment_segment_distance, ssv_values
+from .adjoint import cost_and_seeds
 from .codegen import code_fingerprint, compile_functions, compiled_by_structure, compiler
 from .controller import WholeBodyController
 from .costs import BuildContext, Collision, CostTerm, default_collision_pairs
 from .map_cost import MapTarget
-from .rollout import Rollout, cost_and_seeds, stage_pullback
+from .rollout import Rollout, stage_pullback
 
 
 @dataclass(frozen=True)
@@ -209,26 +210,12 @@ class MotionModel:
         self.env_dim = collision.env_dim if has_pairs else 0
         env = ca.MX.sym("env", self.env_dim)
         scene_ssvs = {name: tuple(obj.ssvs()) for name, obj in problem.scene.objects.items()}
-        ctx = BuildContext(tree, controller, collision, problem.dt, hand_axis, env=env,
-                           scene_ssvs=scene_ssvs)
-        self.context = ctx
-        map_terms = [t for t in problem.costs.terms if isinstance(t, MapTarget)]
-        if len(map_terms) > 1:
-            raise ProblemError("a problem takes one MapTarget term")
-        self.map_dim = 0
-        roll = problem.controller_config.hand_roll
-        if map_terms:
-            term = map_terms[0]
-            R_hand = tree.frame_pose_expr(robot.hand_frame)[1]
-            parts = [tree.position_task(robot.hand_frame)(q), np.sqrt(term.axis_weight) * hand_axis(q)]
-            if roll:
-                parts.append(np.sqrt(term.axis_weight) * R_hand @ ca.DM(robot.approach_axis))
-            ctx.hand_embedding = ca.Function("hand_embedding", [q], [ca.vertcat(*parts)], ["q"], ["e"])
-            self.map_dim = ctx.hand_embedding.numel_out()
-            ctx.map_target = ca.MX.sym("map_target", self.map_dim)
-
+        self.context = BuildContext(tree, controller, collision, problem.dt, hand_axis, env=env,
+                                    scene_ssvs=scene_ssvs)
+        self._add_map_embedding(problem, hand_axis)
         terms = problem.costs.terms
         stage_rows = [i for i, t in enumerate(terms) if _is_stage_term(t)]
+        ctx = self.context
 
         @functools.cache
         def stage() -> ca.Function:
@@ -249,11 +236,40 @@ class MotionModel:
                                    compile_with=compile_steps, compiled_stage=tuple(built))
         else:
             self.rollout = Rollout(controller, problem.attractor_config, stage=stage())
+        self.forward, self.forward_untaped = self.rollout.function, self.rollout.untaped
+        trajectory_cost, seeds = self._trajectory_cost(problem, stage_rows, env, hand_axis, compile_with)
+        self.trajectory_cost = trajectory_cost
+        self._verdicts(problem, env, has_pairs, compile_steps)
+        self.adjoint_from = self.rollout.adjoint_from(trajectory_cost, "adjoint_from", seeds=seeds)
+        self.adjoint = self.rollout.adjoint(trajectory_cost, "adjoint", from_state=self.adjoint_from)
 
-        # Every term is a function of the rolled-out trajectories (Q, X, S).
-        T = problem.attractor_config.steps
+    def _add_map_embedding(self, problem, hand_axis: ca.Function) -> None:
+        """With a MapTarget term: the hand's embedding e(q) in the map's metric, and the map
+        target's input symbol, in the build context (``map_dim``: e's size, else 0)."""
+        tree, robot, ctx = self.tree, problem.robot, self.context
+        map_terms = [t for t in problem.costs.terms if isinstance(t, MapTarget)]
+        if len(map_terms) > 1:
+            raise ProblemError("a problem takes one MapTarget term")
+        self.map_dim = 0
+        if not map_terms:
+            return
+        q, term = tree.q, map_terms[0]
+        R_hand = tree.frame_pose_expr(robot.hand_frame)[1]
+        parts = [tree.position_task(robot.hand_frame)(q), np.sqrt(term.axis_weight) * hand_axis(q)]
+        if problem.controller_config.hand_roll:
+            parts.append(np.sqrt(term.axis_weight) * R_hand @ ca.DM(robot.approach_axis))
+        ctx.hand_embedding = ca.Function("hand_embedding", [q], [ca.vertcat(*parts)], ["q"], ["e"])
+        self.map_dim = ctx.hand_embedding.numel_out()
+        ctx.map_target = ca.MX.sym("map_target", self.map_dim)
+
+    def _trajectory_cost(self, problem, stage_rows: list[int], env: ca.MX, hand_axis: ca.Function,
+                         compile_with) -> tuple[ca.Function, ca.Function]:
+        """``trajectory_cost`` (every term as a function of the rolled-out Q, X, S) and the
+        backward sweep's seeds of it, compiled with ``compile_with`` if given."""
+        tree, robot, ctx, terms = self.tree, problem.robot, self.context, problem.costs.terms
+        q, T = tree.q, problem.attractor_config.steps
         Q_s = ca.MX.sym("Q", robot.nq, T + 1)
-        X_s = ca.MX.sym("X", controller.TASK_DIM, T + 1)
+        X_s = ca.MX.sym("X", self.controller.TASK_DIM, T + 1)
         S_s = ca.MX.sym("S", len(stage_rows), T + 1)
         values: list[ca.MX | None] = [None] * len(terms)
         for row, i in enumerate(stage_rows):
@@ -283,13 +299,17 @@ class MotionModel:
         trajectory_cost = ca.Function(
             "trajectory_cost", [Q_s, X_s, S_s, env, *params], [ca.dot(W_s, c_traj), c_traj, hand_T],
             ["Q", "X", "S", "env"] + [p.name() for p in params], ["C", "c", "hand_T"])
-        self.forward, self.forward_untaped = self.rollout.function, self.rollout.untaped
         # The backward sweep starts from the cost's seeds: compiled with the cost, as the
         # steps are (a swept-path term's reverse pass is a third of a gradient otherwise).
         seeds = cost_and_seeds(trajectory_cost, self.env_dim)
         if compile_with:
             trajectory_cost, seeds = compile_with([trajectory_cost, seeds])
-        self.trajectory_cost = trajectory_cost
+        return trajectory_cost, seeds
+
+    def _verdicts(self, problem, env: ca.MX, has_pairs: bool, compile_steps) -> None:
+        """``trajectory_verdict`` and ``trajectory_verdict_gated`` along a motion."""
+        robot, collision, controller = problem.robot, self.collision, self.controller
+        T = problem.attractor_config.steps
 
         def verdict() -> list[ca.Function]:
             """A solver's verdict on one posture: the hand task, every pair's SSV distance
@@ -318,8 +338,6 @@ class MotionModel:
             "trajectory_verdict_gated", [Q_v, env],
             gated.map(T + 1, "thread", 2)(Q_v, ca.repmat(env, 1, T + 1)),
             ["Q", "env"], ["hand", "D", "held", "exact"])
-        self.adjoint_from = self.rollout.adjoint_from(trajectory_cost, "adjoint_from", seeds=seeds)
-        self.adjoint = self.rollout.adjoint(trajectory_cost, "adjoint", from_state=self.adjoint_from)
 
     def structure_key(self) -> str:
         """The compiled step's key (:func:`structure_key`)."""

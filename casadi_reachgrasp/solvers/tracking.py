@@ -33,9 +33,10 @@ from ..exceptions import ProblemError, is_integer, is_number, require
 from ..model.ssv import ssv_values
 from ..reach.codegen import NumericFunction
 from ..reach.costs import ExactTarget
-from ..reach.graph import ReachGraph, farthest_points
+from ..reach.graph import ReachGraph
 from ..reach.map_cost import NearestGrasp
 from ..reach.problem import ReachProblem
+from ..reach.seeding import farthest_points
 from ..scene.objects import Scene, Table
 from .rprop import RpropState, rprop
 from .solution import Solution, grasp_report
@@ -57,6 +58,16 @@ def moved_problem(problem: ReachProblem, displacement: np.ndarray) -> ReachProbl
         moved.arrangement = {**problem.arrangement,
                              "position": [float(v) for v in np.asarray(problem.arrangement["position"]) + d]}
     return moved
+
+
+def moved_attractors(attractors: np.ndarray, move: np.ndarray) -> np.ndarray:
+    """Attractor k of K moved by (k+1)/K of ``move`` (a position, or a whole task
+    point's difference), as :meth:`ReachGraph.shifted_attractors` does."""
+    x = np.array(attractors, dtype=float)
+    move = np.asarray(move, dtype=float)
+    K = x.shape[1]
+    x[:len(move)] += move[:, None] * (np.arange(1, K + 1) / K)[None, :]
+    return x
 
 
 @dataclass
@@ -228,7 +239,7 @@ class Tracker:
             return self._replan(x, *state, schedule, env, *params)
 
         if self.attractors is None:  # the first plan: a cold solve from the graph's start
-            run = rprop(cost_grad, self._moved_attractors(self.graph.x0, goal - self.origin),
+            run = rprop(cost_grad, moved_attractors(self.graph.x0, goal - self.origin),
                         self.graph.term_names)
             if not run.iterates:
                 raise ProblemError(f"the first plan found no finite cost: {run.reason}")
@@ -239,7 +250,7 @@ class Tracker:
         else:
             # Real-time iterations: RPROP's steps go on from tick to tick, on the problem
             # of each tick, so a replan costs ``evaluations_per_tick`` evaluations.
-            x = self._moved_attractors(self.attractors, goal - self.last_goal)
+            x = moved_attractors(self.attractors, goal - self.last_goal)
             evaluated = []
             for _ in range(self.evaluations_per_tick):
                 C, g, _, _, Q, X = cost_grad(x)
@@ -307,22 +318,12 @@ class Tracker:
             d = self._task_point(c) - here
             for i in self.graph.controller.angle_rows:
                 d[i] = np.arctan2(np.sin(d[i]), np.cos(d[i]))
-            plans.append(self._moved_attractors(x, d))
+            plans.append(moved_attractors(x, d))
         batch = self._candidate_cost.map(len(plans), "thread", 2)
         costs = np.array(batch(np.hstack(plans), *state, schedule, env, *params,
                                pm.points[others].T)).ravel()
         k = int(np.argmin(costs))
         return plans[k] if costs[k] < (1.0 - self.switch_margin) * cost else None
-
-    @staticmethod
-    def _moved_attractors(attractors: np.ndarray, move: np.ndarray) -> np.ndarray:
-        """Attractor k of K moved by (k+1)/K of ``move`` (a position, or a whole task
-        point's difference), as :meth:`ReachGraph.shifted_attractors` does."""
-        x = np.array(attractors, dtype=float)
-        move = np.asarray(move, dtype=float)
-        K = x.shape[1]
-        x[:len(move)] += move[:, None] * (np.arange(1, K + 1) / K)[None, :]
-        return x
 
     def run(self, observe: Callable[[float], np.ndarray],
             velocity: Callable[[float], np.ndarray] | None = None) -> Iterator[Tick]:
