@@ -18,6 +18,7 @@ def exported(tmp_path_factory):
     return csv
 
 
+@pytest.mark.slow
 def test_animate_writes_a_gif_whose_frames_show_the_motion(exported, capsys):
     gif = exported.with_name("reach.gif")
     assert main(["animate", str(exported), "--out", str(gif), "--frames", "3"]) == 0

@@ -123,7 +123,7 @@ def test_a_broken_make_problem_is_bad_input(capsys, tmp_path, body, message):
 UNFORESEEN = """
 from dataclasses import dataclass
 from casadi_reachgrasp import JointLimits, ReachProblem
-from casadi_reachgrasp.costs import CostTerm
+from casadi_reachgrasp import CostTerm
 
 @dataclass
 class Broken(CostTerm):
@@ -271,12 +271,20 @@ def test_read_trajectory_returns_the_exported_rows(exported):
 
 # -- Ctrl-C --------------------------------------------------------------------------
 
+def sigint_at_default() -> None:
+    """In the child: SIGINT at its default, as a terminal's foreground job has it. A shell
+    starts a background job (``nohup pytest &``) with SIGINT ignored, its children inherit
+    that, and Python then installs no KeyboardInterrupt handler: the test would send a
+    Ctrl-C that nobody hears."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def interrupt(argv: list[str], wait_for: str, cwd: Path, delay_s: float = 0.3):
     """Run the CLI, send Ctrl-C to its process group (as a terminal does) once ``wait_for``
     was printed; return the exit code, stderr and the processes left in the group."""
     proc = subprocess.Popen([sys.executable, "-m", "casadi_reachgrasp", *argv], cwd=cwd,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=sigint_at_default)
     for line in proc.stdout:
         if wait_for in line:
             break
@@ -297,6 +305,7 @@ def interrupt(argv: list[str], wait_for: str, cwd: Path, delay_s: float = 0.3):
      "learning", 0.0),  # while the workers start
     (["reproduce", "--solver", "rprop", "--out", "figs", "--csv-dir", "runs"], "graph built", 0.3),
 ], ids=["rprop", "ipopt", "learn-map", "learn-map-starting", "reproduce"])
+@pytest.mark.slow
 def test_ctrl_c_exits_130_with_one_line_and_writes_nothing(tmp_path, argv, wait_for, delay_s):
     code, err, leftover = interrupt(argv, wait_for, tmp_path, delay_s)
     assert code == EXIT_INTERRUPTED
@@ -319,6 +328,7 @@ def process_group(pgid: int) -> list[int]:
     return alive
 
 
+@pytest.mark.slow
 def test_an_unreachable_target_warns_nothing_and_names_its_verdict(capsys, tmp_path):
     """Once `--set stick_x=50` leaked numpy's "RuntimeWarning: overflow" and IPOPT's NaNs."""
     import warnings
@@ -359,6 +369,7 @@ def test_library_errors_name_the_argument():
         read_trajectory("/nonexistent/traj.csv")
 
 
+@pytest.mark.slow
 def test_a_swept_obstacle_not_in_the_scene_is_named_with_the_valid_ones(cylinder_problem_module):
     from casadi_reachgrasp import SweptCollision
 

@@ -57,6 +57,7 @@ def test_the_cache_is_invalidated_when_the_urdf_changes(tmp_path, monkeypatch):
     assert len(list((tmp_path / "cache").glob("capsules_talos_*.json"))) == 2
 
 
+@pytest.mark.slow
 def test_the_compiled_structure_is_keyed_by_the_urdf(tmp_path, monkeypatch):
     """A changed URDF gives another structure key, so its compiled step is not reused;
     the same URDF loaded twice gives the same key."""

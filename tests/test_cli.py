@@ -71,6 +71,7 @@ def test_unreachable_target_exits_one_with_best_iterate(capsys, tmp_path):
     assert csv.is_file() and csv.with_suffix(".json").is_file()  # the best iterate is exported
 
 
+@pytest.mark.slow
 def test_learn_map_info_and_plot(capsys, tmp_path):
     out = tmp_path / "cyl.npz"
     code, stdout, _ = run(capsys, "learn-map", "cylinder", "--budget", "6", "--quiet", "--out", str(out))
@@ -84,6 +85,7 @@ def test_learn_map_info_and_plot(capsys, tmp_path):
     assert code == 0 and png.stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_grid_map_plot(capsys, tmp_path):
     out = tmp_path / "grid.npz"
     code, stdout, _ = run(capsys, "learn-map", "cylinder", "--method", "grid", "--grid", "3", "4", "4", "2",
@@ -111,6 +113,7 @@ def test_map_info_on_a_broken_file(capsys, tmp_path):
     assert code == EXIT_BAD_INPUT and "is not a map file" in err and "pickle" not in err
 
 
+@pytest.mark.slow
 def test_check_passes_a_map_solution_and_flags_a_broken_one(capsys, tmp_path):
     csv = tmp_path / "map.csv"
     code, out, _ = run(capsys, "solve", "cylinder_table", "--set", "goal=map", "--quiet",
@@ -162,6 +165,7 @@ def make_problem(**overrides):
 """
 
 
+@pytest.mark.slow
 def test_check_takes_any_scene_and_skips_the_grasp_of_a_point_target(capsys, tmp_path):
     problem = tmp_path / "point.py"
     problem.write_text(POINT_TARGET)
@@ -257,6 +261,7 @@ def run_on_a_terminal(argv: list[str]) -> tuple[int, str]:
     return proc.returncode, b"".join(chunks).decode(errors="replace")
 
 
+@pytest.mark.slow
 def test_progress_bars_show_on_a_terminal_and_stay_out_of_a_log(tmp_path):
     import subprocess
     import sys

@@ -9,6 +9,8 @@ from casadi_reachgrasp.apps.problem_files import load_problem_module
 from casadi_reachgrasp.reach.codegen import compiler
 from casadi_reachgrasp.reach.motion_model import clear_models
 
+pytestmark = pytest.mark.compile
+
 pytestmark = pytest.mark.skipif(compiler() is None, reason="no C compiler on this machine")
 
 
@@ -20,6 +22,7 @@ def libraries(cache):
     return sorted(p.name for p in cache.glob("*.so"))
 
 
+@pytest.mark.slow
 def test_a_new_placement_reuses_the_compiled_step_and_matches_the_virtual_machine(
         tmp_path, monkeypatch):
     monkeypatch.setenv("REACHGRASP_CACHE", str(tmp_path))

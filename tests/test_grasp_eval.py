@@ -20,6 +20,8 @@ from casadi_reachgrasp.scene.arrangements import arrangement
 from casadi_reachgrasp.taskmaps.families import grasp_family
 from casadi_reachgrasp.taskmaps.task_map import MapError, TaskMap, load_map
 
+pytestmark = pytest.mark.bullet
+
 
 @pytest.fixture(scope="module")
 def stick_evaluator():
@@ -89,6 +91,7 @@ def test_same_grasp_gives_the_same_quality_twice(stick_evaluator):
     assert other == 0.0
 
 
+@pytest.mark.slow
 def test_a_grasp_scores_alike_first_or_after_others_on_a_compound_object():
     """The evaluator restores one saved world for every grasp. The basket is a compound
     body, whose cached contacts Bullet's restored state would keep: each quality must

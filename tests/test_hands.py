@@ -75,6 +75,7 @@ def left_hand_stick_problem(target):
     return problem
 
 
+@pytest.mark.slow
 def test_a_left_hand_target_inside_the_table_top_is_not_converged():
     """Once the left arm had no collision pairs and this reported converged, 19 mm deep."""
     graph = left_hand_stick_problem((0.34, 0.10, 0.40)).build()  # 2 cm below the table top
@@ -86,6 +87,7 @@ def test_a_left_hand_target_inside_the_table_top_is_not_converged():
     assert "out of reach" in solution.reason or "penetrate" in solution.reason
 
 
+@pytest.mark.slow
 def test_the_left_hand_reaches_the_stick():
     graph = left_hand_stick_problem((0.38, 0.0, 0.52)).build()
     solution = solve(graph, "rprop")
@@ -117,6 +119,7 @@ def test_talos_capsules_cover_its_gripper_and_enclose_every_vertex():
     assert roles["torso"] == "body"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("solver", ["rprop", "ipopt"])
 @pytest.mark.parametrize("hand, y", [("right", -0.2), ("left", 0.2)])
 def test_talos_grasps_the_stick_on_a_table_and_passes_check(capsys, tmp_path, hand, y, solver):

@@ -83,6 +83,7 @@ def test_farthest_points_spread_greedily_from_the_centroid():
     assert len(farthest_points(points[:5], 12)) == 5
 
 
+@pytest.mark.slow
 def test_initial_guess_is_the_cheapest_straight_reach_to_a_map_grasp(cylinder_problem_module):
     problem = cylinder_problem_module.make_problem(goal="map", steps=40, attractors=6, map_seeds=8)
     graph = problem.build()
@@ -102,6 +103,7 @@ def test_initial_guess_is_the_cheapest_straight_reach_to_a_map_grasp(cylinder_pr
     assert all(c >= graph.seed_costs[best] for c in graph.seed_costs.values())
 
 
+@pytest.mark.slow
 def test_map_cost_gradient_matches_finite_differences(cylinder_problem_module):
     graph = cylinder_problem_module.make_problem(goal="map", steps=40, attractors=6).build()
     rng = np.random.default_rng(4)
@@ -128,6 +130,7 @@ def _map_graph(module, **overrides):
     return module.make_problem(goal="map", map_seeds=1, **overrides).build()
 
 
+@pytest.mark.slow
 def test_a_map_at_a_moved_object_moves_the_chosen_grasp(cylinder_problem_module):
     here = _map_graph(cylinder_problem_module)
     moved = _map_graph(cylinder_problem_module, stick_y=0.10)
@@ -160,6 +163,7 @@ def write_map(path, task_map):
     return task_map.save(path)
 
 
+@pytest.mark.slow
 def test_map_of_another_object_or_hand_is_rejected(cylinder_problem_module, tmp_path):
     m = random_map(10)
     m.meta["object"] = "basket"
@@ -173,6 +177,7 @@ def test_map_of_another_object_or_hand_is_rejected(cylinder_problem_module, tmp_
         cylinder_problem_module.make_problem(goal="map", map=str(path)).build()
 
 
+@pytest.mark.slow
 def test_empty_map_is_rejected(cylinder_problem_module, tmp_path):
     meta = {"object": "cylinder", "hand": "g1_with_hands_right", "method": "rrt", "seed": 0,
             "evaluations": 0, "date": "2026-12-14"}
@@ -183,6 +188,7 @@ def test_empty_map_is_rejected(cylinder_problem_module, tmp_path):
         cylinder_problem_module.make_problem(goal="map", map=str(path)).build()
 
 
+@pytest.mark.slow
 def test_hard_map_constraint_alone_puts_the_hand_on_the_map(cylinder_problem_module):
     # No pull at all (w_map = 0): only IPOPT's constraint keeps the hand on the map.
     graph = cylinder_problem_module.make_problem(goal="map", steps=40, attractors=6,
@@ -224,6 +230,7 @@ def _line_descent(cylinder_problem_module, tmp_path, spacing_m: float, surface: 
     return along, solution
 
 
+@pytest.mark.slow
 def test_the_descent_travels_along_a_line_of_grasps_toward_its_cheaper_end(cylinder_problem_module,
                                                                            tmp_path):
     """With grasps every 5 mm the nearest-grasp pull barely holds the hand back, and the
@@ -238,6 +245,7 @@ def test_the_descent_travels_along_a_line_of_grasps_toward_its_cheaper_end(cylin
     assert abs(sparse[-1] - sparse[0]) < 0.01
 
 
+@pytest.mark.slow
 def test_on_the_continuous_map_the_descent_slides_where_the_nearest_grasp_holds(
         cylinder_problem_module, tmp_path):
     """Grasps 5 cm apart hold the hand at its first grasp under the nearest-grasp pull
@@ -266,6 +274,7 @@ def basket_continuum():
     return graph
 
 
+@pytest.mark.slow
 def test_the_continuous_map_projection_is_the_nearest_point_of_its_boxes(basket_continuum):
     """Against scipy's bounded least squares in each candidate box: as near to 1 µm,
     never farther than the nearest learned grasp, and the point is the family's pose
@@ -294,6 +303,7 @@ def test_the_continuous_map_projection_is_the_nearest_point_of_its_boxes(basket_
         assert d <= best + 1e-6
 
 
+@pytest.mark.slow
 def test_continuous_map_cost_gradient_matches_finite_differences(basket_continuum):
     """dC/dx through the continuum's pull, 2 (e − e*) with e* held, is the derivative of
     the distance to the continuum (the envelope theorem), away from box switches."""
@@ -319,6 +329,7 @@ def test_continuous_map_cost_gradient_matches_finite_differences(basket_continuu
     assert checked >= 2
 
 
+@pytest.mark.slow
 def test_a_continuous_map_needs_the_grasp_parameters(cylinder_problem_module, tmp_path):
     from casadi_reachgrasp.taskmaps.task_map import load_map, maps_dir
 
@@ -344,6 +355,7 @@ def test_the_quaternion_conversions_equal_scipys_bit_for_bit():
     assert np.array_equal(np.array([matrix_quaternion(m) for m in M]), Rotation.from_matrix(M).as_quat())
 
 
+@pytest.mark.slow
 def test_the_turned_seed_is_the_central_grasp_turned_most_like_the_start_hand():
     from casadi_reachgrasp.apps.problem_files import load_problem_module
 
@@ -374,6 +386,7 @@ def test_a_bottle_needs_a_height_of_zero_or_more():
         load_problem_module("basket").make_problem(bottle=-0.1)
 
 
+@pytest.mark.slow
 def test_grasps_where_the_hand_would_cut_the_bottle_are_left_out_of_the_pull():
     """Against Pinocchio's link placements and a sampled capsule distance: a map grasp
     is blocked exactly when one of the hand's capsules, carried rigidly to the grasp pose,
@@ -421,6 +434,7 @@ def test_grasps_where_the_hand_would_cut_the_bottle_are_left_out_of_the_pull():
     assert pm.nearest(e)[1] == pm.blocked[0]  # restored
 
 
+@pytest.mark.slow
 def test_clear_of_names_objects_of_the_scene():
     from casadi_reachgrasp.apps.problem_files import load_problem_module
     from casadi_reachgrasp.exceptions import ProblemError
@@ -435,6 +449,7 @@ def test_clear_of_names_objects_of_the_scene():
         MapTarget(map_path="m.npz", map_object="basket", scene_object="basket", clear_of=("", 3))
 
 
+@pytest.mark.slow
 def test_attractors_toward_a_grasp_move_each_by_its_share_of_the_hands_offset(cylinder_graph):
     graph = cylinder_graph
     x = graph.x0
@@ -447,6 +462,7 @@ def test_attractors_toward_a_grasp_move_each_by_its_share_of_the_hands_offset(cy
     np.testing.assert_allclose(moved[:, 0] - x[:, 0], offset / K, atol=1e-12)  # the first: 1/K
 
 
+@pytest.mark.slow
 def test_the_snap_heads_for_the_nearest_grasps_in_turn_when_the_pull_alone_fails(
         cylinder_problem_module):
     """The control flow of the continuum's second stage, with a scripted solver: the pull

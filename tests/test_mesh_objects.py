@@ -98,6 +98,7 @@ def test_the_committed_mug_map_replays_in_bullet():
         assert evaluator.evaluate(task_map.positions[i], task_map.quaternions[i]) > 0
 
 
+@pytest.mark.slow
 def test_the_mug_is_reached_and_grasped(tmp_path):
     csv = tmp_path / "mug.csv"
     code = main(["solve", "mug_table", "--set", "mug_yaw=3.1416", "--csv", str(csv), "--quiet"])

@@ -9,9 +9,12 @@ from casadi_reachgrasp.apps.cli_common import EXIT_BAD_INPUT
 from casadi_reachgrasp.learn.explorers import learn_rrt
 from casadi_reachgrasp.taskmaps.task_map import load_map
 
+pytestmark = pytest.mark.ray
+
 pytest.importorskip("ray")
 
 
+@pytest.mark.slow
 def test_ray_learns_the_same_map_as_the_local_executor():
     local = learn_rrt("cylinder", budget=12, seed=3, workers=1, quiet=True)
     on_ray = learn_rrt("cylinder", budget=12, seed=3, workers=2, quiet=True, executor="ray")
@@ -22,6 +25,7 @@ def test_ray_learns_the_same_map_as_the_local_executor():
         np.testing.assert_array_equal(getattr(on_ray.task_map, field), getattr(local.task_map, field))
 
 
+@pytest.mark.slow
 def test_learn_map_on_ray_from_the_command_line(tmp_path, capsys):
     out = tmp_path / "cyl.npz"
     code = main(["learn-map", "cylinder", "--executor", "ray", "--workers", "2", "--budget", "4",

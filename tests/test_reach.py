@@ -29,6 +29,7 @@ def exported(cylinder_graph, cylinder_solutions, tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("solver", SOLVERS)
 def test_solver_converges(cylinder_solutions, solver):
     solution = cylinder_solutions[solver]
@@ -91,6 +92,7 @@ def test_csv_round_trip_reproduces_the_hand_with_pinocchio(cylinder_graph, expor
         np.testing.assert_allclose(row[-6:], expected, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_cost_gradient_matches_central_differences(cylinder_problem_module):
     graph = cylinder_problem_module.make_problem(steps=40, attractors=6).build()
     rng = np.random.default_rng(3)
@@ -103,6 +105,7 @@ def test_cost_gradient_matches_central_differences(cylinder_problem_module):
         assert np.linalg.norm(g - g_fd) / np.linalg.norm(g_fd) < 1e-5
 
 
+@pytest.mark.slow
 def test_zero_weight_equals_removed_term(g1):
     def problem(with_collision_weight):
         p = ReachProblem(g1, steps=30, attractors=4)
@@ -123,6 +126,7 @@ def test_zero_weight_equals_removed_term(g1):
     assert zero.term_values(A).values["collision"] > 0  # the term is there, just unweighted
 
 
+@pytest.mark.slow
 def test_unreachable_target_ends_unconverged_with_best_iterate(cylinder_problem_module):
     graph = cylinder_problem_module.make_problem(stick_x=1.2).build()
     solution = solve(graph, "rprop", max_iter=30)
@@ -235,6 +239,7 @@ def test_hard_constraints_on_a_compiled_graph_say_to_run_uncompiled(cylinder_gra
             solve(cylinder_graph, "ipopt", **{option: True})
 
 
+@pytest.mark.slow
 def test_ipopt_with_bounds_alone_skips_second_order_corrections(cylinder_graph, monkeypatch):
     """They would only re-solve for constraints, which a bound-constrained reach has none
     of: the same iterates from fewer rollouts."""
@@ -307,6 +312,7 @@ def test_a_scene_that_cuts_the_start_posture_is_refused_at_build(cylinder_proble
                                              table_yaw=float(np.pi / 2)).build()
 
 
+@pytest.mark.slow
 def test_a_stick_turned_on_a_square_table_is_reached(cylinder_problem_module):
     """The stick and its blocks turn; the table stays square to the robot."""
     problem = cylinder_problem_module.make_problem(stick_yaw=0.5)
@@ -316,6 +322,7 @@ def test_a_stick_turned_on_a_square_table_is_reached(cylinder_problem_module):
     assert solution.converged, solution.reason
 
 
+@pytest.mark.slow
 def test_a_graph_bound_to_a_reused_model_equals_a_fresh_build(cylinder_problem_module):
     """A new placement and new weights reuse the structural model in-process, and the
     bound graph gives the very numbers of a graph built from nothing."""
@@ -340,6 +347,7 @@ def test_a_graph_bound_to_a_reused_model_equals_a_fresh_build(cylinder_problem_m
     assert cylinder_problem_module.make_problem(**small, margin_m=0.04).build().model is not first.model
 
 
+@pytest.mark.slow
 def test_a_warm_start_follows_the_moved_stick(cylinder_problem_module, cylinder_graph, cylinder_solutions):
     """After the stick moved 5 cm the previous attractors, shifted with it, start near a
     new optimum: far cheaper than unshifted (which miss the exact target by 5 cm), and
@@ -379,6 +387,7 @@ def test_rprop_takes_per_coordinate_first_steps_and_refuses_a_wrong_shape():
     coordinate given a step of 0.5 reaches its minimum at 0.5 in one step), and an array
     of another shape or with a step ≤ 0 is refused with a clear error."""
     from casadi_reachgrasp.exceptions import ProblemError
+    from casadi_reachgrasp.solvers.options import RpropOptions
     from casadi_reachgrasp.solvers.rprop import rprop
 
     def cost_grad(x):
@@ -386,12 +395,12 @@ def test_rprop_takes_per_coordinate_first_steps_and_refuses_a_wrong_shape():
         return float((d ** 2).sum()), 2 * d, np.array([0.0])
 
     x0 = np.zeros((1, 2))
-    run = rprop(cost_grad, x0, ["c"], initial_step=np.array([[0.5, 0.01]]), max_iter=2)
+    run = rprop(cost_grad, x0, ["c"], RpropOptions(initial_step=np.array([[0.5, 0.01]]), max_iter=2))
     assert run.iterates[0][1] < 1e-20  # both coordinates land on their minimum
     np.testing.assert_allclose(run.step_sizes, [[0.5, 0.01]])
     for bad in (np.full((2, 1), 0.1), np.array([[0.1, 0.0]]), np.array([[0.1, np.nan]])):
         with pytest.raises(ProblemError, match="initial_step must be a positive number or"):
-            rprop(cost_grad, x0, ["c"], initial_step=bad)
+            rprop(cost_grad, x0, ["c"], RpropOptions(initial_step=bad))
 
 
 def test_a_cost_that_is_mostly_a_penalty_gets_a_warning():
@@ -411,6 +420,7 @@ def test_a_cost_that_is_mostly_a_penalty_gets_a_warning():
     assert penalty_note(stalled, weights, float("inf")) is None
 
 
+@pytest.mark.slow
 def test_the_readmes_python_examples_run_as_written():
     """The three examples under the README's *Python problem API*, in order, in one
     namespace: the exact target solved, the moved problem warm-started on the model

@@ -3,12 +3,14 @@
 import json
 
 import numpy as np
+import pytest
 
 from casadi_reachgrasp.apps.cli import main
 from casadi_reachgrasp.reach.codegen import compiler
 from casadi_reachgrasp.scene.poses import rotation_z
 
 
+@pytest.mark.slow
 def test_reproduce_meets_every_claim_and_writes_figures_and_table(tmp_path, capsys, monkeypatch):
     # Compiled, as a user runs it, when the machine has a C compiler: its three structures
     # compile in about 2 min into a cache of its own, and the whole run then takes about

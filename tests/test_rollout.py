@@ -75,6 +75,7 @@ def rollout_cost(g1, g1_tree, g1_rollout, goal):
             ca.Function("cost_grad", [A], [ca.gradient(cost, A)]))
 
 
+@pytest.mark.slow
 def test_reverse_mode_gradient_matches_central_differences(g1, g1_tree, g1_controller, g1_rollout):
     q0 = g1.q_default
     goal = reachable_goal(g1_controller, q0)

@@ -283,6 +283,7 @@ def test_a_thin_post_crossed_between_two_poses_is_seen_by_the_swept_paths(g1, g1
         model.swept_penetration([palm.name], ["bottle"])
 
 
+@pytest.mark.slow
 def test_the_reach_gradient_with_the_swept_paths_matches_finite_differences():
     """The swept term takes the scene as an input of the trajectory cost; through the
     whole reach its gradient is still exact (the seed's straight reach crosses the bottle)."""

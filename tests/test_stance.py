@@ -20,6 +20,7 @@ def small_free_graph(cylinder_problem_module):
     return problem.build()
 
 
+@pytest.mark.slow
 def test_the_stance_gradient_matches_central_differences(small_free_graph):
     """dC/d(stance) flows through the start posture (its first state, the hand task's
     start and the held feet and centre of mass) by the adjoint sweep, exactly."""
@@ -82,6 +83,7 @@ def out_of_reach_runs(tmp_path_factory):
     return runs
 
 
+@pytest.mark.slow
 def test_a_basket_out_of_reach_needs_the_stance_free(out_of_reach_runs):
     code, csv = out_of_reach_runs["fixed"]
     meta = json.loads(csv.with_suffix(".json").read_text())

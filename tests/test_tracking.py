@@ -42,6 +42,7 @@ def tracked(cylinder_problem_module, tmp_path_factory):
     return tracker, solution, csv, per_tick, final
 
 
+@pytest.mark.slow
 def test_a_moving_stick_is_grasped_at_its_final_pose(tracked):
     tracker, solution, csv, _, final = tracked
     assert solution.converged, solution.reason
@@ -51,6 +52,7 @@ def test_a_moving_stick_is_grasped_at_its_final_pose(tracked):
     assert len(tracker.ticks) == 25 and tracker.rate_hz == pytest.approx(12.5)
 
 
+@pytest.mark.slow
 def test_the_stitched_trajectory_is_continuous(tracked):
     tracker, solution, _, _, _ = tracked
     Q = solution.Q

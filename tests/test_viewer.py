@@ -10,6 +10,8 @@ from PIL import Image
 
 from casadi_reachgrasp.apps.cli import main
 
+pytestmark = pytest.mark.browser
+
 SMALL = ["--set", "steps=20", "--set", "attractors=4"]
 BROWSER = next((b for b in ("chromium", "chromium-browser", "google-chrome") if shutil.which(b)), None)
 
@@ -44,6 +46,7 @@ def test_the_page_draws_the_robot_and_moves_it_in_a_real_browser(exported, tmp_p
     assert 0.002 < moved.mean() < 0.3  # the arm moved between the two times
 
 
+@pytest.mark.slow
 def test_view_serves_the_page_on_localhost(exported):
     import sys
     import time
@@ -67,6 +70,7 @@ def test_view_serves_the_page_on_localhost(exported):
         proc.wait(timeout=10)
 
 
+@pytest.mark.slow
 def test_the_page_carries_the_task_maps_grasps_and_the_chosen_one(tmp_path):
     from casadi_reachgrasp.taskmaps.task_map import load_map, maps_dir
     from casadi_reachgrasp.viz.viewer import viewer_data

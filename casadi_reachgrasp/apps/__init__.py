@@ -1,0 +1,1 @@
+"""The command line (``reachgrasp``), problem files, ``reproduce`` and the package's front."""

@@ -11,12 +11,14 @@ from ..solvers import registry
 from ..solvers.solution import Solution
 
 
-def solve(graph: ReachGraph, solver: str = "rprop", **options) -> Solution:
+def solve(graph: ReachGraph, solver: str = "rprop", settings=None, **options) -> Solution:
     """Minimise the graph's cost with the named solver (``rprop`` or ``ipopt``).
 
     With a continuous task map the motion is found on the continuum first, then snapped
     to a learned grasp; a continuum end that the snap cannot reach is replayed in the
-    Bullet evaluator (``replay=None`` turns that off). ``options`` are the solver's
-    (``reachgrasp solve --help`` lists them)."""
+    Bullet evaluator (``replay=None`` turns that off). ``settings`` are the solver's
+    options (:class:`~casadi_reachgrasp.solvers.options.RpropOptions`,
+    :class:`~casadi_reachgrasp.solvers.options.IpoptOptions`); keyword ``options`` override
+    them, and take ``callback`` (an observer of the iterations) and ``x0`` (the start)."""
     options.setdefault("replay", replay_final_pose)
-    return registry.solve(graph, solver, **options)
+    return registry.solve(graph, solver, settings, **options)

@@ -5,10 +5,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..exceptions import OutputPathError, UnknownNameError
+from ..exceptions import OutputPathError
 from ..files import check_writable
 from ..io.check import check_solution
-from ..solvers.registry import SOLVERS
+from ..solvers.registry import solver_options
 from .cli_common import COMPILE_HELP, EXIT_FAILED, EXIT_OK, bounded, want_compile
 from .problem_files import describe_problems
 
@@ -91,8 +91,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
     solvers = args.solver or ["rprop", "ipopt"]
     for name in solvers:
-        if name not in SOLVERS:
-            raise UnknownNameError("solver", name, SOLVERS)
+        solver_options(name)  # an unknown solver fails now, not after minutes of solving
     out = Path(args.out)
     for folder in filter(None, (out, args.csv_dir)):  # fail now, not after minutes of solving
         try:

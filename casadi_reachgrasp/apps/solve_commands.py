@@ -6,9 +6,10 @@ import time
 
 import numpy as np
 
-from ..exceptions import ProblemError, UnknownNameError
+from ..exceptions import ProblemError
 from ..io.export import stance_line, write_solution
-from ..solvers.registry import SOLVERS
+from ..solvers.observers import IterationPrinter
+from ..solvers.registry import solver_options
 from ..solvers.tracking import Tracker
 from ..solvers.verdict import penalty_note
 from .api import solve
@@ -94,27 +95,10 @@ def add_parsers(sub: argparse._SubParsersAction, common: argparse.ArgumentParser
     p.set_defaults(func=cmd_track)
 
 
-def progress_printer(names: list[str], quiet: bool):
-    short = {n: n[:12] for n in names}
-    state = {"header": False}
-
-    def callback(it: int, cost: float, values: dict[str, float]) -> None:
-        if quiet:
-            return
-        if not state["header"]:
-            print(f"{'iter':>5} {'cost':>11} " + " ".join(f"{short[n]:>12}" for n in names), flush=True)
-            state["header"] = True
-        print(f"{it:5d} {cost:11.5g} " + " ".join(f"{values[n]:12.4g}" for n in names), flush=True)
-
-    return callback
-
-
 def cmd_solve(args: argparse.Namespace) -> int:
-    if args.solver not in SOLVERS:
-        raise UnknownNameError("solver", args.solver, SOLVERS)
-    for flag, wanted in (("--hard-collisions", args.hard_collisions), ("--hard-map", args.hard_map)):
-        if wanted and args.solver != "ipopt":
-            raise ProblemError(f"{flag} needs --solver ipopt")
+    chosen = {"max_iter": args.max_iter, "hard_collisions": args.hard_collisions or None,
+              "hard_map": args.hard_map or None}
+    settings = solver_options(args.solver, **{k: v for k, v in chosen.items() if v is not None})
     if args.check and not args.csv:
         raise ProblemError("--check needs --csv PATH: the check reads the exported trajectory")
     outputs = solve_outputs(args)  # fail before the work, not after
@@ -130,16 +114,8 @@ def cmd_solve(args: argparse.Namespace) -> int:
         best = min(graph.seed_costs, key=graph.seed_costs.get)
         log(f"scored straight reaches to {len(graph.seed_costs)} map grasps; starting from "
             f"grasp #{best} (cost {graph.seed_costs[best]:.5g})")
-    options = {"callback": progress_printer(graph.term_names, args.quiet)}
-    if args.max_iter is not None:
-        options["max_iter"] = args.max_iter
-    if args.hard_collisions:
-        options["hard_collisions"] = True
-    if args.hard_map:
-        if graph.placed_map is None:
-            raise ProblemError("--hard-map needs a problem with a task map (a MapTarget cost)")
-        options["hard_map"] = True
-    solution = solve(graph, args.solver, **options)
+    observer = None if args.quiet else IterationPrinter(graph.term_names)
+    solution = solve(graph, args.solver, settings, callback=observer)
 
     status = "converged" if solution.converged else "NOT converged"
     print(f"{status} after {solution.iterations} iterations: {solution.reason}")

@@ -8,12 +8,13 @@ its exact gradient.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
-from ..exceptions import ProblemError
+from ..exceptions import ProblemError, require
 from ..model.collision import CollisionModel
 from ..model.kinematics import KinematicTree
 from .codegen import NumericFunction
@@ -32,6 +33,24 @@ class TermValues:
 
     values: dict[str, float]
     total: float
+
+
+@dataclass(frozen=True)
+class NLP:
+    """The graph as a generic NLP, the view every solver consumes (as KOMO's ``NLP_Solver``
+    takes ``komo.nlp()``):
+
+        min_x f(x)   subject to   lower ≤ x ≤ upper,   g(x) ≥ 0
+
+    x is the decision (attractors, and a free stance's column); f and ∇f are exact.
+    """
+
+    x0: np.ndarray  # the initial decision
+    bounds: tuple[np.ndarray, np.ndarray] | None  # (lower, upper), or None: unbounded
+    f: ca.Function  # x -> C, symbolic
+    f_grad: Callable[[np.ndarray], tuple]  # x -> (C, dC/dx, c, hand_T), on numbers
+    term_names: list[str]  # the names of c, the unweighted terms
+    g: ca.Function | None = None  # x -> constraints, each ≥ 0; None: no constraint
 
 
 class Evaluation:
@@ -227,6 +246,24 @@ class ReachGraph(MapPlacement, Seeding, TaskPoints):
             ["Q"], ["hand", "D", "held", "exact"]))
         self._distances_along = NumericFunction(ca.Function(
             "distances_along", rolled[:1], [model.trajectory_verdict(rolled[0], env)[1]]))
+
+    def nlp(self, *, hard_collisions: bool = False, hard_map: bool = False) -> NLP:
+        """The NLP view of the graph, with the hard constraints asked for: every SSV
+        distance at every step ≥ 0 (``hard_collisions``), and the final hand within the
+        map term's tolerance of its nearest grasp (``hard_map``), the latter scaled by
+        tol² so that a solver's absolute constraint tolerances mean something."""
+        x = ca.MX.sym("x", *self.x0.shape)
+        g = []
+        if hard_collisions:
+            g.append(ca.vec(self.distances(x)))
+        if hard_map:
+            require(self.placed_map is not None,
+                    "hard_map (--hard-map) needs a problem with a task map (a MapTarget cost)")
+            e = self.context.hand_embedding(self.motion(x)[0][:, -1])  # e_map from the NearestGrasp Callback
+            tol2 = self.map_term.tolerance_m ** 2
+            g.append(-(ca.sumsqr(e - self.nearest(e)) - tol2) / tol2)
+        constraints = ca.Function("constraints", [x], [ca.vertcat(*g)], ["x"], ["g"]) if g else None
+        return NLP(self.x0, self.bounds(), self.cost, self.numeric_cost_grad, self.term_names, constraints)
 
     def verdict(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(hand, D, held) along the motion Q (T + 1 columns) for a solver's verdict: the

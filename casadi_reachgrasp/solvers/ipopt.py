@@ -12,22 +12,16 @@ from collections.abc import Callable
 import casadi as ca
 import numpy as np
 
-from ..exceptions import is_integer, is_number, require
+from ..exceptions import require
 from ..reach.graph import ReachGraph
 from .interrupts import casadi_interrupt_warning_dropped, interrupts_noted
 from .iterates import EvaluationCache, finish_solution, stall_reason, stalled, start_point
+from .options import IpoptOptions
 from .solution import IterationCallback, Solution
 
 FEASIBLE_VIOLATION = 1e-4  # IPOPT's default constr_viol_tol
 
 
-# The final attractor sets the final pose, on which the stiff terms act (the exact
-# target's weight 1e5, the map's pull): the cost's curvature along it is 10³–10⁵ times
-# that along the others. IPOPT's L-BFGS starts from a multiple of the identity and then
-# backtracks 10–15 times per early iteration; with the final attractor seen in units of
-# this scale, six of seven reference runs took 31–67 % fewer evaluations, the seventh 15 %
-# more (basket placement 2, which ends at 0.448 against 0.486); the costs end within 1.1 %.
-FINAL_ATTRACTOR_SCALE = 0.003
 
 
 class _IterationRecorder(ca.Callback):
@@ -136,13 +130,8 @@ class _CostGradient(ca.Callback):
         return [self.evaluations.everything(np.array(arg[0]).ravel())[1][None, :]]
 
 
-def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
-                obj_change_rtol: float = 1e-3, cost_rtol: float = 1e-3, window: int = 10,
-                hard_collisions: bool = False, callback: IterationCallback | None = None,
-                x0: np.ndarray | None = None, print_level: int = 0,
-                trust_box: tuple[float, float] = (0.5, 1.5), hard_map: bool = False,
-                final_attractor_scale: float = FINAL_ATTRACTOR_SCALE,
-                options: dict | None = None) -> Solution:
+def solve_ipopt(graph: ReachGraph, options: IpoptOptions = IpoptOptions(), *,
+                callback: IterationCallback | None = None, x0: np.ndarray | None = None) -> Solution:
     """IPOPT through ``casadi.nlpsol``: exact gradients, limited-memory Hessian.
 
     With ``hard_collisions`` every SSV distance at every step must be ≥ 0;
@@ -158,14 +147,12 @@ def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
     ``trust_box`` bounds the attractors to ±(metres, radians) around the
     initial ones: far outside, the controller leaves its workspace and the
     cost is not informative. IPOPT sees the final attractor's coordinates divided by
-    ``final_attractor_scale`` (see :data:`FINAL_ATTRACTOR_SCALE`). ``options`` are
-    passed to nlpsol as they are.
+    ``final_attractor_scale`` (see :data:`~.options.FINAL_ATTRACTOR_SCALE`); ``options.options``
+    are passed to nlpsol as they are (:class:`~.options.IpoptOptions`).
     """
-    require(is_integer(max_iter) and max_iter >= 1, f"max_iter must be an integer ≥ 1; got {max_iter!r}")
-    require(is_number(cost_rtol) and cost_rtol > 0, f"cost_rtol must be a positive number; got {cost_rtol!r}")
-    require(is_integer(window) and window >= 1, f"window must be an integer ≥ 1; got {window!r}")
-    require(is_number(final_attractor_scale) and final_attractor_scale > 0,
-            f"final_attractor_scale must be a positive number; got {final_attractor_scale!r}")
+    o = options
+    max_iter, tol, obj_change_rtol, cost_rtol, window = o.max_iter, o.tol, o.obj_change_rtol, o.cost_rtol, o.window
+    hard_collisions, hard_map, trust_box = o.hard_collisions, o.hard_map, o.trust_box
     # IPOPT differentiates a hard constraint through CasADi's graph of the motion; the
     # compiled step and verdict are external code without those derivatives.
     require(not ((hard_collisions or hard_map) and graph.compiled),
@@ -174,23 +161,17 @@ def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
     t0 = time.perf_counter()
     shape = graph.x0.shape
     scale = np.ones(shape)
-    scale[:, graph.problem.attractor_config.attractors - 1] = final_attractor_scale
+    scale[:, graph.problem.attractor_config.attractors - 1] = o.final_attractor_scale
     scale_vec = scale.ravel(order="F")
     z_sym = ca.MX.sym("z", int(np.prod(shape)))  # IPOPT's variable: x = scale ⊙ z
     x_sym = z_sym * ca.DM(scale_vec)
     A = ca.reshape(x_sym, *shape)
     evaluations = EvaluationCache(graph)
     cost = _CostCallback(evaluations)
+    view = graph.nlp(hard_collisions=hard_collisions, hard_map=hard_map)
     nlp = {"x": z_sym, "f": cost(x_sym)}
-    if hard_collisions:
-        nlp["g"] = ca.vec(graph.distances(A))
-    if hard_map and graph.placed_map is not None:
-        # ‖e − e_map‖² ≤ tol², scaled by tol² so that IPOPT's absolute constraint
-        # tolerances mean something; e_map comes from the NearestGrasp Callback.
-        e = graph.context.hand_embedding(graph.motion(A)[0][:, -1])
-        tol2 = graph.map_term.tolerance_m ** 2
-        gap = (ca.sumsqr(e - graph.nearest(e)) - tol2) / tol2
-        nlp["g"] = ca.vertcat(nlp["g"], -gap) if "g" in nlp else -gap
+    if view.g is not None:
+        nlp["g"] = view.g(A)
     ng = nlp["g"].numel() if "g" in nlp else 0
     history: list[dict[str, float]] = []
     hand_history: list[list[float]] = []
@@ -228,21 +209,21 @@ def solve_ipopt(graph: ReachGraph, *, max_iter: int = 200, tol: float = 1e-4,
             "ipopt.limited_memory_initialization": "scalar3",
             "ipopt.tol": tol, "ipopt.acceptable_tol": 1e3, "ipopt.acceptable_iter": 10,
             "ipopt.acceptable_obj_change_tol": obj_change_rtol,
-            "ipopt.print_level": print_level, "print_time": False, "ipopt.sb": "yes",
+            "ipopt.print_level": o.print_level, "print_time": False, "ipopt.sb": "yes",
             "iteration_callback": recorder}
     if not ng:
         # IPOPT tries a second-order correction after a rejected trial step whose
         # infeasibility did not fall; with bounds alone it is always 0, so each one is a
         # wasted rollout (13–17 of the 58–82 per reference solve; the same iterates).
         opts["ipopt.max_soc"] = 0
-    opts.update(options or {})
+    opts.update(o.options or {})
     solver = ca.nlpsol("reach_ipopt", "ipopt", nlp, opts)
     start = start_point(graph, x0)
     box = np.repeat(np.array([trust_box[0]] * 3 + [trust_box[1]] * (shape[0] - 3))[:, None],
                     shape[1], axis=1)
-    lower, upper = graph.x0 - box, graph.x0 + box
-    if graph.bounds() is not None:
-        lower, upper = np.maximum(lower, graph.bounds()[0]), np.minimum(upper, graph.bounds()[1])
+    lower, upper = view.x0 - box, view.x0 + box
+    if view.bounds is not None:
+        lower, upper = np.maximum(lower, view.bounds[0]), np.minimum(upper, view.bounds[1])
     args = {"x0": np.clip(start, lower, upper).ravel(order="F") / scale_vec,
             "lbx": lower.ravel(order="F") / scale_vec, "ubx": upper.ravel(order="F") / scale_vec}
     if ng:

@@ -11,9 +11,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..exceptions import is_integer, is_number, require
+from ..exceptions import require
 from ..reach.graph import ReachGraph
 from .iterates import EvaluationCache, finish_solution, stall_reason, stalled, start_point
+from .options import RpropOptions
 from .solution import IterationCallback, Solution
 
 
@@ -68,13 +69,8 @@ class RpropRun:
     step_sizes: np.ndarray | None = None  # Δ when it stopped
 
 
-STEP_TOL = 1e-4  # RPROP stops when every step Δ is below this [task units]
-
-
-def rprop(cost_grad: Callable[[np.ndarray], tuple], x: np.ndarray, term_names: list[str], *,
-          max_iter: int = 100, initial_step: float | np.ndarray = 0.02, step_tol: float = STEP_TOL,
-          cost_rtol: float = 1e-2, window: int = 10, eta_plus: float = 1.2, eta_minus: float = 0.5,
-          max_step: float = 0.1, bounds: tuple[np.ndarray, np.ndarray] | None = None,
+def rprop(cost_grad: Callable[[np.ndarray], tuple], x: np.ndarray, term_names: list[str],
+          options: RpropOptions = RpropOptions(), *, bounds: tuple[np.ndarray, np.ndarray] | None = None,
           callback: IterationCallback | None = None,
           cost_first: Callable[[np.ndarray], tuple] | None = None) -> RpropRun:
     """iRprop+ (Igel & Hüsken 2000) on ``x``, given ``cost_grad: x -> (C, dC/dx, c, *extras)``
@@ -82,24 +78,16 @@ def rprop(cost_grad: Callable[[np.ndarray], tuple], x: np.ndarray, term_names: l
     used instead where an iterate may be the last: the same, with dC/dx a callable that
     is called only if the iteration goes on. The loop of :func:`solve_rprop`,
     also run by the tracker (:mod:`.tracking`) on its own functions."""
-    require(is_integer(max_iter) and max_iter >= 1, f"max_iter must be an integer ≥ 1; got {max_iter!r}")
-    numbers = [("step_tol", step_tol), ("max_step", max_step), ("cost_rtol", cost_rtol)]
+    o = options
+    max_iter, initial_step, step_tol, cost_rtol, window = o.max_iter, o.initial_step, o.step_tol, o.cost_rtol, o.window
     if isinstance(initial_step, np.ndarray):  # per coordinate (a warm start's carried Δ)
-        require(initial_step.shape == np.shape(x) and np.isfinite(initial_step).all()
-                and (initial_step > 0).all(),
+        require(initial_step.shape == np.shape(x),
                 f"initial_step must be a positive number or a positive array of x's shape "
                 f"{np.shape(x)}; got an array of shape {initial_step.shape}")
-    else:
-        numbers.append(("initial_step", initial_step))
-    for name, value in numbers:
-        require(is_number(value) and value > 0, f"{name} must be a positive number; got {value!r}")
-    require(is_number(eta_plus) and eta_plus > 1, f"eta_plus must be > 1; got {eta_plus!r}")
-    require(is_number(eta_minus) and 0 < eta_minus < 1, f"eta_minus must lie in (0, 1); got {eta_minus!r}")
-    require(is_integer(window) and window >= 1, f"window must be an integer ≥ 1; got {window!r}")
     if bounds is not None:
         x = np.clip(x, *bounds)
-    state = RpropState.start(x, initial_step, eta_plus=eta_plus, eta_minus=eta_minus,
-                             max_step=max_step, bounds=bounds)
+    state = RpropState.start(x, initial_step, eta_plus=o.eta_plus, eta_minus=o.eta_minus,
+                             max_step=o.max_step, bounds=bounds)
     iterates: list[tuple[int, float, np.ndarray, tuple]] = []
     history: list[dict[str, float]] = []
     reason, converged = f"reached the iteration cap ({max_iter})", False
@@ -136,29 +124,29 @@ def rprop(cost_grad: Callable[[np.ndarray], tuple], x: np.ndarray, term_names: l
     return RpropRun(iterates, history, converged, reason, it, state.delta.copy())
 
 
-def solve_rprop(graph: ReachGraph, *, callback: IterationCallback | None = None,
-                x0: np.ndarray | None = None, **options) -> Solution:
+def solve_rprop(graph: ReachGraph, options: RpropOptions = RpropOptions(), *,
+                callback: IterationCallback | None = None, x0: np.ndarray | None = None) -> Solution:
     """iRprop+ on the attractors (and a free stance), from ``x0`` or the graph's own start.
 
     Per coordinate: the step Δ grows by η⁺ while the gradient keeps its sign
     and shrinks by η⁻ when it flips; on a flip that raised the cost the last
     step is taken back. Stops when every Δ < ``step_tol`` [task units], when
     the best cost improved by less than ``cost_rtol`` (relative) over
-    ``window`` iterations, or at ``max_iter``. ``options``: those of :func:`rprop`
-    (``max_iter=100, initial_step=0.02, step_tol=1e-4, cost_rtol=1e-2, window=10,
-    eta_plus=1.2, eta_minus=0.5, max_step=0.1``).
+    ``window`` iterations, or at ``max_iter`` (:class:`~.options.RpropOptions`).
     """
     t0 = time.perf_counter()
     start = start_point(graph, x0)
     evaluations = EvaluationCache(graph)
 
+    view = graph.nlp()
+
     def cost_grad(x: np.ndarray) -> tuple:  # the fused rollout and sweep, counted
         evaluations.rollouts += 1
         evaluations.gradients += 1
-        return graph.numeric_cost_grad(x)
+        return view.f_grad(x)
 
-    run = rprop(cost_grad, start, graph.term_names, bounds=graph.bounds(),
-                callback=callback, cost_first=evaluations.cost_first, **options)
+    run = rprop(cost_grad, start, view.term_names, options, bounds=view.bounds,
+                callback=callback, cost_first=evaluations.cost_first)
     iterates = [(it, C, x) for it, C, x, _ in run.iterates]
     if not iterates:  # the first cost was not finite
         iterates = [(1, np.inf, start)]

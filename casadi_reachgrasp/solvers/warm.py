@@ -6,8 +6,10 @@ import numpy as np
 
 from ..exceptions import is_number
 from ..reach.graph import ReachGraph
-from .rprop import STEP_TOL, solve_rprop
-from .solution import Solution
+from .options import STEP_TOL
+from .registry import solver_options
+from .rprop import solve_rprop
+from .solution import IterationCallback, Solution
 
 # RPROP from a warm start: small first steps (the shifted attractors are close) and a
 # short stall window, so that a replan near the previous optimum ends in 3 evaluations.
@@ -22,8 +24,8 @@ WARM_START_OPTIONS = {"initial_step": 1e-3, "window": 2}
 WARM_START_CARRIED = {"window": 1}
 
 
-def solve_warm(graph: ReachGraph, previous: Solution, previous_graph: ReachGraph,
-               **options) -> Solution:
+def solve_warm(graph: ReachGraph, previous: Solution, previous_graph: ReachGraph, *,
+               callback: IterationCallback | None = None, **options) -> Solution:
     """Replan after the goal moved: RPROP from ``previous``'s attractors, shifted with
     the goal (:meth:`ReachGraph.shifted_attractors`), starting with ``previous``'s last
     RPROP steps (:data:`WARM_START_CARRIED`; from an IPOPT solution with
@@ -38,4 +40,4 @@ def solve_warm(graph: ReachGraph, previous: Solution, previous_graph: ReachGraph
         defaults = {**WARM_START_CARRIED, "initial_step": np.maximum(np.array(steps, dtype=float), floor)}
     else:
         defaults = WARM_START_OPTIONS
-    return solve_rprop(graph, **{**defaults, **options, "x0": x0})
+    return solve_rprop(graph, solver_options("rprop", **{**defaults, **options}), callback=callback, x0=x0)
