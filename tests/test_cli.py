@@ -178,14 +178,14 @@ def test_check_takes_any_scene_and_skips_the_grasp_of_a_point_target(capsys, tmp
 
 
 def test_problems_lists_every_builtin_problem_with_its_keys_defaults_and_meanings(capsys):
-    from casadi_reachgrasp.apps.problem_files import builtin_problems, load_problem_module
+    from casadi_reachgrasp.apps.problem_files import builtin_problems, load_problem_module, parameter_defaults
 
     assert main(["problems"]) == 0
     out = capsys.readouterr().out
     blocks = {b.split(":", 1)[0]: b for b in out.strip().split("\n\n")}
     assert sorted(blocks) == builtin_problems() == ["basket", "cylinder_table", "mug_table"]
     for name, block in blocks.items():
-        defaults = load_problem_module(name).DEFAULTS
+        defaults = parameter_defaults(load_problem_module(name))
         rows = [line.split() for line in block.splitlines()[1:]]
         assert [r[1].split("=", 1)[0] for r in rows] == list(defaults)
         assert all(len(r) > 2 for r in rows), f"a --set key of {name} has no meaning"

@@ -10,7 +10,7 @@ import pytest
 from casadi_reachgrasp import ExactTarget, ReachProblem, solve
 from casadi_reachgrasp.model.capsules import fit_capsule, fit_robot_capsules, segment_points
 from casadi_reachgrasp.model.robot import load_robot
-from casadi_reachgrasp.reach.problem import add_motion_costs
+from casadi_reachgrasp.reach.parameters import MotionWeights
 
 
 def outside(points, a, b, r):
@@ -69,8 +69,7 @@ def test_collision_roles_come_from_the_kinematic_tree(side, other):
 def left_hand_stick_problem(target):
     problem = ReachProblem("g1_with_hands", hand="left", steps=60, attractors=8)
     stick = problem.add_arrangement("cylinder", (0.38, 0.0, 0.52))
-    add_motion_costs(problem, {"w_joint_limits": 1.0, "w_joint_range": 1e4, "w_collision": 1e4,
-                               "w_path": 1e-3, "w_velocity": 1e-3, "margin_m": 0.03})
+    MotionWeights().add_motion_costs(problem)
     problem.add_cost(ExactTarget(position=tuple(target), axis=tuple(stick.axis), weight=1e5))
     return problem
 

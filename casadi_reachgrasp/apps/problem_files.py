@@ -8,11 +8,11 @@ any finite number, a bool default true or false, a string default any text).
 """
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import inspect
-import io
 import math
-import tokenize
+import typing
 from pathlib import Path
 from types import ModuleType
 
@@ -62,9 +62,21 @@ def load_problem_module(spec: str) -> ModuleType:
     return module
 
 
+def parameters_class(module: ModuleType) -> type | None:
+    """The file's ``Parameters`` dataclass, if it declares one."""
+    cls = getattr(module, "Parameters", None)
+    return cls if isinstance(cls, type) and dataclasses.is_dataclass(cls) else None
+
+
 def parameter_defaults(module: ModuleType) -> dict:
-    """The keys ``--set`` accepts and their defaults (``DEFAULTS``, else the
-    keyword parameters of ``make_problem`` that have a default)."""
+    """The keys ``--set`` accepts and their defaults: the fields of the file's ``Parameters``
+    dataclass (the problem's own first), else its ``DEFAULTS`` dict, else the keyword
+    parameters of ``make_problem`` that have a default."""
+    cls = parameters_class(module)
+    if cls is not None:
+        fields = {f.name: f for f in dataclasses.fields(cls)}
+        own = cls.own_fields() if hasattr(cls, "own_fields") else list(fields)
+        return {name: fields[name].default for name in [*own, *(n for n in fields if n not in own)]}
     if getattr(module, "DEFAULTS", None):
         return dict(module.DEFAULTS)
     params = inspect.signature(module.make_problem).parameters.values()
@@ -72,33 +84,27 @@ def parameter_defaults(module: ModuleType) -> dict:
             for p in params if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)}
 
 
+def parameter_types(module: ModuleType) -> dict[str, object]:
+    """Each key's declared type (a ``Parameters`` field's annotation), where there is one."""
+    cls = parameters_class(module)
+    return typing.get_type_hints(cls) if cls is not None else {}
+
+
 def parameter_help(module: ModuleType) -> dict[str, str]:
-    """One-line meanings of the ``--set`` keys: the comment at the end of each key's
-    line in the file's ``DEFAULTS = dict(...)`` (read as tokens, not run)."""
-    try:
-        source = Path(module.__file__).read_text()
-        tokens = list(tokenize.generate_tokens(io.StringIO(source).readline))
-    except (OSError, TypeError, tokenize.TokenError, SyntaxError):
+    """One-line meanings of the ``--set`` keys: each ``Parameters`` field's ``metadata["help"]``."""
+    cls = parameters_class(module)
+    if cls is None:
         return {}
-    meanings, depth, inside, key = {}, 0, False, None
-    for i, tok in enumerate(tokens):
-        if not inside:
-            inside = (tok.type == tokenize.NAME and tok.string == "DEFAULTS" and i + 3 < len(tokens)
-                      and [t.string for t in tokens[i + 1:i + 4]] == ["=", "dict", "("])
-            continue
-        if tok.type == tokenize.OP and tok.string in "([{":
-            depth += 1
-        elif tok.type == tokenize.OP and tok.string in ")]}":
-            depth -= 1
-            if depth == 0:
-                break
-        elif depth == 1 and tok.type == tokenize.NAME and tokens[i + 1].string == "=":
-            key = tok.string
-        elif tok.type == tokenize.COMMENT and key and key not in meanings:
-            meanings[key] = tok.string.lstrip("#").strip()
-        elif tok.type == tokenize.NL and depth == 1:
-            key = None
-    return meanings
+    return {f.name: f.metadata.get("help", "") for f in dataclasses.fields(cls)}
+
+
+def describe_parameters(module: ModuleType) -> list[str]:
+    """One line per ``--set`` key of a problem file: ``--set key=default  meaning``."""
+    meanings = parameter_help(module)
+    shown = {k: (f"{v:.6g}" if isinstance(v, float) else "" if v is None else str(v))
+             for k, v in parameter_defaults(module).items()}
+    width = max((len(f"{k}={v}") for k, v in shown.items()), default=0)
+    return [f"  --set {f'{key}={value}':<{width}}  {meanings.get(key, '')}".rstrip() for key, value in shown.items()]
 
 
 def describe_problems() -> str:
@@ -109,14 +115,7 @@ def describe_problems() -> str:
         module = load_problem_module(name)
         summary = (module.__doc__ or "").strip().splitlines()[:1]
         lines = [f"{name}: {summary[0] if summary else ''}".rstrip()]
-        meanings = parameter_help(module)
-        defaults = parameter_defaults(module)
-        shown = {k: (f"{v:.6g}" if isinstance(v, float) else "" if v is None else str(v))
-                 for k, v in defaults.items()}
-        width = max((len(f"{k}={v}") for k, v in shown.items()), default=0)
-        for key, value in shown.items():
-            lines.append(f"  --set {f'{key}={value}':<{width}}  {meanings.get(key, '')}".rstrip())
-        blocks.append("\n".join(lines))
+        blocks.append("\n".join(lines + describe_parameters(module)))
     return "\n\n".join(blocks)
 
 
@@ -136,19 +135,25 @@ def parse_value(text: str):
     return text
 
 
-def typed_value(key: str, text: str, default):
-    """``text`` read as the type of ``default``; ProblemError names the expected type."""
-    if isinstance(default, bool):
+def typed_value(key: str, text: str, default, kind=None):
+    """``text`` read as the declared type ``kind`` (else the type of ``default``); ProblemError
+    names the expected type. An optional key (``float | None``) also takes "none"."""
+    if kind is not None and type(None) in typing.get_args(kind):
+        if text.lower() == "none":
+            return None
+        kind = next(a for a in typing.get_args(kind) if a is not type(None))
+    kind = kind if kind in (bool, int, float, str) else type(default)
+    if kind is bool:
         if text.lower() not in ("true", "false"):
             raise ProblemError(f"--set {key} expects true or false (default {default}); got {text!r}")
         return text.lower() == "true"
-    if isinstance(default, int):
+    if kind is int:
         try:
             return int(text)
         except ValueError:
             raise ProblemError(f"--set {key} expects an integer (default {default}); "
                                f"got {text!r}") from None
-    if isinstance(default, float):
+    if kind is float:
         try:
             value = float(text)
         except ValueError:
@@ -157,14 +162,14 @@ def typed_value(key: str, text: str, default):
         if not math.isfinite(value):
             raise ProblemError(f"--set {key} expects a finite number (default {default}); got {text!r}")
         return value
-    if isinstance(default, str):
+    if kind is str:
         return text
     return parse_value(text)
 
 
 def parse_overrides(items: list[str], module: ModuleType) -> dict:
     """``KEY=VALUE`` strings into typed overrides; an unknown key lists the valid ones."""
-    defaults = parameter_defaults(module)
+    defaults, types = parameter_defaults(module), parameter_types(module)
     overrides = {}
     for item in items:
         key, sep, value = item.partition("=")
@@ -172,7 +177,7 @@ def parse_overrides(items: list[str], module: ModuleType) -> dict:
             raise ProblemError(f'--set expects KEY=VALUE; got "{item}"')
         if defaults and key not in defaults:
             raise UnknownNameError("problem parameter", key, defaults)
-        overrides[key] = typed_value(key, value, defaults.get(key))
+        overrides[key] = typed_value(key, value, defaults.get(key), types.get(key))
     return overrides
 
 

@@ -27,7 +27,13 @@ from .cli_common import (
     want_compile,
 )
 from .output_commands import cmd_check
-from .problem_files import builtin_problems, load_problem_module, make_problem, parse_overrides
+from .problem_files import builtin_problems, describe_parameters, load_problem_module, make_problem, parse_overrides
+
+
+def default_problem_keys() -> str:
+    """The --set keys of the default problem, for the help's epilog."""
+    return (f"--set keys of {DEFAULT_PROBLEM} (`reachgrasp problems` lists every problem's):\n"
+            + "\n".join(describe_parameters(load_problem_module(DEFAULT_PROBLEM))))
 
 
 def add_parsers(sub: argparse._SubParsersAction, common: argparse.ArgumentParser,
@@ -35,6 +41,7 @@ def add_parsers(sub: argparse._SubParsersAction, common: argparse.ArgumentParser
     """The solve and track commands."""
     p = sub.add_parser(
         "solve", help="optimise a reaching motion", parents=[common],
+        formatter_class=argparse.RawDescriptionHelpFormatter, epilog=default_problem_keys(),
         description="Optimise the attractors of a reaching motion and report the result. "
                     "Exits 1 if the solver did not converge (the best iterate is still "
                     "reported and exported), 2 on bad input.")

@@ -2,21 +2,10 @@
 (local processes or Ray), the explorers (RRT, frontier, grid) and the replay of a grasp.
 """
 
-from .evaluator import EvaluatorConfig, GraspEvaluator, Perturbations, import_pybullet
-from .executors import Evaluations, RayEvaluations, available_cpus, evaluations, worker_count
-from .explorers import (
-    LearnResult,
-    Progress,
-    coverage,
-    grid_points,
-    learn_frontier,
-    learn_grid,
-    learn_rrt,
-    likely_to_fail,
-    meta_json,
-    score_robustness,
-)
-from .hand import HandModel, extract_hand_urdf, hand_with_simplified_hulls, load_hand, simplified_hull
+from .evaluator import EvaluatorConfig, GraspEvaluator, Perturbations
+from .executors import Evaluations, RayEvaluations, evaluations
+from .explorers import LearnResult, Progress, learn_frontier, learn_grid, learn_rrt, score_robustness
+from .hand import HandModel, load_hand
 from .replay import GraspReplay, replay_final_pose, replay_grasp
 
 __all__ = [
@@ -29,22 +18,12 @@ __all__ = [
     "Perturbations",
     "Progress",
     "RayEvaluations",
-    "available_cpus",
-    "coverage",
     "evaluations",
-    "extract_hand_urdf",
-    "grid_points",
-    "hand_with_simplified_hulls",
-    "import_pybullet",
     "learn_frontier",
     "learn_grid",
     "learn_rrt",
-    "likely_to_fail",
     "load_hand",
-    "meta_json",
     "replay_final_pose",
     "replay_grasp",
     "score_robustness",
-    "simplified_hull",
-    "worker_count",
 ]

@@ -22,77 +22,17 @@ import numpy as np
 
 from ..exceptions import ProblemError, is_integer, is_number, require
 from ..model.robot import Robot, load_robot
-from ..model.specs import EVALUATED_ROBOTS
 from ..scene.arrangements import arrangement
 from ..scene.objects import Scene, SceneObject
-from ..taskmaps.task_map import maps_dir
 from .controller import ControllerConfig
 from .costs import (
     STANCE_ROWS,
-    Collision,
     CostStack,
     CostTerm,
-    FinalHandVelocity,
-    JointLimits,
-    JointRange,
-    PathLength,
     StanceStep,
 )
 from .graph import ReachGraph
-from .map_cost import MapTarget
 from .rollout import AttractorConfig
-
-
-def with_overrides(defaults: dict, overrides: dict) -> dict:
-    """``defaults`` updated by ``overrides``; an unknown key raises, listing the valid ones."""
-    unknown = set(overrides) - set(defaults)
-    if unknown:
-        raise ValueError(f"unknown overrides {sorted(unknown)}; valid keys are: {sorted(defaults)}")
-    return {**defaults, **overrides}
-
-
-def add_motion_costs(problem: "ReachProblem", o: dict) -> None:
-    """The reference problems' motion terms, weighted by ``o``'s ``w_*`` and ``margin_m`` keys."""
-    problem.add_cost(JointLimits(weight=o["w_joint_limits"]))
-    problem.add_cost(JointRange(weight=o["w_joint_range"]))
-    problem.add_cost(Collision(weight=o["w_collision"], margin_m=o["margin_m"]))
-    problem.add_cost(PathLength(weight=o["w_path"]))
-    problem.add_cost(FinalHandVelocity(weight=o["w_velocity"]))
-
-
-def add_map_target(problem: "ReachProblem", o: dict, map_object: str, scene_object: str,
-                   clear_of: tuple[str, ...] = ()) -> None:
-    """The reference problems' task-map term: the pull (``w_map``) to the map of
-    ``map_object`` (``o["map"]``, or the committed ``maps/<map_object>_<robot>_<hand>.npz``)
-    placed on the scene's ``scene_object``, with ``map_seeds`` scored starts (and the
-    grasps' ``min_robustness`` and the continuous map's ``map_surface``, if ``o`` sets them)."""
-    hand = f"{problem.robot.name}_{problem.robot.active_hand}"
-    extra = {key: o[name] for key, name in (("min_robustness", "min_robustness"),
-                                            ("surface_halfwidth", "map_surface"),
-                                            ("seed_rule", "map_seed")) if name in o}
-    default = maps_dir() / f"{map_object}_{hand}.npz"
-    if not o["map"] and not default.is_file():
-        learned = sorted(p.stem for p in maps_dir().glob(f"{map_object}_*.npz"))
-        raise ProblemError(
-            f"no task map of the {map_object} for {problem.robot.name}'s {problem.robot.active_hand} hand "
-            f"({default} does not exist); maps of it: {learned or 'none'}. "
-            + ("Learn one with `reachgrasp learn-map` (--hand to choose the hand)"
-               if problem.robot.name in EVALUATED_ROBOTS else
-               f"The grasp evaluator simulates the hand of {', '.join(EVALUATED_ROBOTS)} only, so "
-               f"{problem.robot.name} has none: choose robot={EVALUATED_ROBOTS[0]}")
-            + ", or give map=PATH")
-    problem.add_cost(MapTarget(map_path=o["map"] or str(default),
-                               map_object=map_object, scene_object=scene_object,
-                               weight=o["w_map"], seeds=o["map_seeds"], clear_of=clear_of,
-                               **extra))
-
-
-def add_stance(problem: "ReachProblem", o: dict) -> None:
-    """The reference problems' ``stance`` key: "fixed", or "free" (weighted by ``w_stance``)."""
-    if o["stance"] == "free":
-        problem.free_stance(weight=o["w_stance"])
-    elif o["stance"] != "fixed":
-        raise ValueError(f'stance must be "fixed" or "free"; got "{o["stance"]}"')
 
 
 class ReachProblem:

@@ -2,18 +2,7 @@
 arrangements the evaluator learns maps on, and exact robot-scene mesh distances.
 """
 
-from .arrangements import (
-    Arrangement,
-    arrangement,
-    arrangement_around,
-    basket_arrangement,
-    cylinder_arrangement,
-    map_arrangement,
-    mesh_arrangement,
-    mesh_meta,
-    mesh_spec,
-    stands_inside,
-)
+from .arrangements import Arrangement, arrangement
 from .descriptions import ExportedScene, scene_from_meta
 from .objects import (
     Basket,
@@ -28,7 +17,6 @@ from .objects import (
     describe,
     from_description,
 )
-from .poses import matrix_quaternion, quaternion_matrices, rotation_z
 from .robot_contacts import MeshScene
 
 __all__ = [
@@ -45,18 +33,7 @@ __all__ = [
     "SceneObject",
     "Table",
     "arrangement",
-    "arrangement_around",
-    "basket_arrangement",
-    "cylinder_arrangement",
     "describe",
     "from_description",
-    "map_arrangement",
-    "matrix_quaternion",
-    "mesh_arrangement",
-    "mesh_meta",
-    "mesh_spec",
-    "quaternion_matrices",
-    "rotation_z",
     "scene_from_meta",
-    "stands_inside",
 ]

@@ -2,18 +2,7 @@
 parameterise them. Numpy only: shared by the optimiser and the learner.
 """
 
-from .families import GraspFamily, MeshGraspFamily, grasp_family, hand_rotation
-from .task_map import MapError, TaskMap, load_map, maps_dir, validate, validate_robustness
+from .families import GraspFamily, MeshGraspFamily, grasp_family
+from .task_map import MapError, TaskMap, load_map
 
-__all__ = [
-    "GraspFamily",
-    "MapError",
-    "MeshGraspFamily",
-    "TaskMap",
-    "grasp_family",
-    "hand_rotation",
-    "load_map",
-    "maps_dir",
-    "validate",
-    "validate_robustness",
-]
+__all__ = ["GraspFamily", "MapError", "MeshGraspFamily", "TaskMap", "grasp_family", "load_map"]

@@ -1,0 +1,162 @@
+"""Problem parameters as data: the keys a problem file takes, each with its default and meaning.
+
+A problem file declares a frozen dataclass ``Parameters`` built from the shared
+groups below and its own scene keys, each field made with :func:`parameter` so that
+its meaning is in ``metadata["help"]``. ``reachgrasp problems``, ``--set``'s typing
+and ``reachgrasp solve --help`` read those fields; nothing parses comments.
+
+Example::
+
+    @dataclass(frozen=True)
+    class Parameters(StanceSettings, MapSettings, MotionWeights, RobotParameters):
+        stick_x: float = parameter(0.38, "stick centre x [m]")
+
+    def make_problem(**overrides) -> ReachProblem:
+        p = Parameters.with_overrides(overrides)
+        problem = p.reach_problem("mine")
+        ...
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import typing
+from dataclasses import dataclass, field
+from typing import Any
+
+from ..exceptions import ProblemError
+from ..model.specs import EVALUATED_ROBOTS
+from ..taskmaps.task_map import maps_dir
+from .costs import Collision, FinalHandVelocity, JointLimits, JointRange, PathLength
+from .map_cost import MapTarget
+from .problem import ReachProblem
+
+
+def parameter(default: Any, help: str, *, choices: tuple = ()) -> Any:
+    """A problem parameter: its default, its meaning (one line, units in brackets) and, for a
+    text key, the values it takes."""
+    return field(default=default, metadata={"help": help, "choices": tuple(choices)})
+
+
+def choice_text(choices: tuple) -> str:
+    if len(choices) == 2:
+        return f'"{choices[0]}" or "{choices[1]}"'
+    return "one of " + ", ".join(str(c) for c in choices)
+
+
+class Parameters:
+    """What every group of problem parameters shares: overrides by name, checked values."""
+
+    @classmethod
+    def with_overrides(cls, overrides: dict):
+        """The defaults with ``overrides`` replaced; an unknown key lists the valid ones."""
+        names = [f.name for f in dataclasses.fields(cls)]
+        unknown = set(overrides) - set(names)
+        if unknown:
+            raise ValueError(f"unknown overrides {sorted(unknown)}; valid keys are: {sorted(names)}")
+        return cls(**overrides)
+
+    def __post_init__(self) -> None:
+        hints = typing.get_type_hints(type(self))
+        for f in dataclasses.fields(self):
+            value, choices = getattr(self, f.name), f.metadata.get("choices", ())
+            if choices and value not in choices:
+                raise ValueError(f'{f.name} must be {choice_text(choices)}; got "{value}"')
+            number = hints.get(f.name) in (float, int, float | None)
+            if number and value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))
+                                                 or not math.isfinite(value)):
+                raise ValueError(f"{f.name} must be a finite number; got {value!r}")
+
+    @classmethod
+    def meanings(cls) -> dict[str, str]:
+        """Each key's one-line meaning."""
+        return {f.name: f.metadata.get("help", "") for f in dataclasses.fields(cls)}
+
+    @classmethod
+    def own_fields(cls) -> list[str]:
+        """The keys the problem's own class adds (its scene), before the shared groups'."""
+        shared = {f.name for base in cls.__mro__[1:] if dataclasses.is_dataclass(base)
+                  for f in dataclasses.fields(base)}
+        return [f.name for f in dataclasses.fields(cls) if f.name not in shared]
+
+
+@dataclass(frozen=True)
+class RobotParameters(Parameters):
+    """The robot, the reaching hand and the discretisation of the 2 s motion."""
+
+    robot: str = parameter("g1_with_hands", "an example-robot-data robot with a RobotSpec: g1_with_hands or talos")
+    hand: str = parameter("right", "the reaching hand", choices=("right", "left"))
+    steps: int = parameter(100, "T, controller steps of the 2 s motion")
+    attractors: int = parameter(12, "K, attractor points of the hand task")
+
+    def reach_problem(self, name: str) -> ReachProblem:
+        """An empty ReachProblem of this robot, hand and discretisation."""
+        return ReachProblem(self.robot, hand=self.hand, steps=self.steps, attractors=self.attractors, name=name)
+
+
+@dataclass(frozen=True)
+class MotionWeights(Parameters):
+    """The motion's cost terms: joint limits and ranges, collisions, path length, final velocity."""
+
+    w_joint_limits: float = parameter(1.0, "weight of the joint-limit cost ∫H dt")
+    w_joint_range: float = parameter(1e4, "weight of the penalty near each joint's range ends")
+    w_collision: float = parameter(1e4, "weight of the swept-sphere collision penalty")
+    w_path: float = parameter(1e-3, "weight of the hand's path length")
+    w_velocity: float = parameter(1e-3, "weight of the hand's final velocity")
+    margin_m: float = parameter(0.03, "collision margin d_B [m]: pairs closer than this are penalised")
+
+    def add_motion_costs(self, problem: ReachProblem) -> None:
+        """The motion terms, weighted by this group's keys."""
+        problem.add_cost(JointLimits(weight=self.w_joint_limits))
+        problem.add_cost(JointRange(weight=self.w_joint_range))
+        problem.add_cost(Collision(weight=self.w_collision, margin_m=self.margin_m))
+        problem.add_cost(PathLength(weight=self.w_path))
+        problem.add_cost(FinalHandVelocity(weight=self.w_velocity))
+
+
+@dataclass(frozen=True)
+class MapSettings(Parameters):
+    """The task-map term: which map, how strongly it pulls, and how the start is chosen."""
+
+    map: str = parameter("", "task map file; default the committed maps/<object>_<robot>_<hand>.npz")
+    w_map: float = parameter(1e3, "weight of the pull toward the nearest map grasp")
+    map_seeds: int = parameter(40, "map grasps whose straight reaches are scored, then 16 around each "
+                                   "of the best three (1: the central one)")
+    map_seed: str = parameter("centroid", "with map_seeds=1: centroid (nearest the map's centroid) or "
+                                          "turned (a central grasp turned like the hand)")
+    map_surface: float = parameter(0.0, "0: pull to the nearest map grasp; > 0: to the map as a continuum "
+                                        "(0.04: ε/2)")
+    min_robustness: float = parameter(0.75, "the share of its 8 perturbed replays a map grasp must hold in")
+
+    def add_map_target(self, problem: ReachProblem, map_object: str, scene_object: str, clear_of: tuple[str, ...] = ()) -> None:
+        """The pull (``w_map``) to the map of ``map_object`` (``map``, or the committed one for
+        the problem's robot and hand) placed on the scene's ``scene_object``."""
+        robot = problem.robot
+        default = maps_dir() / f"{map_object}_{robot.name}_{robot.active_hand}.npz"
+        if not self.map and not default.is_file():
+            learned = sorted(p.stem for p in maps_dir().glob(f"{map_object}_*.npz"))
+            raise ProblemError(
+                f"no task map of the {map_object} for {robot.name}'s {robot.active_hand} hand "
+                f"({default} does not exist); maps of it: {learned or 'none'}. "
+                + ("Learn one with `reachgrasp learn-map` (--hand to choose the hand)"
+                   if robot.name in EVALUATED_ROBOTS else
+                   f"The grasp evaluator simulates the hand of {', '.join(EVALUATED_ROBOTS)} only, so "
+                   f"{robot.name} has none: choose robot={EVALUATED_ROBOTS[0]}")
+                + ", or give map=PATH")
+        problem.add_cost(MapTarget(map_path=self.map or str(default), map_object=map_object,
+                                   scene_object=scene_object, weight=self.w_map, seeds=self.map_seeds,
+                                   clear_of=clear_of, min_robustness=self.min_robustness,
+                                   surface_halfwidth=self.map_surface, seed_rule=self.map_seed))
+
+
+@dataclass(frozen=True)
+class StanceSettings(Parameters):
+    """Where the robot stands: q0's stance, or one the optimiser chooses."""
+
+    stance: str = parameter("fixed", "fixed: stand where q0 stands; free: choose the base's x, y, yaw too",
+                            choices=("fixed", "free"))
+    w_stance: float = parameter(0.5, "weight per metre walked to a free stance")
+
+    def add_stance(self, problem: ReachProblem) -> None:
+        if self.stance == "free":
+            problem.free_stance(weight=self.w_stance)
