@@ -420,18 +420,32 @@ def test_a_cost_that_is_mostly_a_penalty_gets_a_warning():
     assert penalty_note(stalled, weights, float("inf")) is None
 
 
-@pytest.mark.slow
-def test_the_readmes_python_examples_run_as_written():
-    """The three examples under the README's *Python problem API*, in order, in one
-    namespace: the exact target solved, the moved problem warm-started on the model
-    already built (on the virtual machine, as the other tests run: test_compile.py
-    compiles), and the task map in place of the exact target."""
+def python_blocks(path: str) -> list[str]:
     import re
     from pathlib import Path
 
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    section = readme[readme.index("## Python problem API"):readme.index("## File formats")]
-    exact, warm, with_map = re.findall(r"```python\n(.*?)```", section, re.S)
+    return re.findall(r"```python\n(.*?)```", (Path(__file__).resolve().parents[1] / path).read_text(), re.S)
+
+
+@pytest.mark.slow
+def test_the_readmes_python_example_runs_as_written():
+    """The README's example: the stick's task map chooses the grasp, and the solve converges."""
+    (example,) = python_blocks("README.md")
+    ns: dict = {}
+    exec(example, ns)
+    assert ns["solution"].converged, ns["solution"].reason
+    assert 0 <= ns["solution"].grasp["map_index"] < len(ns["graph"].task_map)
+
+
+@pytest.mark.slow
+def test_the_docs_python_examples_run_as_written(tmp_path):
+    """The examples of docs/problems.md, in order, in one namespace: the exact target solved,
+    the moved problem warm-started on the model already built (on the virtual machine, as
+    the other tests run: test_compile.py compiles), the task map in place of the exact
+    target; then the problem file, loaded as the CLI loads it."""
+    from casadi_reachgrasp.apps.problem_files import load_problem_module, make_problem, parse_overrides
+
+    exact, warm, with_map, problem_file = python_blocks("docs/problems.md")[:4]
     ns: dict = {}
     exec(exact, ns)
     assert str(ns["graph"].cost_grad).startswith(
@@ -445,3 +459,8 @@ def test_the_readmes_python_examples_run_as_written():
     exec(with_map, ns)
     graph = ns["problem"].build()
     assert graph.placed_map is not None and len(graph.seed_costs) > 40  # seeds, then around the best
+    path = tmp_path / "my_stick.py"
+    path.write_text(problem_file)
+    module = load_problem_module(str(path))
+    problem = make_problem(module, parse_overrides(["stick_x=0.42"], module))
+    assert problem.scene[problem.target_object].p[0] == pytest.approx(0.42)

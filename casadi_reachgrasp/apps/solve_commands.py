@@ -30,6 +30,11 @@ from .output_commands import cmd_check
 from .problem_files import builtin_problems, describe_parameters, load_problem_module, make_problem, parse_overrides
 
 
+def verbosity(args: argparse.Namespace) -> int:
+    """0 with --quiet, 2 with --verbose (the compiler's flags too), else 1."""
+    return 0 if args.quiet else 2 if args.verbose else 1
+
+
 def default_problem_keys() -> str:
     """The --set keys of the default problem, for the help's epilog."""
     return (f"--set keys of {DEFAULT_PROBLEM} (`reachgrasp problems` lists every problem's):\n"
@@ -67,6 +72,8 @@ def add_parsers(sub: argparse._SubParsersAction, common: argparse.ArgumentParser
     p.add_argument("--check", action="store_true",
                    help="then run `reachgrasp check` on the exported CSV (needs --csv)")
     p.add_argument("--quiet", action="store_true", help="no per-iteration progress")
+    p.add_argument("--verbose", action="store_true",
+                   help="also the C compiler's flags and the cache folder when a step is compiled")
     p.set_defaults(func=cmd_solve)
 
     p = sub.add_parser(
@@ -99,6 +106,8 @@ def add_parsers(sub: argparse._SubParsersAction, common: argparse.ArgumentParser
     p.add_argument("--compile", action=argparse.BooleanOptionalAction, default=None,
                    help=COMPILE_HELP)
     p.add_argument("--quiet", action="store_true", help="no per-tick progress")
+    p.add_argument("--verbose", action="store_true",
+                   help="also the C compiler's flags and the cache folder when a step is compiled")
     p.set_defaults(func=cmd_track)
 
 
@@ -115,7 +124,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
     log(f"problem {problem.name}: robot {problem.robot.name}, T={problem.attractor_config.steps}, "
         f"K={problem.attractor_config.attractors}, solver {args.solver}")
     t = time.perf_counter()
-    graph = problem.build(compile=want_compile(args.compile), verbose=not args.quiet)
+    graph = problem.build(compile=want_compile(args.compile), verbose=verbosity(args))
     log(f"built the CasADi graph in {time.perf_counter() - t:.2f} s, " + compiled_note(graph))
     if graph.seed_costs:
         best = min(graph.seed_costs, key=graph.seed_costs.get)
@@ -182,7 +191,7 @@ def cmd_track(args: argparse.Namespace) -> int:
     problem = make_problem(module, parse_overrides(args.set or [], module))
     log = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
     compile_ = want_compile(args.compile)
-    graph = problem.build(compile=compile_, verbose=not args.quiet)
+    graph = problem.build(compile=compile_, verbose=verbosity(args))
     tracker = Tracker(graph, rate_hz=args.rate, predict=args.predict)
     v = np.array([*args.object_velocity, 0.0])
     moving_s = tracker.end_s if args.duration is None else args.duration

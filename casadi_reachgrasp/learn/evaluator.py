@@ -1,4 +1,4 @@
-"""The grasp evaluator C(g): the robot's own hand in a Bullet simulation (DESIGN §8).
+"""The grasp evaluator C(g): the robot's own hand in a Bullet simulation (docs/design.md §8).
 
 The hand is the subtree of the robot's URDF below the palm link (for the G1,
 the Dex3 hand), loaded in pybullet (DIRECT mode, headless) and held

@@ -1,4 +1,4 @@
-"""Task-map learning: RRT and frontier exploration, the exhaustive-grid baseline (DESIGN §8),
+"""Task-map learning: RRT and frontier exploration, the exhaustive-grid baseline (docs/design.md §8),
 and the robustness of the grasps found.
 
 The RRT starts from one valid grasp, samples θ (:mod:`taskmaps.families`) uniformly,

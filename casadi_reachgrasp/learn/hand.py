@@ -1,7 +1,7 @@
 """The evaluator's hand: the subtree of the robot's URDF below the palm, as its own URDF.
 
 For the G1 this is the Dex3 hand with its meshes; :func:`hand_with_simplified_hulls`
-gives a copy with thinned convex hulls for faster contacts (DESIGN §8).
+gives a copy with thinned convex hulls for faster contacts (docs/design.md §8).
 """
 from __future__ import annotations
 

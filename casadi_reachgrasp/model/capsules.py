@@ -1,4 +1,4 @@
-"""Capsules fitted to the robot's URDF collision meshes (DESIGN §5).
+"""Capsules fitted to the robot's URDF collision meshes (docs/design.md §5).
 
 Each robot segment is a capsule fitted to the collision geometry of a few links:
 the links' meshes (locked fingers included, at their preshape) are expressed in the

@@ -1,4 +1,4 @@
-"""The robot's swept-sphere model and its collision/proximity cost (DESIGN §5).
+"""The robot's swept-sphere model and its collision/proximity cost (docs/design.md §5).
 
 Each robot segment is a capsule fitted to the URDF's collision geometry of a
 few links: the links' meshes (locked fingers included, at their preshape) are

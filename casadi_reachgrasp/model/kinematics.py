@@ -43,7 +43,7 @@ def rot_axis(axis: np.ndarray, a: ca.SX) -> ca.SX:
 
 
 def rpy_matrix(roll: ca.SX, pitch: ca.SX, yaw: ca.SX) -> ca.SX:
-    """R = Rz(yaw) · Ry(pitch) · Rx(roll), the base convention (DESIGN §2)."""
+    """R = Rz(yaw) · Ry(pitch) · Rx(roll), the base convention (docs/design.md §2)."""
     return rot_z(yaw) @ rot_y(pitch) @ rot_x(roll)
 
 

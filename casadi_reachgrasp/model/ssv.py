@@ -1,4 +1,4 @@
-"""Swept-sphere volumes (SSVs) and their distances, in CasADi (DESIGN §5).
+"""Swept-sphere volumes (SSVs) and their distances, in CasADi (docs/design.md §5).
 
 An SSV is a core (point, segment or rectangle) swept by a sphere of radius r:
 

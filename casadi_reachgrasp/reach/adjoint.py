@@ -1,5 +1,5 @@
 """The rollout's adjoint: the paper's gradient network written out as one backward mapaccum
-(DESIGN §4).
+(docs/design.md §4).
 
     λ_t = (∂step/∂state_t)ᵀ (λ_{t+1} + ∂C/∂state_{t+1}),   ∂C/∂r_t = (∂step/∂r_t)ᵀ (...)
 

@@ -77,9 +77,12 @@ def library_path(fn: ca.Function, flags: tuple[str, ...] | None = None) -> Path:
 
 
 def compile_functions(fns: list[ca.Function], *, flags: tuple[str, ...] | None = None,
-                      verbose: bool = False) -> list[ca.Function]:
+                      verbose: int = 0) -> list[ca.Function]:
     """Each of ``fns`` compiled to C and loaded with ``casadi.external``; the ones not
     cached yet are compiled at the same time, one compiler process each.
+
+    ``verbose``: 0 prints nothing; 1 (or True) one short line when a library is built;
+    2 also the compiler's flags and the cache folder before it starts.
 
     Raises ReachGraspError when there is no C compiler or a compile fails; callers
     that can run uncompiled catch it and fall back to the functions themselves.
@@ -94,8 +97,8 @@ def compile_functions(fns: list[ca.Function], *, flags: tuple[str, ...] | None =
         directory = cache_dir()
         directory.mkdir(parents=True, exist_ok=True)
         t = time.perf_counter()
-        if verbose:
-            what = ", ".join(fn.name() for fn, _ in todo)
+        what = ", ".join(fn.name() for fn, _ in todo)
+        if verbose >= 2:
             print(f"compiling {what} to C with {' '.join(flags)}: once for this structure, cached in "
                   f"{directory} ...", file=sys.stderr, flush=True)
         bar = progress_bar(len(todo), "compiling", quiet=not verbose, unit="library")
@@ -131,8 +134,11 @@ def compile_functions(fns: list[ca.Function], *, flags: tuple[str, ...] | None =
                         proc.kill()
                         proc.wait()
                     err.close()
-        if verbose:
+        if verbose >= 2:
             print(f"compiled in {time.perf_counter() - t:.1f} s", file=sys.stderr, flush=True)
+        elif verbose:  # a newcomer needs no flags: what was built, how long, that it is kept
+            print(f"compiled {what} to C in {time.perf_counter() - t:.1f} s (once; cached)",
+                  file=sys.stderr, flush=True)
     return [ca.external(fn.name(), str(lib)) for fn, lib in zip(fns, libs)]
 
 
@@ -149,7 +155,7 @@ def code_fingerprint() -> str:
 
 def compiled_by_structure(key: str, build: Callable[[], list[ca.Function]], *,
                           flags: tuple[str, ...] | None = None,
-                          verbose: bool = False) -> tuple[list[ca.Function], bool]:
+                          verbose: int = 0) -> tuple[list[ca.Function], bool]:
     """The functions ``build()`` returns, compiled; and whether they came straight from
     the cache. ``key`` names everything the functions depend on (see
     ``ReachGraph.structure_key``): when it was compiled before, the libraries are
@@ -175,7 +181,7 @@ def compiled_by_structure(key: str, build: Callable[[], list[ca.Function]], *,
 
 
 def compile_function(fn: ca.Function, *, flags: tuple[str, ...] | None = None,
-                     verbose: bool = False) -> ca.Function:
+                     verbose: int = 0) -> ca.Function:
     """``fn`` compiled to C (:func:`compile_functions`)."""
     return compile_functions([fn], flags=flags, verbose=verbose)[0]
 

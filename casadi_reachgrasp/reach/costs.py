@@ -1,4 +1,4 @@
-"""Named, weighted cost terms on the rolled-out motion (DESIGN §5).
+"""Named, weighted cost terms on the rolled-out motion (docs/design.md §5).
 
     C = Σ_i w_i C_i
 

@@ -119,7 +119,7 @@ class ReachGraph(MapPlacement, Seeding, TaskPoints):
             included) and to compile (0 when the model was reused).
     """
 
-    def __init__(self, problem: "ReachProblem", *, compile: bool = False, verbose: bool = False,  # noqa: F821
+    def __init__(self, problem: "ReachProblem", *, compile: bool = False, verbose: int = 0,  # noqa: F821
                  scored_start: bool = True) -> None:
         t_start = time.perf_counter()
         self.problem = problem

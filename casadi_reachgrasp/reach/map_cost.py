@@ -1,4 +1,4 @@
-"""The task-map cost: pull the final hand pose toward the nearest valid grasp (DESIGN §6).
+"""The task-map cost: pull the final hand pose toward the nearest valid grasp (docs/design.md §6).
 
     C_map = ‖p − p_map‖² + w_a (‖a − a_map‖² + ‖n − n_map‖²)
 

@@ -1,5 +1,5 @@
 """Placing a task map: its grasps at the object's pose, those the hand cannot take beside an
-obstacle marked, and the continuum between them for a continuous map (DESIGN §6).
+obstacle marked, and the continuum between them for a continuous map (docs/design.md §6).
 """
 from __future__ import annotations
 

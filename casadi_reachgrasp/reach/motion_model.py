@@ -1,4 +1,4 @@
-"""The compiled, parameterised model of a robot's reaching motion (DESIGN §4–§6).
+"""The compiled, parameterised model of a robot's reaching motion (docs/design.md §4–§6).
 
 A :class:`MotionModel` holds everything of a problem that depends on its
 *structure* alone: the robot and hand, the controller and attractor settings,
@@ -192,7 +192,7 @@ class MotionModel:
     """
 
     def __init__(self, problem, layout: CollisionLayout | None, collision: CollisionModel | None,
-                 tree: KinematicTree, *, compile: bool = False, verbose: bool = False) -> None:
+                 tree: KinematicTree, *, compile: bool = False, verbose: int = 0) -> None:
         robot = problem.robot
         self.key = model_key(problem, layout)
         self._structure_key = structure_key(problem, layout)
@@ -343,7 +343,7 @@ class MotionModel:
         """The compiled step's key (:func:`structure_key`)."""
         return self._structure_key
 
-    def _compiler(self, verbose: bool):
+    def _compiler(self, verbose: int):
         """Two compilers, timed in ``compile_s``: functions -> the same compiled to C
         (cached by their serialisation), and a builder of the step functions -> them
         compiled (cached by :meth:`structure_key`, so that a known structure skips

@@ -122,8 +122,11 @@ class ReachProblem:
         return self.add_cost(StanceStep(weight=weight, origin=origin, max_move_m=max_move_m,
                                         max_turn_rad=max_turn_rad))
 
-    def build(self, *, compile: bool = False, verbose: bool = False,
+    def build(self, *, compile: bool = False, verbose: int = 0,
               scored_start: bool = True) -> "ReachGraph":
-        """Turn the problem into its CasADi graph (no solver runs). Without
-        ``scored_start`` the initial guess is the straight reach to the goal, unscored."""
+        """Turn the problem into its CasADi graph (no solver runs). With ``compile`` the
+        controller step and its adjoint are compiled to C (cached); ``verbose``: 0 silent,
+        1 a line per compiled library and progress bars on a terminal, 2 the compiler's
+        flags too. Without ``scored_start`` the initial guess is the straight reach to
+        the goal, unscored."""
         return ReachGraph(self, compile=compile, verbose=verbose, scored_start=scored_start)

@@ -1,4 +1,4 @@
-"""Attractor dynamics and the unrolled motion as one CasADi graph (DESIGN §4).
+"""Attractor dynamics and the unrolled motion as one CasADi graph (docs/design.md §4).
 
     r_t = Σ_k w_k(t) x*_k
     x_t = x_{t−1} + a (r_t − x_{t−1}) + b (x_{t−1} − x_{t−2}),   x_0 = x_{−1} = φ(q_0)

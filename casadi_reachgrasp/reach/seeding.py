@@ -1,4 +1,4 @@
-"""Seeding: where the descent starts, chosen by scoring straight reaches (DESIGN §6).
+"""Seeding: where the descent starts, chosen by scoring straight reaches (docs/design.md §6).
 
 With a task map, reaches to grasps spread over the map are scored, then their
 neighbours; for an exact target, rolls about the grasp axis; with a free stance,

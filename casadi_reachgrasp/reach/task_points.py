@@ -1,5 +1,5 @@
 """Task points: hand task values [x, y, z, φ, θ, ρ] of goals and grasps, and warm starts
-that move the attractors with a goal (DESIGN §4).
+that move the attractors with a goal (docs/design.md §4).
 """
 from __future__ import annotations
 

@@ -2,7 +2,7 @@
 
 A task map is learned for an arrangement (the stick on its two blocks, the basket on
 its table, a mesh on a table); the optimiser places the same arrangement in its
-scene, so the map's grasps and the scene agree (DESIGN §8).
+scene, so the map's grasps and the scene agree (docs/design.md §8).
 """
 from __future__ import annotations
 

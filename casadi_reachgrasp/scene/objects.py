@@ -1,4 +1,4 @@
-"""Scene objects, described once for every consumer (DESIGN §8).
+"""Scene objects, described once for every consumer (docs/design.md §8).
 
 Each object has a world pose and is built from primitives. ``ssvs()`` gives
 its swept-sphere volumes for the optimiser's collision model; ``primitives()``

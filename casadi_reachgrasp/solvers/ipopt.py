@@ -1,4 +1,4 @@
-"""IPOPT on the attractors (DESIGN §7), through CasADi's ``nlpsol`` with callbacks.
+"""IPOPT on the attractors (docs/design.md §7), through CasADi's ``nlpsol`` with callbacks.
 
 The cost and its exact gradient come from the graph's :class:`~reach.graph.ReachGraph`
 NLP view; IPOPT approximates the Hessian with L-BFGS. The stance's feet and the

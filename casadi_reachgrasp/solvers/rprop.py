@@ -1,4 +1,4 @@
-"""RPROP (iRprop+, the paper's solver) on the attractors (DESIGN §7).
+"""RPROP (iRprop+, the paper's solver) on the attractors (docs/design.md §7).
 
 Each coordinate has its own step, grown while the gradient's sign holds and shrunk
 when it flips; the solve stops when the cost stalls.

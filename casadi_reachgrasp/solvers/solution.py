@@ -1,4 +1,4 @@
-"""The result of a solve, converged or not (DESIGN §7).
+"""The result of a solve, converged or not (docs/design.md §7).
 
 A :class:`Solution` says whether it converged and why it stopped, holds the
 per-term cost at every iteration, the attractors, the motion and timings. A

@@ -3,6 +3,6 @@ parameterise them. Numpy only: shared by the optimiser and the learner.
 """
 
 from .families import GraspFamily, MeshGraspFamily, grasp_family
-from .task_map import MapError, TaskMap, load_map
+from .task_map import MapError, TaskMap, load_map, maps_dir
 
-__all__ = ["GraspFamily", "MapError", "MeshGraspFamily", "TaskMap", "grasp_family", "load_map"]
+__all__ = ["GraspFamily", "MapError", "MeshGraspFamily", "TaskMap", "grasp_family", "load_map", "maps_dir"]

@@ -1,4 +1,4 @@
-"""Task maps: sets of valid grasps, and their file format (DESIGN §6).
+"""Task maps: sets of valid grasps, and their file format (docs/design.md §6).
 
 A map file ``maps/<object>_<hand>.npz`` holds, for N grasps:
 

@@ -1,0 +1,20 @@
+"""mkdocs hook: the repository's figures, plots/RESULTS.md and benchmarks/HISTORY.md in the site.
+
+They live beside the code that writes them (``reachgrasp reproduce``, the benchmarks), not
+in docs/; this adds them to the site as they are, so that the pages link to one copy.
+"""
+from pathlib import Path
+
+from mkdocs.structure.files import File
+
+ROOT = Path(__file__).resolve().parents[2]
+# site path -> the repository's file
+EXTRA = {"results.md": ROOT / "plots" / "RESULTS.md", "history.md": ROOT / "benchmarks" / "HISTORY.md"}
+
+
+def on_files(files, config):
+    for path in sorted((ROOT / "plots").glob("*.png")) + sorted((ROOT / "plots").glob("*.gif")):
+        files.append(File.generated(config, f"plots/{path.name}", abs_src_path=str(path)))
+    for uri, path in EXTRA.items():
+        files.append(File.generated(config, uri, abs_src_path=str(path)))
+    return files
