@@ -1,10 +1,8 @@
-"""The paper's second scenario: grasping a basket by its handle at three placements.
+"""The paper's second scenario: a basket on a table, grasped by its handle at three placements.
 
-The basket (the ``basket`` arrangement the grasp evaluator simulates) stands on a table
-in front of the G1, its handle spanning left to right. Its task map lets the optimiser
-choose where to grasp the handle; the three ``placement``s move the basket from the
-robot's right to its left (paper Figs. 8–9). With ``bottle`` > 0 a bottle stands in the
-basket just in front of the handle's middle, which the hand must grasp around.
+The handle's task map lets the optimiser choose where to grasp it; the ``placement``s move
+the basket from the robot's right to its left (paper Figs. 8–9). With ``bottle`` > 0 a
+bottle stands in the basket before the handle's middle, and the hand must grasp around it.
 """
 
 from dataclasses import dataclass
@@ -26,22 +24,17 @@ class Parameters(StanceSettings, MapSettings, MotionWeights, RobotParameters):
     basket_y: float | None = parameter(None, "basket floor centre y [m]; default: the placement's")
     table_height: float = parameter(0.40, "[m]")
     yaw: float = parameter(float(np.pi / 2), "the basket's yaw [rad]: the handle's arc spans the robot's y")
-    bottle: float = parameter(0.0, "height [m] of a bottle in the basket, before the handle's middle (0: none)")
+    bottle: float = parameter(0.0, "height [m] of a bottle in the basket, before the handle's middle (0: none)",
+                              minimum=0.0)
     bottle_radius: float = parameter(0.035, "the bottle's radius [m]")
     bottle_offset: float = parameter(0.05, "the bottle's axis from the handle's plane, toward the robot [m]")
     w_swept: float = parameter(1e3, "weight of the arm's and hand's swept paths inside the bottle (0: poses only)")
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if self.bottle < 0:
-            raise ValueError(f"bottle must be a height ≥ 0 [m] (0: no bottle); got {self.bottle!r}")
 
 
 def make_problem(**overrides) -> ReachProblem:
     p = Parameters.with_overrides(overrides)
     problem = p.reach_problem(f"basket_placement{p.placement}")
-    x, y = PLACEMENTS[p.placement]
-    y = -y if p.hand == "left" else y  # the mirror image of the right hand's scene
+    x, y = PLACEMENTS[p.placement][0], PLACEMENTS[p.placement][1] * (-1 if p.hand == "left" else 1)  # mirrored
     x, y = (x if p.basket_x is None else p.basket_x), (y if p.basket_y is None else p.basket_y)
     basket = problem.add_arrangement("basket", (x, y, p.table_height), p.yaw)
     if p.bottle:  # on the basket's floor, between the handle's middle and the robot (+y in the basket)

@@ -382,7 +382,7 @@ def test_a_bottle_needs_a_height_of_zero_or_more():
     tests/test_reproduce.py.)"""
     from casadi_reachgrasp.apps.problem_files import load_problem_module
 
-    with pytest.raises(ValueError, match="bottle must be a height"):
+    with pytest.raises(ValueError, match="bottle must be ≥ 0"):
         load_problem_module("basket").make_problem(bottle=-0.1)
 
 

@@ -19,7 +19,7 @@ the lift (0 for a failure). Every evaluation starts from the same world (built
 once per client, then restored), so C(g) is deterministic and independent of
 earlier calls (``tests/test_grasp_eval.py``).
 
-This module shares only robot.py and scene.py with the optimiser.
+The evaluator shares only the robot model (model/) and the scene (scene/) with the optimiser.
 """
 from __future__ import annotations
 

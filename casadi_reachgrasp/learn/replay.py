@@ -96,7 +96,7 @@ def replay_grasp(robot, q_T: np.ndarray, meta: dict) -> GraspReplay | str:
 
 
 def replay_final_pose(graph: ReachGraph, q_T: np.ndarray):
-    """:func:`check.replay_grasp` of the final posture ``q_T`` in the graph's scene."""
+    """:func:`replay_grasp` of the final posture ``q_T`` in the graph's scene."""
     problem = graph.problem
     meta = {"robot": problem.robot.name, "target_object": problem.target_object,
             "objects": [describe(o) for o in problem.scene.objects.values()],

@@ -185,7 +185,7 @@ class MotionModel:
         adjoint: ``(attractors, Q, X, S, tape, q0, env, weights, *parameters[, map_target])
             -> (C, dC/dx*, c, hand_T, dC/dq0)``, the backward sweep.
         adjoint_from: the same from any state of the motion (:meth:`Rollout.adjoint_from`),
-            for replanning mid-motion (:mod:`.tracking`).
+            for replanning mid-motion (:mod:`casadi_reachgrasp.solvers.tracking`).
         hand_pose: ``q -> (p, grasp axis, approach)`` (world, 9 values).
         parameter_names: the terms' parameters, in the order of the inputs.
         key: :func:`model_key`; compiled, compile_s: whether and how long it compiled.

@@ -32,10 +32,10 @@ from .map_cost import MapTarget
 from .problem import ReachProblem
 
 
-def parameter(default: Any, help: str, *, choices: tuple = ()) -> Any:
+def parameter(default: Any, help: str, *, choices: tuple = (), minimum: float | None = None) -> Any:
     """A problem parameter: its default, its meaning (one line, units in brackets) and, for a
-    text key, the values it takes."""
-    return field(default=default, metadata={"help": help, "choices": tuple(choices)})
+    text key, the values it takes, or for a number its least value."""
+    return field(default=default, metadata={"help": help, "choices": tuple(choices), "minimum": minimum})
 
 
 def choice_text(choices: tuple) -> str:
@@ -66,6 +66,9 @@ class Parameters:
             if number and value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))
                                                  or not math.isfinite(value)):
                 raise ValueError(f"{f.name} must be a finite number; got {value!r}")
+            least = f.metadata.get("minimum")
+            if least is not None and value is not None and value < least:
+                raise ValueError(f"{f.name} must be ≥ {least:g} ({f.metadata['help']}); got {value!r}")
 
     @classmethod
     def meanings(cls) -> dict[str, str]:
@@ -128,7 +131,8 @@ class MapSettings(Parameters):
                                         "(0.04: ε/2)")
     min_robustness: float = parameter(0.75, "the share of its 8 perturbed replays a map grasp must hold in")
 
-    def add_map_target(self, problem: ReachProblem, map_object: str, scene_object: str, clear_of: tuple[str, ...] = ()) -> None:
+    def add_map_target(self, problem: ReachProblem, map_object: str, scene_object: str,
+                       clear_of: tuple[str, ...] = ()) -> None:
         """The pull (``w_map``) to the map of ``map_object`` (``map``, or the committed one for
         the problem's robot and hand) placed on the scene's ``scene_object``."""
         robot = problem.robot

@@ -27,7 +27,7 @@ def solve_on_continuum(graph: ReachGraph, run: Callable[..., Solution], replay: 
     motion ends at a grasp the Bullet evaluator has tried: a pose between two valid
     grasps need not hold (3 of the 6 basket runs of ``benchmarks/map_travel.py`` that
     ended between grasps fail ``reachgrasp check``). That second run, the snap
-    (:func:`_snap`), heads for the nearest learned grasps in turn if the pull alone does
+    (``_snap``), heads for the nearest learned grasps in turn if the pull alone does
     not converge. The Solution is the snap's, with both stages' iterations, history and
     hand history, and both reasons. The snap pulls only to grasps clear of the map
     term's ``clear_of`` obstacles.

@@ -38,17 +38,17 @@ def option_names(solver: str) -> list[str]:
     return [f.name for f in dataclasses.fields(SOLVERS[solver].options)]
 
 
-def solver_options(solver: str, options=None, **overrides):
-    """The named solver's options: ``options`` (its dataclass, default its defaults) with
+def solver_options(solver: str, settings=None, **overrides):
+    """The named solver's options: ``settings`` (its dataclass, default its defaults) with
     ``overrides`` replaced, each checked. An unknown solver lists the valid ones; an
     option of another solver says which one takes it."""
     if solver not in SOLVERS:
         raise UnknownNameError("solver", solver, SOLVERS)
     cls = SOLVERS[solver].options
-    if options is None:
-        options = cls()
-    elif not isinstance(options, cls):
-        raise ProblemError(f"the {solver} solver takes {cls.__name__}; got {type(options).__name__}")
+    if settings is None:
+        settings = cls()
+    elif not isinstance(settings, cls):
+        raise ProblemError(f"the {solver} solver takes {cls.__name__}; got {type(settings).__name__}")
     for name in overrides:
         if name in option_names(solver):
             continue
@@ -57,7 +57,7 @@ def solver_options(solver: str, options=None, **overrides):
             raise ProblemError(f"--{name.replace('_', '-')} needs --solver {owners[0]} ({name} is an "
                                f"option of {owners[0]}, not of {solver})")
         raise ProblemError(f"{solver} has no option {name!r}; its options are: {option_names(solver)}")
-    return dataclasses.replace(options, **overrides)
+    return dataclasses.replace(settings, **overrides)
 
 
 def solve(graph: ReachGraph, solver: str = "rprop", settings=None, *,
