@@ -164,3 +164,34 @@ class StanceSettings(Parameters):
     def add_stance(self, problem: ReachProblem) -> None:
         if self.stance == "free":
             problem.free_stance(weight=self.w_stance)
+
+
+def _group(cls: type, o: dict):
+    """The group ``cls`` with the keys of ``o`` it has (its defaults for the others)."""
+    names = {f.name for f in dataclasses.fields(cls)}
+    return cls(**{k: v for k, v in o.items() if k in names})
+
+
+def with_overrides(defaults: dict, overrides: dict) -> dict:
+    """``defaults`` updated by ``overrides``; an unknown key raises, listing the valid ones.
+    (For problem files written with a ``DEFAULTS`` dict.)"""
+    unknown = set(overrides) - set(defaults)
+    if unknown:
+        raise ValueError(f"unknown overrides {sorted(unknown)}; valid keys are: {sorted(defaults)}")
+    return {**defaults, **overrides}
+
+
+def add_motion_costs(problem: ReachProblem, o: dict) -> None:
+    """:meth:`MotionWeights.add_motion_costs` with the weights of the dict ``o``."""
+    _group(MotionWeights, o).add_motion_costs(problem)
+
+
+def add_map_target(problem: ReachProblem, o: dict, map_object: str, scene_object: str,
+                   clear_of: tuple[str, ...] = ()) -> None:
+    """:meth:`MapSettings.add_map_target` with the settings of the dict ``o``."""
+    _group(MapSettings, o).add_map_target(problem, map_object, scene_object, clear_of)
+
+
+def add_stance(problem: ReachProblem, o: dict) -> None:
+    """:meth:`StanceSettings.add_stance` with the ``stance`` and ``w_stance`` of the dict ``o``."""
+    _group(StanceSettings, o).add_stance(problem)

@@ -22,8 +22,6 @@ from .solution import IterationCallback, Solution
 FEASIBLE_VIOLATION = 1e-4  # IPOPT's default constr_viol_tol
 
 
-
-
 class _IterationRecorder(ca.Callback):
     """IPOPT iteration callback: keeps every iterate's x and reports progress;
     ``on_iterate`` returning True stops IPOPT (User_Requested_Stop)."""
