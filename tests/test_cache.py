@@ -98,3 +98,12 @@ def test_the_file_hash_is_remembered_until_a_mesh_is_rewritten(tmp_path, monkeyp
     assert rewritten != first
     monkeypatch.setenv("REACHGRASP_CACHE", str(tmp_path / "empty"))
     assert files_hash(urdf, [tmp_path]) == rewritten  # what a cold hash gives
+
+
+def test_the_code_fingerprint_reads_every_stage_of_the_package():
+    """A compiled library is keyed by the whole package's source: a change to the kinematics
+    (model/) or the costs (reach/) must not load a library built from the old code."""
+    from casadi_reachgrasp.reach.codegen import source_files
+
+    stages = {path.parent.name for path in source_files()}
+    assert {"model", "scene", "reach", "taskmaps"} <= stages

@@ -148,9 +148,16 @@ def code_fingerprint() -> str:
     controller or cost never loads a library built from the old code (read once
     per process)."""
     h = hashlib.sha256(ca.__version__.encode())
-    for path in sorted(Path(__file__).parent.glob("*.py")):
-        h.update(path.name.encode() + path.read_bytes())
+    package = Path(__file__).resolve().parents[1]
+    for path in source_files():
+        h.update(path.relative_to(package).as_posix().encode() + path.read_bytes())
     return h.hexdigest()
+
+
+def source_files() -> list[Path]:
+    """The package's Python files, every stage's: the model's kinematics and SSVs shape the
+    compiled step as much as the controller does."""
+    return sorted(Path(__file__).resolve().parents[1].rglob("*.py"))
 
 
 def compiled_by_structure(key: str, build: Callable[[], list[ca.Function]], *,
