@@ -143,3 +143,15 @@ def test_sizes(path):
     big = [f"{n.name}: {n.end_lineno - n.lineno + 1} lines" for n in ast.walk(ast.parse(source))
            if isinstance(n, ast.ClassDef) and n.end_lineno - n.lineno + 1 > MAX_CLASS_LINES]
     assert not big
+
+
+def test_the_command_line_starts_without_the_heavy_optional_imports():
+    """`reachgrasp` imports neither matplotlib (only a drawing command needs it), pybullet
+    (only a Bullet run), ray, nor scipy.spatial (0.25 s; a mesh family's poses) at start-up."""
+    import subprocess
+    import sys
+
+    code = ("import sys, casadi_reachgrasp.apps.cli; "
+            "print(' '.join(m for m in ('matplotlib', 'pybullet', 'ray', 'scipy.spatial') if m in sys.modules))")
+    loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert loaded == []

@@ -17,7 +17,7 @@ import numpy as np
 # (0.1–0.3 s) in the window where the pool starts with Ctrl-C held back widens that window.
 from ..exceptions import UnknownNameError
 from ..scene.arrangements import arrangement
-from ..taskmaps.families import grasp_family
+from ..taskmaps.families import grasp_family, rotation
 from ..taskmaps.task_map import MapError
 from .evaluator import EvaluatorConfig, GraspEvaluator
 from .hand import load_hand
@@ -114,6 +114,9 @@ class Evaluations:
             masked = hasattr(signal, "pthread_sigmask")
             self.pool = None
             _worker["parent"] = os.getpid()  # inherited by the forked workers
+            # scipy's Rotation, which the workers' poses need, loaded before they fork: its
+            # import (0.1-0.3 s) inside the window below, with Ctrl-C held back, widens it.
+            rotation()
             try:
                 if masked:
                     signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})

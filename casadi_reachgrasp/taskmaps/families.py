@@ -20,13 +20,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-# Loaded here, before any worker forks: the workers' poses need it, and importing it
-# (0.1–0.3 s) in the window where the pool starts with Ctrl-C held back widens that window.
-from scipy.spatial.transform import Rotation
-
 from ..exceptions import UnknownNameError
 from ..scene.arrangements import Arrangement
 from ..scene.objects import Basket, MeshObject
+
+
+def rotation():
+    """scipy's ``Rotation``, imported on first use: scipy.spatial takes about 0.25 s to
+    import, and every command would pay it at start-up (the optimiser imports this module)."""
+    from scipy.spatial.transform import Rotation
+
+    return Rotation
+
 
 PARAMETER_NAMES = ("u", "psi", "d", "beta")
 
@@ -68,7 +73,7 @@ class _Box:
 
     def quaternion(self, theta: np.ndarray, approach_axis=(0.0, 1.0, 0.0),
                    grasp_axis=(0.0, 0.0, 1.0)) -> np.ndarray:
-        return Rotation.from_matrix(self.pose(theta, approach_axis, grasp_axis)[1]).as_quat()
+        return rotation().from_matrix(self.pose(theta, approach_axis, grasp_axis)[1]).as_quat()
 
 
 @dataclass(frozen=True)
@@ -153,13 +158,13 @@ class MeshGraspFamily(_Box):
     def pose(self, theta: np.ndarray, approach_axis=(0.0, 1.0, 0.0),
              grasp_axis=(0.0, 0.0, 1.0)) -> tuple[np.ndarray, np.ndarray]:
         theta = np.asarray(theta, float)
-        return theta[:3].copy(), Rotation.from_rotvec(theta[3:]).as_matrix()
+        return theta[:3].copy(), rotation().from_rotvec(theta[3:]).as_matrix()
 
     def poses(self, thetas: np.ndarray, approach_axis=(0.0, 1.0, 0.0),
               grasp_axis=(0.0, 0.0, 1.0)) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`pose` of each row of ``thetas`` (n × 6), at once: (n × 3, n × 3 × 3)."""
         thetas = np.asarray(thetas, float)
-        return thetas[:, :3].copy(), Rotation.from_rotvec(thetas[:, 3:]).as_matrix()
+        return thetas[:, :3].copy(), rotation().from_rotvec(thetas[:, 3:]).as_matrix()
 
     def initial_roots(self, rng, count: int, approach_axis) -> list[np.ndarray]:
         """``count`` grasps from surface samples (not from below: the table is there)."""
@@ -178,7 +183,7 @@ class MeshGraspFamily(_Box):
                 R = hand_rotation(approach, t / np.linalg.norm(t), rng.uniform(-np.pi, np.pi),
                                   approach_axis, (0.0, 0.0, 1.0))
                 p = point + rng.uniform(0.0, 0.04) * n
-                roots.append(np.clip(np.concatenate([p, Rotation.from_matrix(R).as_rotvec()]),
+                roots.append(np.clip(np.concatenate([p, rotation().from_matrix(R).as_rotvec()]),
                                      self.lower, self.upper))
         return roots
 
