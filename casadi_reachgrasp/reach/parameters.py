@@ -71,11 +71,6 @@ class Parameters:
                 raise ValueError(f"{f.name} must be ≥ {least:g} ({f.metadata['help']}); got {value!r}")
 
     @classmethod
-    def meanings(cls) -> dict[str, str]:
-        """Each key's one-line meaning."""
-        return {f.name: f.metadata.get("help", "") for f in dataclasses.fields(cls)}
-
-    @classmethod
     def own_fields(cls) -> list[str]:
         """The keys the problem's own class adds (its scene), before the shared groups'."""
         shared = {f.name for base in cls.__mro__[1:] if dataclasses.is_dataclass(base)
