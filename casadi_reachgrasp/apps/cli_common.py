@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 from pathlib import Path
 
@@ -12,8 +13,6 @@ from ..io.export import check_distinct, sidecar_path
 from ..reach.codegen import compiler
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
-
-
 EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, as a shell reports a pipe whose reader left
 
 
@@ -68,6 +67,17 @@ def solve_outputs(args: argparse.Namespace, *, posture: bool = True) -> dict[str
     for path in outputs.values():
         check_writable(path)
     return outputs
+
+
+@contextlib.contextmanager
+def none_written_if_interrupted(outputs: dict[str, Path]):
+    """Interrupted (Ctrl-C) while writing ``outputs``: leave none of this run's files."""
+    try:
+        yield
+    except KeyboardInterrupt:
+        for path in outputs.values():
+            path.unlink(missing_ok=True)
+        raise
 
 
 def posture_path(plot: str | os.PathLike) -> Path:

@@ -32,7 +32,7 @@ from .cli_common import EXIT_FAILED, EXIT_OK, bounded, positive_int
 
 
 def add_parsers(sub: argparse._SubParsersAction, common: argparse.ArgumentParser,
-        exported: argparse.ArgumentParser) -> None:
+                exported: argparse.ArgumentParser) -> None:
     """The task-map commands."""
     p = sub.add_parser(
         "learn-map", help="learn a task map of valid grasps in Bullet", parents=[common],

@@ -14,7 +14,7 @@ from .problem_files import describe_problems
 
 
 def add_parsers(sub: argparse._SubParsersAction, common: argparse.ArgumentParser,
-        exported: argparse.ArgumentParser) -> None:
+                exported: argparse.ArgumentParser) -> None:
     """The commands on exported motions, reproduce and problems."""
     p = sub.add_parser(
         "check", help="check an exported solution in Bullet and against the URDF meshes",

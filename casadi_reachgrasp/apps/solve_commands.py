@@ -20,6 +20,7 @@ from .cli_common import (
     EXIT_OK,
     bounded,
     compiled_note,
+    none_written_if_interrupted,
     positive_int,
     posture_path,
     solve_outputs,
@@ -42,7 +43,7 @@ def default_problem_keys() -> str:
 
 
 def add_parsers(sub: argparse._SubParsersAction, common: argparse.ArgumentParser,
-        exported: argparse.ArgumentParser) -> None:
+                exported: argparse.ArgumentParser) -> None:
     """The solve and track commands."""
     p = sub.add_parser(
         "solve", help="optimise a reaching motion", parents=[common],
@@ -112,9 +113,9 @@ def add_parsers(sub: argparse._SubParsersAction, common: argparse.ArgumentParser
 
 
 def cmd_solve(args: argparse.Namespace) -> int:
-    chosen = {"max_iter": args.max_iter, "hard_collisions": args.hard_collisions or None,
-              "hard_map": args.hard_map or None}
-    settings = solver_options(args.solver, **{k: v for k, v in chosen.items() if v is not None})
+    overrides = {} if args.max_iter is None else {"max_iter": args.max_iter}
+    overrides.update({flag: True for flag in ("hard_collisions", "hard_map") if getattr(args, flag)})
+    settings = solver_options(args.solver, **overrides)  # a wrong option fails before the build
     if args.check and not args.csv:
         raise ProblemError("--check needs --csv PATH: the check reads the exported trajectory")
     outputs = solve_outputs(args)  # fail before the work, not after
@@ -162,7 +163,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
     stats = solution.solver_stats
     print(f"solve time {solution.timings['solve_s']:.3f} s: {stats['rollouts']} rollouts, "
           f"{stats['gradients']} gradients (build {solution.timings['build_s']:.2f} s)")
-    try:
+    with none_written_if_interrupted(outputs):
         if args.csv:
             csv_path, side = write_solution(args.csv, solution, graph, args.problem)
             print(f"wrote {csv_path} and {side}")
@@ -174,10 +175,6 @@ def cmd_solve(args: argparse.Namespace) -> int:
             plot_posture(graph, [(f"{args.solver}: final posture", solution)], posture,
                          title=problem.name)
             print(f"wrote {args.plot} and {posture}")
-    except KeyboardInterrupt:  # interrupted while writing: leave none of this run's outputs
-        for path in outputs.values():
-            path.unlink(missing_ok=True)
-        raise
     code = EXIT_OK if solution.converged else EXIT_FAILED
     if args.check:
         args.trajectory = args.csv
@@ -223,7 +220,7 @@ def cmd_track(args: argparse.Namespace) -> int:
         print(f"grasp: map grasp #{solution.grasp['map_index']} at the end "
               f"({1000 * solution.grasp['map_distance_m']:.1f} mm from the final hand pose); "
               f"{len(changes)} change(s) of the chosen grasp during the motion")
-    try:
+    with none_written_if_interrupted(outputs):
         if args.csv:
             csv_path, side = write_solution(args.csv, solution, final_graph, args.problem)
             print(f"wrote {csv_path} and {side}")
@@ -234,8 +231,4 @@ def cmd_track(args: argparse.Namespace) -> int:
                           f"({v[0]:g}, {v[1]:g}) m/s", map_positions=None if graph.task_map is None
                           else graph.task_map.positions)
             print(f"wrote {args.plot}")
-    except KeyboardInterrupt:
-        for path in outputs.values():
-            path.unlink(missing_ok=True)
-        raise
     return EXIT_OK if solution.converged else EXIT_FAILED
