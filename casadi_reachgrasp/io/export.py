@@ -74,6 +74,9 @@ def write_solution(path: str | os.PathLike, solution, graph, problem_name: str) 
     csv_text = trajectory_table(robot.names, problem.dt, solution.Q, solution.hand, comments)
     meta = {
         "robot": robot.name,
+        # What rebuilds the robot, a user's own included: where it loads from, and its spec.
+        "robot_source": robot.source,
+        "robot_spec": robot.spec.to_dict(),
         "problem": problem_name,
         "solver": solution.solver,
         "converged": solution.converged,
@@ -98,7 +101,7 @@ def write_solution(path: str | os.PathLike, solution, graph, problem_name: str) 
         "hull_tolerance_m": 0.0 if graph.placed_map is None else graph.placed_map.task_map.hull_tolerance_m,
         "scene": problem.arrangement,
         "objects": [describe(obj) for obj in problem.scene.objects.values()],
-        "target_object": problem.target_object,
+        "target_object": problem.grasped_object,
         "hand_side": robot.active_hand,
         "hand_history": solution.hand_history,
         "stance": solution.stance,  # a free stance's choice; null when it was fixed

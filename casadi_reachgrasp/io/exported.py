@@ -9,9 +9,27 @@ from pathlib import Path
 
 import numpy as np
 
-from ..exceptions import TrajectoryFileError
-from ..model.robot import load_robot
+from ..exceptions import ProblemError, TrajectoryFileError, UnknownNameError
+from ..model.robot import Robot, load_robot
+from ..model.specs import RobotSpec
 from .export import read_sidecar, read_trajectory
+
+
+def robot_of(meta: dict, csv_path: str | Path) -> Robot:
+    """The robot a sidecar describes: loaded from its ``robot_source`` with its
+    ``robot_spec`` when it has them (a user's own robot), else by its ``robot`` name."""
+    hand = str(meta.get("hand_side", "right"))
+    if "robot_spec" not in meta:  # written before the spec was kept
+        return load_robot(meta["robot"], active_hand=hand)
+    source = meta.get("robot_source", meta["robot"])
+    try:
+        spec = RobotSpec.from_dict(meta["robot_spec"])
+        if not isinstance(source, str):
+            raise ProblemError(f"robot_source must be a robot name or a URDF path; got {source!r}")
+        return load_robot(source, active_hand=hand, spec=spec)
+    except (ProblemError, UnknownNameError) as err:
+        raise TrajectoryFileError(f"the sidecar of {csv_path} describes a robot that cannot be loaded: {err}; "
+                                  "re-export the solution with `reachgrasp solve --csv`") from None
 
 
 def read_exported(csv_path: str | Path) -> tuple[dict, object, np.ndarray, float]:
@@ -32,7 +50,7 @@ def read_exported(csv_path: str | Path) -> tuple[dict, object, np.ndarray, float
         raise TrajectoryFileError(f"{csv_path} has {len(data)} rows, but its sidecar says "
                                   f"{steps} steps ({steps + 1} rows): the file was cut short or "
                                   "edited; re-export it with `reachgrasp solve --csv`")
-    robot = load_robot(meta["robot"], active_hand=str(meta.get("hand_side", "right")))
+    robot = robot_of(meta, csv_path)
     joints = header[1:1 + robot.nq]
     if joints != robot.names:
         missing = [n for n in robot.names if n not in header]

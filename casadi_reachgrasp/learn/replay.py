@@ -98,7 +98,7 @@ def replay_grasp(robot, q_T: np.ndarray, meta: dict) -> GraspReplay | str:
 def replay_final_pose(graph: ReachGraph, q_T: np.ndarray):
     """:func:`replay_grasp` of the final posture ``q_T`` in the graph's scene."""
     problem = graph.problem
-    meta = {"robot": problem.robot.name, "target_object": problem.target_object,
+    meta = {"robot": problem.robot.name, "target_object": problem.grasped_object,
             "objects": [describe(o) for o in problem.scene.objects.values()],
             "hull_tolerance_m": 0.0 if graph.placed_map is None else graph.placed_map.task_map.hull_tolerance_m}
     return replay_grasp(problem.robot, q_T, meta)

@@ -31,6 +31,21 @@ class LinkCapsule:
     radius: float
 
 
+def loaded_mesh(geometry: pin.GeometryObject) -> tuple[np.ndarray, np.ndarray]:
+    """The vertices (scaled, in the geometry's own frame) and triangles of a mesh geometry
+    as coal, through assimp, loaded it when Pinocchio built the geometry model. Assimp
+    reads Collada (``.dae``) as well as STL and OBJ, where trimesh would need pycollada.
+    Vertices repeated across faces are merged (to 10 nm), the first of each kept."""
+    bvh = geometry.geometry
+    v = np.asarray(bvh.vertices(), dtype=float)
+    _, first, inverse = np.unique(np.round(v, 8), axis=0, return_index=True, return_inverse=True)
+    order = np.argsort(first)
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    faces = np.array([[bvh.tri_indices(i)[k] for k in range(3)] for i in range(bvh.num_tris)], dtype=int)
+    return v[first[order]], rank[inverse.ravel()][faces].reshape(-1, 3)
+
+
 def _mesh_vertices(geometry: pin.GeometryObject) -> np.ndarray:
     """Vertices of a collision geometry in its parent joint's frame."""
     import trimesh
@@ -38,8 +53,7 @@ def _mesh_vertices(geometry: pin.GeometryObject) -> np.ndarray:
     g = geometry.geometry
     kind = type(g).__name__
     if kind.startswith("BVHModel"):
-        mesh = trimesh.load(geometry.meshPath, force="mesh")
-        v = np.asarray(mesh.vertices) * np.asarray(geometry.meshScale)
+        v = loaded_mesh(geometry)[0]
     elif kind == "Sphere":
         v = trimesh.creation.icosphere(subdivisions=1, radius=g.radius).vertices
     elif kind == "Cylinder":

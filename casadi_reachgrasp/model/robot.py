@@ -50,6 +50,8 @@ class Robot:
         self.urdf_path = Path(urdf_path)
         self.name = name or self.urdf_path.stem
         self.spec = spec
+        # What load_robot takes to load it again: an example-robot-data name or the URDF's path.
+        self.source = str(self.urdf_path.resolve())
         if not self.urdf_path.is_file():
             raise ProblemError(f"URDF file {self.urdf_path} does not exist")
         # The model is built from the bytes that content_hash keys the caches by, so a
@@ -334,4 +336,6 @@ def load_robot(
             f'robot "{name_or_urdf}" has no RobotSpec (hand and feet frames); pass spec=... '
             f"or use one of {sorted(ROBOT_SPECS)}"
         )
-    return Robot(urdf, spec=spec, name=name_or_urdf, active_hand=active_hand, srdf_path=srdf)
+    robot = Robot(urdf, spec=spec, name=name_or_urdf, active_hand=active_hand, srdf_path=srdf)
+    robot.source = name_or_urdf
+    return robot

@@ -6,7 +6,11 @@ hand is described; the other is its mirror image, derived from the URDF.
 """
 from __future__ import annotations
 
+import dataclasses
+import typing
 from dataclasses import dataclass, field
+
+from ..exceptions import ProblemError
 
 BASE_JOINT_NAMES = ("base_x", "base_y", "base_z", "base_roll", "base_pitch", "base_yaw")
 
@@ -52,6 +56,41 @@ class RobotSpec:
         """``name`` with the words of ``mirror`` swapped (right_elbow -> left_elbow)."""
         a, b = self.mirror
         return name.replace(a, "\0").replace(b, a).replace("\0", b)
+
+
+    def to_dict(self) -> dict:
+        """The spec as JSON data (a sidecar's ``robot_spec``): tuples become lists."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "RobotSpec":
+        """The spec that :meth:`to_dict` wrote. ProblemError names an unknown or malformed field."""
+        if not isinstance(data, dict):
+            raise ProblemError(f"a RobotSpec must be a JSON object; got {type(data).__name__}")
+        hints = typing.get_type_hints(cls)
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - names)
+        if unknown:
+            raise ProblemError(f"unknown RobotSpec fields {unknown}; valid fields are {sorted(names)}")
+        values = {}
+        for name, value in data.items():
+            kind = typing.get_origin(hints[name]) or hints[name]
+            try:
+                if kind is tuple:
+                    value = tuple(value)
+                elif kind is dict and name in ("capsules",):
+                    value = {str(k): tuple(v) for k, v in value.items()}
+                elif kind is dict:
+                    value = dict(value)
+                elif kind is float:
+                    value = float(value)
+            except (TypeError, ValueError, AttributeError) as err:
+                raise ProblemError(f"RobotSpec field {name!r} is malformed ({value!r}): {err}") from None
+            values[name] = value
+        try:
+            return cls(**values)
+        except TypeError as err:
+            raise ProblemError(f"the RobotSpec is incomplete: {err}") from None
 
 
 _G1_FINGERS = ("*_hand_index_*", "*_hand_middle_*", "*_hand_thumb_*")

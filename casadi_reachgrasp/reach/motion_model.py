@@ -87,7 +87,7 @@ def collision_layout(problem) -> CollisionLayout | None:
         raise ProblemError(f"no collision capsule covers the {robot.active_hand} hand of "
                            f"{robot.name}: a reach with it would not see obstacles; give "
                            "RobotSpec.capsules a segment of the hand's links")
-    target = problem.target_object
+    target = problem.grasped_object
     target_ssvs = set(problem.scene[target].ssvs()) if target else set()
     pairs = default_collision_pairs(names, list(scene), hand_capsules=hand, arm_capsules=arm,
                                     body_capsules=body, target_ssvs=target_ssvs,

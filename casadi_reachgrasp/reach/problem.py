@@ -18,10 +18,12 @@ Example::
 """
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 
 from ..exceptions import ProblemError, is_integer, is_number, require
 from ..model.robot import Robot, load_robot
+from ..model.ssv import capsule_distance
 from ..scene.arrangements import arrangement
 from ..scene.objects import Scene, SceneObject
 from .controller import ControllerConfig
@@ -29,10 +31,14 @@ from .costs import (
     STANCE_ROWS,
     CostStack,
     CostTerm,
+    ExactTarget,
     StanceStep,
 )
 from .graph import ReachGraph
 from .rollout import AttractorConfig
+
+
+GRASP_REACH_M = 0.03  # an exact target this close to the marked object's volume is a grasp of it
 
 
 class ReachProblem:
@@ -107,6 +113,22 @@ class ReachProblem:
         self.arrangement = {"arrangement": name, "position": [float(v) for v in position],
                             "yaw": float(yaw), "support_yaw": support_yaw}
         return obj
+
+    @property
+    def grasped_object(self) -> str | None:
+        """The object that the goal grasps: the marked one (``add_object(..., grasp=True)``, an
+        arrangement's), unless an :class:`ExactTarget` lies farther than :data:`GRASP_REACH_M`
+        from its volume. A point target is no grasp, whatever else stands in the scene: the
+        object is then an obstacle like any other, and no grasp of it is replayed."""
+        if self.target_object is None:
+            return None
+        ssvs = self.scene[self.target_object].ssvs().values()
+        for term in self.costs.terms:
+            if isinstance(term, ExactTarget):
+                point = ca.DM(term.position)
+                if min(float(ca.evalf(capsule_distance(point, point, 0.0, ssv))) for ssv in ssvs) > GRASP_REACH_M:
+                    return None
+        return self.target_object
 
     def add_cost(self, term: CostTerm) -> CostTerm:
         """Add a named, weighted cost term."""

@@ -26,7 +26,7 @@ def check_start_posture(graph) -> np.ndarray:
     if d0.min() >= 0 or not problem.scene.objects:
         return np.minimum(d0, 0.0)
     meshes = MeshScene(problem.robot, list(problem.scene.objects.values()),
-                       target=problem.target_object)
+                       target=problem.grasped_object)
     contacts = sorted((d, a, b) for d, a, b in meshes.distances(problem.q0) if d <= 0)
     if contacts:
         where = "; ".join(f"{a} is {1000 * -d:.1f} mm inside {b}" for d, a, b in contacts[:5])

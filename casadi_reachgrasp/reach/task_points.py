@@ -26,7 +26,7 @@ class TaskPoints:
         targets = [t for t in self.problem.costs.terms if isinstance(t, ExactTarget)]
         if targets:
             return np.asarray(targets[0].position, float)
-        name = self.map_term.scene_object if self.map_term is not None else self.problem.target_object
+        name = self.map_term.scene_object if self.map_term is not None else self.problem.grasped_object
         return None if name is None else np.asarray(self.problem.scene[name].p, float)
 
     def shifted_attractors(self, attractors: np.ndarray, previous: TaskPoints) -> np.ndarray:
@@ -68,8 +68,8 @@ class TaskPoints:
             return self.task_point(np.asarray(targets[0].position), np.asarray(targets[0].axis))
         if self.placed_map is not None:
             return self.map_task_point(self._central_grasp())
-        if self.problem.target_object is not None:
-            obj = self.problem.scene[self.problem.target_object]
+        if self.problem.grasped_object is not None:
+            obj = self.problem.scene[self.problem.grasped_object]
             return self.task_point(obj.p, getattr(obj, "axis", obj.R[:, 1]))
         raise ProblemError("the problem has no target: add an ExactTarget cost or an object "
                            "with add_object(..., grasp=True)")

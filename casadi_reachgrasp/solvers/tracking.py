@@ -122,7 +122,7 @@ class Tracker:
             raise ProblemError("tracking keeps the stance where it is: drop the free stance "
                                "(stance=fixed)")
         problem = graph.problem
-        name = graph.map_term.scene_object if graph.map_term is not None else problem.target_object
+        name = graph.map_term.scene_object if graph.map_term is not None else problem.grasped_object
         if name is None:
             raise ProblemError("tracking needs an object to follow: a MapTarget term or an object "
                                "added with add_object(..., grasp=True)")

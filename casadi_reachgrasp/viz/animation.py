@@ -18,6 +18,7 @@ import pinocchio as pin
 from ..exceptions import ProblemError
 from ..files import atomic_write, check_writable
 from ..io.exported import read_exported
+from ..model.capsules import loaded_mesh
 from ..model.robot import full_configuration
 from ..scene.descriptions import scene_from_meta
 from .plots import draw_ssv
@@ -42,8 +43,6 @@ class RobotMeshes:
     """The robot's visual meshes, decimated, ready to be posed at a configuration."""
 
     def __init__(self, robot, cell_m: float = 0.012) -> None:
-        import trimesh
-
         self.robot = robot
         full = robot.full_model
         self.geom = pin.buildGeomFromUrdf(full, str(robot.urdf_path), pin.VISUAL,
@@ -51,11 +50,9 @@ class RobotMeshes:
         self.data, self.gdata = full.createData(), self.geom.createData()
         self.meshes = []  # (geometry index, vertices in its frame, faces)
         for i, g in enumerate(self.geom.geometryObjects):
-            if not g.meshPath or not os.path.isfile(g.meshPath):
+            if not type(g.geometry).__name__.startswith("BVHModel"):
                 continue
-            mesh = trimesh.load(g.meshPath, force="mesh")
-            v = np.asarray(mesh.vertices) * np.asarray(g.meshScale)
-            v, f = decimated(v, np.asarray(mesh.faces), cell_m)
+            v, f = decimated(*loaded_mesh(g), cell_m)
             if len(f):
                 self.meshes.append((i, v, f))
         if not self.meshes:

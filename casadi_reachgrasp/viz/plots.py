@@ -113,7 +113,7 @@ def draw_posture(ax, graph, solution, label: str, *, view: tuple[float, float] =
     for j, cap in enumerate(graph.collision.capsules.values()):
         draw_ssv(ax, Capsule(E[:, 2 * j], E[:, 2 * j + 1], cap.radius), "tab:blue")
     for name, ssv in graph.problem.scene.ssvs().items():
-        draw_ssv(ax, ssv, "tab:orange" if name == graph.problem.target_object else "tab:brown")
+        draw_ssv(ax, ssv, "tab:orange" if name == graph.problem.grasped_object else "tab:brown")
     # Drawn last and above the surfaces (computed_zorder off), thick, with its ends marked.
     ax.computed_zorder = False
     hand = np.asarray(solution.hand[:3])
@@ -357,7 +357,7 @@ def plot_stances(runs: Sequence[tuple[str, object, object]], path: str | os.Path
     lw_per_m = 140.0  # points of line width per metre at this figure's scale, roughly
     for ax, (label, graph, solution) in zip(axes[0], runs):
         for name, ssv in graph.problem.scene.ssvs().items():
-            target = name in graph.problem.scene[graph.problem.target_object].ssvs()
+            target = name in graph.problem.scene[graph.problem.grasped_object].ssvs()
             _draw_from_above(ax, ssv, "tab:orange" if target else "tab:brown", 0.5, lw_per_m)
         for q, color, alpha in ((graph.problem.q0, "0.55", 0.25), (solution.Q[:, -1], "tab:blue", 0.35)):
             E = np.array(graph.collision.world_capsules(q))
