@@ -89,3 +89,10 @@ def pytest_collection_modifyitems(items):
     """The longest test (``reachgrasp reproduce``, about a third of the suite) first, so that
     the other workers share the rest beside it rather than wait for it at the end."""
     items.sort(key=lambda item: "test_reproduce" not in item.nodeid)
+
+
+@pytest.fixture(scope="session")
+def mug_problem_module():
+    from casadi_reachgrasp.apps.problem_files import load_problem_module
+
+    return load_problem_module("mug_table")

@@ -161,8 +161,10 @@ def cmd_solve(args: argparse.Namespace) -> int:
     if solution.min_distance_m is not None:
         print(f"smallest SSV distance {1000 * solution.min_distance_m:.1f} mm ({solution.closest_pair})")
     stats = solution.solver_stats
+    replayed = solution.timings.get("replay_s", 0.0)
     print(f"solve time {solution.timings['solve_s']:.3f} s: {stats['rollouts']} rollouts, "
-          f"{stats['gradients']} gradients (build {solution.timings['build_s']:.2f} s)")
+          f"{stats['gradients']} gradients (build {solution.timings['build_s']:.2f} s"
+          + (f"; the grasp's Bullet replays {replayed:.2f} s" if replayed else "") + ")")
     with none_written_if_interrupted(outputs):
         if args.csv:
             csv_path, side = write_solution(args.csv, solution, graph, args.problem)

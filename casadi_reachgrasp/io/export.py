@@ -94,6 +94,7 @@ def write_solution(path: str | os.PathLike, solution, graph, problem_name: str) 
         "min_ssv_distance_m": solution.min_distance_m,
         "solver_stats": solution.solver_stats,
         "grasp": solution.grasp,
+        "grasp_replay": solution.grasp_replay,  # the solve's own Bullet replay of its grasp
         # The task map's grasp centres in the object's frame, for the viewer.
         "map_grasps_in_object": (None if graph.placed_map is None else
                                  np.round(graph.placed_map.task_map.positions, 4).tolist()),

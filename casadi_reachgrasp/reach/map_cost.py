@@ -89,6 +89,19 @@ class PlacedMap:
         """From now on the usable grasps are those not ``blocked``."""
         self._use(self._clear())
 
+    def set_aside(self, grasps) -> None:
+        """From now on the usable grasps leave out ``grasps`` (indices in the map)."""
+        self._use(np.setdiff1d(self.usable, np.asarray(grasps, int)))
+
+    @contextlib.contextmanager
+    def restored(self) -> Iterator[None]:
+        """Whatever the block sets aside is usable again after it."""
+        saved = self.usable
+        try:
+            yield
+        finally:
+            self._use(saved)
+
     @contextlib.contextmanager
     def clear_grasps_only(self) -> Iterator[None]:
         """Within the block, the usable grasps are those not ``blocked``."""

@@ -15,6 +15,7 @@ import numpy as np
 from ..exceptions import ProblemError, UnknownNameError
 from ..reach.graph import ReachGraph
 from .continuum import Replay, solve_on_continuum
+from .grasp_check import solve_verified
 from .ipopt import solve_ipopt
 from .options import IpoptOptions, RpropOptions
 from .rprop import solve_rprop
@@ -67,13 +68,17 @@ def solve(graph: ReachGraph, solver: str = "rprop", settings=None, *,
     (``settings``, or keyword ``overrides`` of its defaults), an observer
     ``callback(iteration, cost, terms)`` and a start ``x0``. With a continuous map, on
     the continuum first (:func:`~.continuum.solve_on_continuum`, which judges the
-    continuum's end with ``replay``)."""
+    continuum's end with ``replay``). A converged grasp is replayed with ``replay`` as
+    ``check`` replays it, and is converged only if it holds (:func:`~.grasp_check.solve_verified`)."""
     options = solver_options(solver, settings, **overrides)
     entry = SOLVERS[solver]
 
     def run(graph: ReachGraph, x0: np.ndarray | None = None) -> Solution:
         return entry.run(graph, options, callback=callback, x0=x0)
 
-    if graph.placed_map is not None and graph.placed_map.surface is not None:
-        return solve_on_continuum(graph, run, replay, x0=x0)
-    return run(graph, x0=x0)
+    def strategy(graph: ReachGraph, x0: np.ndarray | None = None) -> Solution:
+        if graph.placed_map is not None and graph.placed_map.surface is not None:
+            return solve_on_continuum(graph, run, replay, x0=x0)
+        return run(graph, x0=x0)
+
+    return solve_verified(graph, strategy, replay, x0=x0)

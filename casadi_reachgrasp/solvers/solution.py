@@ -55,6 +55,9 @@ class Solution:
             (:func:`solve_warm`).
         x_history: the decision at every iteration, as ``hand_history`` (so that a
             plot can show the posture at any iteration: paper Fig. 8).
+        grasp_replay: the Bullet replay of a converged grasp's final pose, as ``check``
+            replays it (:func:`~.grasp_check.solve_verified`): ``quality``, ``robustness``,
+            ``replays_held`` of ``replays`` and ``holds``; None when nothing was replayed.
     """
 
     solver: str
@@ -79,6 +82,7 @@ class Solution:
     stance: dict | None = None
     step_sizes: np.ndarray | None = None
     x_history: list[np.ndarray] = field(default_factory=list)
+    grasp_replay: dict | None = None
 
 
 def grasp_report(graph: ReachGraph, q_T: np.ndarray) -> dict:
