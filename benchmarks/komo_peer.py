@@ -41,93 +41,17 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-GOAL_SET_HALF_M = 0.10  # KOMO's goal set: the stick's axis within ±10 cm of its centre
 
 
 # --- the project's side: the scene, exported as plain data -------------------------------
 
 def export_scene(variant: str) -> dict:
     """``cylinder_table`` (goal exact or map) as plain data for the KOMO process."""
-    import pinocchio as pin
-
     from casadi_reachgrasp.apps.problem_files import load_problem_module, make_problem
-    from casadi_reachgrasp.model.ssv import Capsule, Rss, Sphere
-    from casadi_reachgrasp.reach.costs import ExactTarget
-    from casadi_reachgrasp.reach.map_cost import MapTarget
-    from casadi_reachgrasp.reach.motion_model import collision_layout
+    from casadi_reachgrasp.bench.peer_scene import peer_scene
 
-    problem = make_problem(load_problem_module("cylinder_table"),
-                           {"goal": "exact" if variant == "exact" else "map"})
-    robot, model = problem.robot, problem.robot.model
-    layout = collision_layout(problem)
-
-    def pose(M) -> dict:
-        return {"p": M.translation.tolist(), "R": M.rotation.tolist()}
-
-    joints = []
-    for j in range(2, model.njoints):  # 1 is the floating base
-        kind = model.joints[j].shortname()
-        if kind not in ("JointModelRX", "JointModelRY", "JointModelRZ"):
-            raise SystemExit(f"joint {model.names[j]} is a {kind}: only axis-aligned hinges map onto rai")
-        joints.append({"name": model.names[j], "parent": model.names[model.parents[j]],
-                       "axis": kind[-1], "lower": float(model.lowerPositionLimit[model.joints[j].idx_q]),
-                       "upper": float(model.upperPositionLimit[model.joints[j].idx_q]),
-                       **pose(model.jointPlacements[j])})
-    masses = [{"joint": model.names[j], "mass": float(model.inertias[j].mass),
-               "com": model.inertias[j].lever.tolist()}
-              for j in range(1, model.njoints) if model.inertias[j].mass > 0]
-
-    def frame(name: str) -> dict:
-        f = model.frames[model.getFrameId(name)]
-        return {"joint": model.names[f.parentJoint], **pose(f.placement)}
-
-    frames = {name: frame(name) for name in {robot.hand_frame, *robot.feet_frames,
-                                               *(c.frame for c in layout.capsules)}}
-    capsules = [{"name": c.name, "frame": c.frame, "a": c.a.tolist(), "b": c.b.tolist(),
-                 "radius": float(c.radius)} for c in layout.capsules]
-    scene = {}
-    for name, s in layout.scene.items():
-        if isinstance(s, Capsule):
-            scene[name] = {"kind": "capsule", "a": np.asarray(s.a).tolist(),
-                           "b": np.asarray(s.b).tolist(), "radius": s.radius}
-        elif isinstance(s, Rss):
-            scene[name] = {"kind": "rss", "center": np.asarray(s.center).tolist(),
-                           "u": np.asarray(s.u).tolist(), "v": np.asarray(s.v).tolist(),
-                           "half_u": s.half_u, "half_v": s.half_v, "radius": s.radius}
-        elif isinstance(s, Sphere):
-            scene[name] = {"kind": "sphere", "center": np.asarray(s.center).tolist(),
-                           "radius": s.radius}
-
-    # Pinocchio's numbers at the start and three random postures, for the KOMO side's check.
-    data = model.createData()
-    rng = np.random.default_rng(0)
-    checks = []
-    for k in range(4):
-        q = robot.to_pinocchio(problem.q0).copy()
-        if k:
-            lo, hi = model.lowerPositionLimit[7:], model.upperPositionLimit[7:]
-            q[7:] = rng.uniform(lo, hi)
-            q[:3] += rng.normal(0, 0.1, 3)
-            quat = rng.normal(size=4)
-            q[3:7] = quat / np.linalg.norm(quat)
-        pin.framesForwardKinematics(model, data, q)
-        checks.append({"q": q.tolist(), "com": pin.centerOfMass(model, data, q).tolist(),
-                       "frames": {n: pose(data.oMf[model.getFrameId(n)]) for n in frames}})
-
-    target = [t for t in problem.costs.terms if isinstance(t, (ExactTarget, MapTarget))][0]
-    if isinstance(target, ExactTarget):
-        goal = {"kind": "exact", "center": list(target.position), "axis": list(target.axis)}
-    else:
-        stick = problem.scene[target.scene_object]
-        goal = {"kind": "set", "center": stick.p.tolist(), "axis": stick.axis.tolist(),
-                "half_m": GOAL_SET_HALF_M}
-    return {"joints": joints, "masses": masses, "frames": frames, "capsules": capsules,
-            "scene": scene, "hand": robot.hand_frame, "feet": list(robot.feet_frames),
-            "pairs": [[p.robot_capsule, p.other, p.margin_m] for p in layout.pairs],
-            "q0": checks[0]["q"], "fk_checks": checks, "goal": goal,
-            "lower": model.lowerPositionLimit[7:].tolist(), "upper": model.upperPositionLimit[7:].tolist(),
-            "duration_s": problem.dt * problem.attractor_config.steps,
-            "steps": problem.attractor_config.steps}
+    return peer_scene(make_problem(load_problem_module("cylinder_table"),
+                                   {"goal": "exact" if variant == "exact" else "map"}))
 
 
 # --- the KOMO side ----------------------------------------------------------------------

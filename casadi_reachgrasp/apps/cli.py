@@ -9,6 +9,8 @@
     reachgrasp reproduce [--out DIR] [--solver rprop|ipopt ...] [--csv-dir DIR] [--[no-]compile]
     reachgrasp map-info PATH
     reachgrasp plot-map PATH --out PNG
+    reachgrasp bench --count N --seed S --out DIR [--workers W] [--executor local|ray]
+                     [--solver rprop|ipopt] [--[no-]compile]
 
 Exit codes: 0 success, 1 the solver did not converge (the best iterate is
 still reported and exported), 2 bad input (one line saying what was wrong
@@ -23,7 +25,7 @@ import sys
 import traceback
 
 from ..exceptions import ReachGraspError
-from . import map_commands, output_commands, solve_commands
+from . import bench_commands, map_commands, output_commands, solve_commands
 from .cli_common import EXIT_BAD_INPUT, EXIT_BROKEN_PIPE, EXIT_INTERRUPTED
 
 
@@ -40,7 +42,8 @@ def build_parser() -> argparse.ArgumentParser:
     exported = argparse.ArgumentParser(add_help=False, parents=[common])  # commands on a CSV
     exported.add_argument("trajectory",
                           help="a CSV written by `reachgrasp solve --csv` (with its .json)")
-    for add_parsers in (solve_commands.add_parsers, output_commands.add_parsers, map_commands.add_parsers):
+    for add_parsers in (solve_commands.add_parsers, output_commands.add_parsers, map_commands.add_parsers,
+                        bench_commands.add_parsers):
         add_parsers(sub, common, exported)
     return parser
 

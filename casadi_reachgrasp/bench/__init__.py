@@ -1,0 +1,1 @@
+"""The benchmark of random reach-and-grasp problems (``reachgrasp bench``): cases, runs, report."""
