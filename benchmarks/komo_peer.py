@@ -1,7 +1,14 @@
-"""KOMO side by side with casadi_reachgrasp on `cylinder_table` (issue 10's peer benchmark).
+"""KOMO side by side with casadi_reachgrasp: on `cylinder_table`, or on the benchmark's problems.
 
     pip install -e ".[peer]"            # robotic, Marc Toussaint's KOMO (needs liblapack3)
     python benchmarks/komo_peer.py [--rounds 5] [--slices 20]
+    python benchmarks/komo_peer.py --bench --count 500 --seed 0 --workers 2 --out DIR
+
+With ``--bench`` it runs ``reachgrasp bench`` and then KOMO on every G1 exact-target
+problem of that draw (the scenes the bench exported to ``DIR/peer/``), with as many
+worker processes, and adds the side-by-side success rates and solve-time percentiles
+to ``DIR/summary.md`` and ``DIR/summary.json`` (KOMO's rows in ``DIR/komo.csv``).
+Without it:
 
 It rebuilds the built-in scene in KOMO from the project's own objects: the robot's
 kinematic tree joint by joint from its Pinocchio model (so that the kinematics are
@@ -201,11 +208,13 @@ def komo_quality(C, S: dict, komo) -> dict:
     feet0 = {f: C.getFrame("ref_" + f).getPosition() for f in S["feet"]}
     com0 = np.array(S["fk_checks"][0]["com"])
     lo, hi = np.array(S["lower"]), np.array(S["upper"])
-    d_min, feet, com, limit = np.inf, 0.0, 0.0, -np.inf
+    d_min, d_raw, feet, com, limit = np.inf, np.inf, 0.0, 0.0, -np.inf
     for q in path:
         C.setJointState(q)
         for a, b, margin in _pair_frames(S):
-            d_min = min(d_min, -C.eval(ry.FS.negDistance, [a, b])[0][0] - margin)
+            d = -C.eval(ry.FS.negDistance, [a, b])[0][0]
+            d_min = min(d_min, d - margin)
+            d_raw = min(d_raw, d)
         feet = max(feet, *(float(np.linalg.norm(C.getFrame(f).getPosition() - feet0[f])) for f in S["feet"]))
         com = max(com, float(np.linalg.norm((centre_of_mass(C, S) - com0)[:2])))
         limit = max(limit, float(np.max(np.r_[lo - q[7:], q[7:] - hi])))
@@ -220,7 +229,7 @@ def komo_quality(C, S: dict, komo) -> dict:
     axis_deg = float(np.degrees(np.arccos(np.clip(hand.getRotationMatrix()[:, 2] @ axis, -1, 1))))
     set_state(C, S["q0"])
     return {"goal_error_m": goal_m, "along_axis_m": along, "axis_error_deg": axis_deg,
-            "min_distance_less_margin_m": float(d_min), "feet_drift_m": feet,
+            "min_distance_less_margin_m": float(d_min), "min_distance_m": float(d_raw), "feet_drift_m": feet,
             "com_drift_m": com, "joint_limit_excess": limit}
 
 
@@ -243,6 +252,118 @@ def run_komo(scene_file: Path, slices: int) -> dict:
     return {"build_s": t1 - t0, "solve_s": t2 - t1, "feasible": bool(result.feasible),
             "eq": float(result.eq), "ineq": float(result.ineq), "evals": int(result.evals),
             "variables": int(komo.nlp().getDimension()), **komo_quality(C, S, komo)}
+
+
+# --- the benchmark's problems ----------------------------------------------------------
+
+def komo_succeeds(k: dict, tolerance_m: float) -> bool:
+    """KOMO's path meets what the project's verdict asks of a motion: feasible, at the target
+    within its tolerance, no penetration, the feet and the centre of mass held to 1 mm, the
+    joints within their limits."""
+    return (k["feasible"] and k["goal_error_m"] <= tolerance_m and k["min_distance_m"] >= 0.0
+            and k["feet_drift_m"] <= 1e-3 and k["com_drift_m"] <= 1e-3 and k["joint_limit_excess"] <= 1e-6)
+
+
+def _komo_worker(work: str) -> None:
+    import os
+
+    os.chdir(work)  # rai writes its log into the cwd
+
+
+def _komo_case(job: tuple[str, int]) -> dict:
+    path, slices = job
+    try:
+        return {"file": path, **run_komo(Path(path), slices)}
+    except Exception as err:  # one failed problem is a KOMO failure, not the end of the run
+        return {"file": path, "error": f"{type(err).__name__}: {err}"}
+
+
+def _times(values: list[float]) -> dict:
+    v = np.array(values, float)
+    return {f"solve_p{p}_s": (round(float(np.percentile(v, p)), 4) if v.size else None) for p in (50, 90, 98)}
+
+
+def bench_peer(out: Path, workers: int, slices: int) -> dict:
+    """KOMO on every G1 exact-target problem that ``reachgrasp bench`` wrote to ``out/peer``,
+    with ``workers`` processes as the bench had; the side-by-side figures of both."""
+    import csv
+    from multiprocessing import get_context
+
+    rows = {int(r["id"]): r for r in csv.DictReader((out / "results.csv").open())}
+    scenes = sorted((out / "peer").glob("*.json"))
+    work = tempfile.mkdtemp(prefix="komo_bench_")
+    print(f"KOMO on {len(scenes)} G1 exact-target problems, {workers} worker(s) ...", flush=True)
+    try:
+        with get_context("spawn").Pool(workers, initializer=_komo_worker, initargs=(work,)) as pool:
+            results = pool.map(_komo_case, [(str(p), slices) for p in scenes], chunksize=1)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    table, ours, theirs = [], [], []
+    for k in results:
+        i = int(Path(k["file"]).stem)
+        S = json.loads(Path(k["file"]).read_text())
+        row = rows[i]
+        success = "error" not in k and komo_succeeds(k, S["goal"]["tolerance_m"])
+        table.append({"id": i, "feasible": row["feasible"], "stance": row["stance"], "object": row["object"],
+                      "project_outcome": row["outcome"], "project_solve_s": row["solve_s"],
+                      "komo_success": success, "komo_solve_s": k.get("solve_s"), "komo_build_s": k.get("build_s"),
+                      "komo_feasible": k.get("feasible"), "komo_goal_error_m": k.get("goal_error_m"),
+                      "komo_min_distance_m": k.get("min_distance_m"), "komo_error": k.get("error", "")})
+    feasible = [t for t in table if t["feasible"] == "True"]
+    ours = [t for t in feasible if t["project_outcome"] == "success"]
+    theirs = [t for t in feasible if t["komo_success"]]
+    project = {"label": "casadi_reachgrasp", "count": len(feasible),
+               "success_rate": round(len(ours) / len(feasible), 4) if feasible else None,
+               **_times([float(t["project_solve_s"]) for t in feasible if t["project_solve_s"]])}
+    komo = {"label": f"KOMO ({slices} slices)", "count": len(feasible),
+            "success_rate": round(len(theirs) / len(feasible), 4) if feasible else None,
+            **_times([t["komo_solve_s"] for t in feasible if t["komo_solve_s"] is not None])}
+    ratio = (project["solve_p50_s"] / komo["solve_p50_s"]) if project["solve_p50_s"] and komo["solve_p50_s"] else None
+    infeasible = [t for t in table if t["feasible"] != "True"]
+    note = (f"The feasible ones of the bench's G1 exact-target problems (a point, or the stick's grasp), "
+            f"solved by KOMO with {workers} worker process(es) after the bench in the same run: the same "
+            "scene SSVs, robot capsules, collision pairs and margins, held feet and centre of mass, start and "
+            "target (the scene that `reachgrasp bench` exports to peer/). The project's success is the "
+            "bench's (converged and `check` passed); KOMO's is its path re-evaluated: feasible, within the "
+            "target's tolerance, no penetration, the feet and the centre of mass within 1 mm, the joints "
+            "within their limits. KOMO cannot step: a free-stance problem is solved from the same stance. "
+            f"Solve times are each side's own optimisation (the project's without the Bullet replay). Of "
+            f"{len(infeasible)} infeasible problems KOMO called {sum(t['komo_success'] for t in infeasible)} "
+            "solved.")
+    peer = {"count": len(feasible), "project": project, "komo": komo, "solve_p50_ratio": ratio, "note": note,
+            "slices": slices, "infeasible": len(infeasible)}
+    lines = [",".join(table[0]) if table else ""] + [",".join(str(v) for v in t.values()) for t in table]
+    atomic(out / "komo.csv", "\n".join(lines) + "\n")
+    return peer
+
+
+def atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
+
+
+def bench_main(args) -> int:
+    """``--bench``: ``reachgrasp bench`` and then KOMO on its exact-target problems, one run."""
+    from casadi_reachgrasp.bench.report import peer_markdown
+
+    out = Path(args.out)
+    cmd = [shutil.which("reachgrasp") or "reachgrasp", "bench", "--count", str(args.count), "--seed",
+           str(args.seed), "--workers", str(args.workers), "--out", str(out)] + (["--no-compile"] if args.no_compile
+                                                                                else ["--compile"])
+    print("$ " + " ".join(cmd), flush=True)
+    code = subprocess.run(cmd).returncode
+    if not (out / "results.csv").is_file():
+        print(f"error: the bench wrote no results (exit {code})", file=sys.stderr)
+        return 2
+    peer = bench_peer(out, args.workers, args.slices)
+    summary = json.loads((out / "summary.json").read_text())
+    summary["peer"] = peer
+    atomic(out / "summary.json", json.dumps(summary, indent=1) + "\n")
+    text = (out / "summary.md").read_text().split("\n## Against KOMO")[0].rstrip("\n")
+    atomic(out / "summary.md", text + "\n\n" + peer_markdown(peer) + "\n")
+    print(peer_markdown(peer))
+    return code
 
 
 # --- the interleaved run ----------------------------------------------------------------
@@ -278,6 +399,14 @@ def main() -> int:
     parser.add_argument("--rounds", type=int, default=5, help="interleaved rounds (default 5)")
     parser.add_argument("--slices", type=int, default=20, help="KOMO's time slices (default 20)")
     parser.add_argument("--komo", type=Path, metavar="SCENE.json", help=argparse.SUPPRESS)
+    bench = parser.add_argument_group("on the benchmark's problems (--bench)")
+    bench.add_argument("--bench", action="store_true",
+                       help="run `reachgrasp bench`, then KOMO on its G1 exact-target problems, side by side")
+    bench.add_argument("--count", type=int, default=500, help="the bench's problems (default 500)")
+    bench.add_argument("--seed", type=int, default=0, help="the bench's seed (default 0)")
+    bench.add_argument("--workers", type=int, default=2, help="processes on each side (default 2)")
+    bench.add_argument("--out", default="bench_out", help="the bench's results folder (new or empty)")
+    bench.add_argument("--no-compile", action="store_true", help="the bench's solves uncompiled")
     args = parser.parse_args()
     if args.komo:  # the KOMO process: one build and solve, a JSON line
         print(json.dumps(run_komo(args.komo, args.slices)))
@@ -288,6 +417,8 @@ def main() -> int:
         print('error: KOMO is not installed: pip install -e ".[peer]" (and apt-get install liblapack3)',
               file=sys.stderr)
         return 2
+    if args.bench:
+        return bench_main(args)
     work = Path(tempfile.mkdtemp(prefix="komo_peer_"))  # rai writes its log into the cwd
     try:
         scenes = {}
