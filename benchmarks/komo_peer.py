@@ -345,7 +345,7 @@ def atomic(path: Path, text: str) -> None:
 
 def bench_main(args) -> int:
     """``--bench``: ``reachgrasp bench`` and then KOMO on its exact-target problems, one run."""
-    from casadi_reachgrasp.bench.report import peer_markdown
+    from casadi_reachgrasp.bench.report import markdown, peer_markdown
 
     out = Path(args.out)
     cmd = [shutil.which("reachgrasp") or "reachgrasp", "bench", "--count", str(args.count), "--seed",
@@ -360,8 +360,7 @@ def bench_main(args) -> int:
     summary = json.loads((out / "summary.json").read_text())
     summary["peer"] = peer
     atomic(out / "summary.json", json.dumps(summary, indent=1) + "\n")
-    text = (out / "summary.md").read_text().split("\n## Against KOMO")[0].rstrip("\n")
-    atomic(out / "summary.md", text + "\n\n" + peer_markdown(peer) + "\n")
+    atomic(out / "summary.md", markdown({k: v for k, v in summary.items() if k != "peer"}, peer))
     print(peer_markdown(peer))
     return code
 

@@ -105,7 +105,46 @@ def markdown(s: dict, peer: dict | None = None) -> str:
                          f"{f['errors']} | {_s(f['solve_p50_s'])} | {_s(f['solve_p98_s'])} |")
     if peer:
         lines += ["", peer_markdown(peer)]
+    lines += ["", "## The aims", "", aims_markdown(s, peer)]
     return "\n".join(lines) + "\n"
+
+
+# Issue 43's aims over `--count 500 --seed 0`, compiled, with a warm cache, on 2 cores: (what, the
+# summary's figure, the test it must pass, the aim in words).
+AIMS = (("success, feasible problems", "success_rate_feasible", lambda v: v >= 0.97, "≥ 97 %"),
+        ("refused, infeasible problems", "refusal_rate_infeasible", lambda v: v >= 1.0, "100 %"),
+        ("false_converged", "false_converged", lambda v: v == 0, "0"),
+        ("errors", "errors", lambda v: v == 0, "0"),
+        ("solve p50", "solve_p50_s", lambda v: v <= 0.15, "≤ 0.15 s"),
+        ("solve p98", "solve_p98_s", lambda v: v <= 1.5, "≤ 1.5 s"),
+        ("the whole run (500 problems, 2 workers)", "wall_s", lambda v: v <= 1800, "≤ 30 min"))
+
+
+def _value(key: str, v) -> str:
+    if v is None:
+        return "–"
+    if key.endswith("_rate_feasible") or key.endswith("_rate_infeasible"):
+        return _rate(v)
+    if key == "wall_s":
+        return f"{v / 60:.1f} min"
+    return f"{v:.3f} s" if key.endswith("_s") else str(v)
+
+
+def aims_markdown(s: dict, peer: dict | None) -> str:
+    """Each aim beside what this run measured, met or not (by how much)."""
+    rows = ["| aim | measured | aim | met |", "|---|---|---|---|"]
+    for label, key, test, aim in AIMS:
+        v = s.get(key)
+        if key == "wall_s" and s["count"] != 500:
+            label, v = f"the whole run ({s['count']} problems, not 500)", None
+        rows.append(f"| {label} | {_value(key, v)} | {aim} | {'–' if v is None else ('yes' if test(v) else 'no')} |")
+    if peer:
+        ours, theirs, ratio = peer["project"]["success_rate"], peer["komo"]["success_rate"], peer["solve_p50_ratio"]
+        rows.append(f"| success against KOMO's, same exact-target problems | {_rate(ours)} against {_rate(theirs)} "
+                    f"| higher | {'yes' if ours is not None and theirs is not None and ours > theirs else 'no'} |")
+        rows.append(f"| solve p50, project / KOMO | {'–' if ratio is None else f'{ratio:.2f}'} | ≤ 0.3 | "
+                    f"{'–' if ratio is None else ('yes' if ratio <= 0.3 else 'no')} |")
+    return "\n".join(rows)
 
 
 def peer_markdown(peer: dict) -> str:
