@@ -39,6 +39,7 @@ nav:
   - Beyond the paper: beyond.md
   - Verification: verification.md
   - Benchmarks: benchmarks.md
+  - Benchmark of random problems: bench.md
   - Benchmark history: history.md
   - Known limits: limits.md
   - API reference: reference.md

@@ -83,6 +83,7 @@ def markdown(s: dict, peer: dict | None = None) -> str:
              f"`{st['command']}`, {s['environment']['cores']} cores, {st['workers']} {st['executor']} "
              f"worker(s), solver {st['solver']}, {'compiled' if st['compile'] else 'uncompiled'}; "
              f"{s['wall_s']:.0f} s in all.", "",
+             "![The CDF of the solve times, and the success by category](summary.png)", "",
              "| | |", "|---|---|",
              f"| success, feasible problems | {_rate(s['success_rate_feasible'])} "
              f"({s['feasible'] and round(s['success_rate_feasible'] * s['feasible'])} of {s['feasible']}) |",

@@ -1,4 +1,5 @@
-"""mkdocs hook: the repository's figures, plots/RESULTS.md and benchmarks/HISTORY.md in the site.
+"""mkdocs hook: the repository's figures, plots/RESULTS.md, benchmarks/HISTORY.md and the
+committed benchmark run's summary in the site.
 
 They live beside the code that writes them (``reachgrasp reproduce``, the benchmarks), not
 in docs/; this adds them to the site as they are, so that the pages link to one copy.
@@ -9,12 +10,16 @@ from mkdocs.structure.files import File
 
 ROOT = Path(__file__).resolve().parents[2]
 # site path -> the repository's file
-EXTRA = {"results.md": ROOT / "plots" / "RESULTS.md", "history.md": ROOT / "benchmarks" / "HISTORY.md"}
+BENCH = ROOT / "benchmarks" / "results" / "bench_s0"  # `benchmarks/komo_peer.py --bench --seed 0`'s folder
+EXTRA = {"results.md": ROOT / "plots" / "RESULTS.md", "history.md": ROOT / "benchmarks" / "HISTORY.md",
+         "bench.md": BENCH / "summary.md"}
 
 
 def on_files(files, config):
     for path in sorted((ROOT / "plots").glob("*.png")) + sorted((ROOT / "plots").glob("*.gif")):
         files.append(File.generated(config, f"plots/{path.name}", abs_src_path=str(path)))
+    for path in sorted(BENCH.glob("*.png")):
+        files.append(File.generated(config, path.name, abs_src_path=str(path)))  # beside bench.md, as in the folder
     for uri, path in EXTRA.items():
         files.append(File.generated(config, uri, abs_src_path=str(path)))
     return files
