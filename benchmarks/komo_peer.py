@@ -362,7 +362,26 @@ def bench_main(args) -> int:
     atomic(out / "summary.json", json.dumps(summary, indent=1) + "\n")
     atomic(out / "summary.md", markdown({k: v for k, v in summary.items() if k != "peer"}, peer))
     print(peer_markdown(peer))
+    if args.history:
+        record_history(out, summary)
     return code
+
+
+def record_history(out: Path, summary: dict) -> None:
+    """The run's summary as the newest entry of benchmarks/HISTORY.md, with its commit and date."""
+    history = HERE / "HISTORY.md"
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                            cwd=HERE).stdout.strip() or "unknown"
+    date = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+    body = "\n".join(line for line in (out / "summary.md").read_text().split("\n")[1:]
+                     if not line.startswith("!["))  # the figure stays with its folder
+    body = body.replace("\n## ", "\n### ")
+    entry = (f"## {date}, commit {commit}: `benchmarks/komo_peer.py --bench`, {summary['count']} random problems, "
+             f"seed {summary['settings']['seed']}\n\nMachine load at the start {summary['environment']['load_start']}."
+             f"\n{body}\n")
+    text = history.read_text()
+    head, sep, rest = text.partition("\n## ")
+    atomic(history, head + "\n" + entry + sep.lstrip("\n") + rest if sep else text + "\n" + entry)
 
 
 # --- the interleaved run ----------------------------------------------------------------
@@ -378,7 +397,7 @@ def project_run(variant: str, cwd: Path) -> dict:
     if variant == "map":
         cmd += ["--set", "goal=map"]
     wall, done = _timed(cmd, cwd)
-    solve = re.search(r"solve time ([0-9.]+) s(?:: [^(]*)? \(build ([0-9.]+) s\)", done.stdout)
+    solve = re.search(r"solve time ([0-9.]+) s(?:: [^(]*)? \(build ([0-9.]+) s[;)]", done.stdout)
     if done.returncode != 0 or solve is None:
         why = f"exit {done.returncode}" if done.returncode else "no solve-time line in its output"
         raise SystemExit(f"{' '.join(cmd)} failed ({why}):\n{done.stdout}{done.stderr}")
@@ -406,6 +425,7 @@ def main() -> int:
     bench.add_argument("--workers", type=int, default=2, help="processes on each side (default 2)")
     bench.add_argument("--out", default="bench_out", help="the bench's results folder (new or empty)")
     bench.add_argument("--no-compile", action="store_true", help="the bench's solves uncompiled")
+    bench.add_argument("--history", action="store_true", help="add the run to benchmarks/HISTORY.md")
     args = parser.parse_args()
     if args.komo:  # the KOMO process: one build and solve, a JSON line
         print(json.dumps(run_komo(args.komo, args.slices)))
