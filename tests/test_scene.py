@@ -59,3 +59,29 @@ def test_a_load_inside_the_grasped_object_is_carried_not_a_fixture_of_its_replay
     assert [f.name for f in fixtures] == ["table", "beside", "under"]
     np.testing.assert_allclose(fixtures[1].position, [0.0, 0.2, 0.005], atol=1e-12)
     assert not stands_inside(bottle, Cylinder("stick", position=(0.42, -0.22, 0.45)))  # no boxes
+
+
+def test_distances_within_keep_every_contact_and_the_closest_pair(g1):
+    """The check's pruned distances (bounding spheres first) give the same closest pair and
+    contacts as every pair's exact distance, at postures near and in the scene."""
+    from casadi_reachgrasp.scene.arrangements import arrangement
+    from casadi_reachgrasp.scene.robot_contacts import MeshScene
+
+    obj, fixtures = arrangement("basket").placed((0.42, -0.22, 0.40), np.pi / 2)
+    meshes = MeshScene(g1, [obj, *fixtures], target=obj.name)
+    rng = np.random.default_rng(3)
+    touching = 0
+    for k in range(6):
+        q = g1.q_default.copy()
+        q[0] += 0.05 * k  # the robot walks toward the table, and into it
+        q[6:] += rng.normal(0, 0.2, q.size - 6)
+        q[6:] = np.clip(q[6:], g1.lower[6:], g1.upper[6:])
+        every = meshes.distances(q)
+        pruned = meshes.distances_within(q, 0.05)
+        closest = min(every)
+        if closest[0] <= 0.05:
+            assert min(pruned)[0] == pytest.approx(closest[0])
+        assert {(a, b) for d, a, b in every if d <= 0} == {(a, b) for d, a, b in pruned if d <= 0}
+        assert len(pruned) < len(every)
+        touching += any(d <= 0 for d, _, _ in every)
+    assert 0 < touching < 6  # postures clear of the scene and in it

@@ -58,6 +58,9 @@ def check_grasp(robot, q_T: np.ndarray, meta: dict) -> Verdict:
                       "grasps were simulated" if replay.hull_tolerance_m else ""))
 
 
+EXACT_WITHIN_M = 0.05  # the collision check's distances are exact below this; beyond it, bounds
+
+
 def check_collisions(robot, Q: np.ndarray, meta: dict, dt: float) -> Verdict:
     scene = scene_from_meta(meta)
     if not scene.objects:
@@ -67,13 +70,18 @@ def check_collisions(robot, Q: np.ndarray, meta: dict, dt: float) -> Verdict:
     worst = (np.inf, "", 0)
     contacts = []
     for t, q in enumerate(Q.T):
-        for d, first, second in meshes.distances(q):
+        # Exact distances of the pairs that may beat the closest so far, or touch, within
+        # EXACT_WITHIN_M: the same contacts and minimum as every pair's, many times faster.
+        for d, first, second in meshes.distances_within(q, min(max(worst[0], 0.0), EXACT_WITHIN_M)):
             if d < worst[0]:
                 worst = (d, f"{first}–{second}", t)
             if d <= 0 and len(contacts) < 5:
                 contacts.append(f"{first}–{second} at t = {t * dt:.2f} s")
     d, pair, t = worst
-    detail = f"URDF meshes against the scene: minimum distance {1000 * d:.1f} mm ({pair}, t = {t * dt:.2f} s)"
+    if d <= EXACT_WITHIN_M:  # beyond it a pair left out may be closer than the closest computed
+        detail = f"URDF meshes against the scene: minimum distance {1000 * d:.1f} mm ({pair}, t = {t * dt:.2f} s)"
+    else:
+        detail = f"URDF meshes against the scene: no pair within {1000 * EXACT_WITHIN_M:g} mm"
     if contacts:
         detail += "; collisions: " + "; ".join(contacts)
     return Verdict("collisions", not contacts, detail)
