@@ -350,7 +350,7 @@ def bench_main(args) -> int:
     out = Path(args.out)
     cmd = [shutil.which("reachgrasp") or "reachgrasp", "bench", "--count", str(args.count), "--seed",
            str(args.seed), "--workers", str(args.workers), "--out", str(out)] + (["--no-compile"] if args.no_compile
-                                                                                else ["--compile"])
+                                                                                else ["--compile", "--warm"])
     print("$ " + " ".join(cmd), flush=True)
     code = subprocess.run(cmd).returncode
     if not (out / "results.csv").is_file():

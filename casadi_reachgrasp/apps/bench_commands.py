@@ -46,6 +46,9 @@ def add_parsers(sub, common: argparse.ArgumentParser, exported: argparse.Argumen
     p.add_argument("--compile", action=argparse.BooleanOptionalAction, default=None, help=COMPILE_HELP)
     p.add_argument("--timeout", type=bounded(float, 1.0), default=300.0, metavar="S",
                    help="a problem's time limit; past it the problem is an error (default 300 s)")
+    p.add_argument("--warm", action="store_true",
+                   help="first place one problem of each category, untimed, so that every compiled "
+                        "library the draw needs is in the cache before the clock starts")
     p.add_argument("--quiet", action="store_true", help="no progress, only the summary")
     p.set_defaults(func=cmd_bench)
 
@@ -71,7 +74,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         raise ProblemError("--address is for --executor ray")
     # The benchmark loads the evaluator, the solvers and matplotlib: only for this command.
     from ..bench.report import summary, write_report
-    from ..bench.run import BenchSettings, environment, run_cases  # (as the line above)
+    from ..bench.run import BenchSettings, environment, run_cases, warm_up  # (as the line above)
 
     out, made = output_folder(args.out)
     settings = BenchSettings(count=args.count, seed=args.seed, out=out, solver=args.solver,
@@ -82,9 +85,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
         print(f"bench: {args.count} problems of seed {args.seed}, {args.workers} {args.executor} worker(s), "
               f"solver {args.solver}, {'compiled' if settings.compile else 'uncompiled'}; writing {out}",
               flush=True)
-    t0 = time.perf_counter()
     env = environment()
     try:
+        warm_s = warm_up(settings, quiet=args.quiet) if args.warm else 0.0
+        t0 = time.perf_counter()  # the warm-up is not the benchmark's time
         rows = list(run_cases(settings, quiet=args.quiet))
     except BaseException:
         if made:
@@ -94,7 +98,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
                 shutil.rmtree(child, ignore_errors=True) if child.is_dir() else child.unlink()
         raise
     info = {"count": args.count, "seed": args.seed, "workers": args.workers, "executor": args.executor,
-            "solver": args.solver, "compile": settings.compile, "timeout_s": args.timeout, "command": command}
+            "solver": args.solver, "compile": settings.compile, "timeout_s": args.timeout, "command": command,
+            "warm_s": round(warm_s, 1)}
     s = summary(rows, info, time.perf_counter() - t0, env)
     paths = write_report(out, rows, s)
     print((out / "summary.md").read_text())

@@ -70,6 +70,15 @@ class CaseRunner:
         self.settings = settings
         self.placer = Placer(compile=settings.compile, replay=replay_final_pose)
 
+    def warm(self, index: int) -> str:
+        """Place case ``index`` (building, so compiling, its graphs), nothing else."""
+        case = draw_category(self.settings.seed, index)
+        try:
+            self.placer.place(case)
+            return ""
+        except Exception as err:  # the timed run will meet it again, and report it
+            return f"{type(err).__name__}: {err}"
+
     def __call__(self, index: int) -> dict:
         case = draw_category(self.settings.seed, index)
         row = {**case.row(), "outcome": "error", "iterations": None, "cost": None, "solve_s": None,
@@ -135,6 +144,35 @@ def _init_local(settings: BenchSettings) -> None:
 
 def _run_local(index: int) -> dict:
     return _runner["run"](index)
+
+
+def _warm_local(index: int) -> str:
+    return _runner["run"].warm(index)
+
+
+def warm_up(settings: BenchSettings, *, quiet: bool = False) -> float:
+    """Place the first case of each category of the draw, on local worker processes, so that
+    every compiled library the timed run needs is in this machine's cache. Returns its seconds."""
+    t0 = time.perf_counter()
+    indices = warm_indices(settings)
+    if not quiet:
+        print(f"bench: warming the cache with {len(indices)} problems, one of each category ...", flush=True)
+    workers = max(1, min(settings.workers, len(indices)))
+    with ProcessPoolExecutor(workers, mp_context=get_context("fork"), initializer=_init_local,
+                             initargs=(settings,)) as pool:
+        failures = [f for f in pool.map(_warm_local, indices) if f]
+    if failures and not quiet:
+        print(f"bench: {len(failures)} of them could not be placed (the timed run reports them)", flush=True)
+    return time.perf_counter() - t0
+
+
+def warm_indices(settings: BenchSettings) -> list[int]:
+    """The first case of each category in the draw: its compiled libraries serve every case of it."""
+    first: dict = {}
+    for i in range(settings.count):
+        c = draw_category(settings.seed, i)
+        first.setdefault((c.robot, c.hand, c.object, c.goal, c.stance, c.obstacle), i)
+    return sorted(first.values())
 
 
 class _RayRunner:
