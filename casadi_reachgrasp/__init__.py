@@ -20,6 +20,7 @@ from .reach.costs import (
                           JointLimits,
                           JointRange,
                           PathLength,
+                          PoseTarget,
                           SweptCollision,
 )
 from .reach.graph import ReachGraph
@@ -31,7 +32,7 @@ from .solvers.warm import solve_warm
 
 __all__ = [
     "AttractorConfig", "Collision", "ControllerConfig", "CostTerm", "Cylinder", "ExactTarget",
-    "FinalHandVelocity", "JointLimits", "JointRange", "KinematicTree", "OutputPathError", "PathLength",
+    "FinalHandVelocity", "JointLimits", "JointRange", "KinematicTree", "OutputPathError", "PathLength", "PoseTarget",
     "ProblemError", "ReachGraph", "ReachGraspError", "ReachProblem", "Robot", "RobotSpec",
     "Rollout", "Scene", "ShapeError", "Solution", "SweptCollision", "Table", "UnknownNameError",
     "WholeBodyController", "load_robot", "solve", "solve_warm",

@@ -464,3 +464,29 @@ def test_the_docs_python_examples_run_as_written(tmp_path):
     module = load_problem_module(str(path))
     problem = make_problem(module, parse_overrides(["stick_x=0.42"], module))
     assert problem.scene[problem.target_object].p[0] == pytest.approx(0.42)
+
+
+def test_pose_target_gradient_and_roll(cylinder_problem_module):
+    """A PoseTarget (an exact target with its roll about the grasp axis) adds the palm
+    normal's offset: its exact gradient matches central differences, and the solve ends
+    with the palm turned as asked."""
+    import pinocchio as pin
+
+    from casadi_reachgrasp import ExactTarget, PoseTarget
+    from casadi_reachgrasp.solvers.registry import solve
+
+    problem = cylinder_problem_module.make_problem(steps=40, attractors=6)
+    k, t = next((k, t) for k, t in enumerate(problem.costs.terms) if isinstance(t, ExactTarget))
+    problem.costs.terms[k] = PoseTarget(position=t.position, axis=t.axis, approach=(0.0, 0.0, -1.0),
+                                        weight=t.weight)
+    graph = problem.build()
+    A = graph.x0 + np.random.default_rng(5).normal(0, 0.01, graph.x0.shape)
+    g = np.array(graph.cost_grad(A)[1])
+    g_fd = central_difference(graph.cost, A, 1e-6)
+    assert np.linalg.norm(g - g_fd) / np.linalg.norm(g_fd) < 1e-5
+    solution = solve(graph, "rprop", max_iter=80)
+    robot = problem.robot
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, robot.to_pinocchio(solution.Q[:, -1]))
+    palm = data.oMf[robot.model.getFrameId(robot.hand_frame)].rotation @ robot.approach_axis
+    assert solution.converged and palm @ np.array([0.0, 0.0, -1.0]) > 0.99

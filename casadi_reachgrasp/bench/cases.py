@@ -26,7 +26,7 @@ import pinocchio as pin
 
 from ..exceptions import ProblemError
 from ..model.specs import EVALUATED_ROBOTS
-from ..reach.costs import ExactTarget
+from ..reach.costs import ExactTarget, PoseTarget
 from ..reach.parameters import MapSettings, MotionWeights, StanceSettings
 from ..reach.problem import ReachProblem
 from ..scene.arrangements import arrangement, map_arrangement
@@ -192,9 +192,10 @@ class Placer:
         yaw = float(np.arctan2(R_obj[1, 0], R_obj[0, 0]))
         p_obj = p_hand - rotation_z(yaw) @ task_map.positions[grasp]
         case.object_position, case.object_yaw, case.construction_grasp = [float(v) for v in p_obj], yaw, grasp
-        if case.goal == "exact":  # the stick's grasp at the known pose
+        if case.goal == "exact":  # the stick's grasp at the known pose, its roll included
             case.target = [float(v) for v in p_hand]
-            return self._with(self._problem(case, rng, target_axis=R_hand @ robot.grasp_axis), attractors)
+            return self._with(self._problem(case, rng, target_axis=R_hand @ robot.grasp_axis,
+                                            target_approach=R_hand @ robot.approach_axis), attractors)
         return self._with(self._problem(case, rng), attractors)
 
     def _far(self, case: Case, rng: np.random.Generator):
@@ -208,7 +209,8 @@ class Placer:
         case.object_yaw = float(rng.uniform(-np.pi, np.pi))
         if case.goal == "exact":
             case.target = list(case.object_position)
-            return self._with(self._problem(case, rng, target_axis=rotation_z(case.object_yaw)[:, 1]), None)
+            R = rotation_z(case.object_yaw)
+            return self._with(self._problem(case, rng, target_axis=R[:, 1], target_approach=R[:, 0]), None)
         return self._with(self._problem(case, rng), None)
 
     # -- the problem --------------------------------------------------------------------
@@ -235,8 +237,8 @@ class Placer:
         M = data.oMf[robot.model.getFrameId(robot.hand_frame)]
         return M.translation.copy(), M.rotation.copy()
 
-    def _problem(self, case: Case, rng: np.random.Generator,
-                 target_axis: np.ndarray | None = None) -> ReachProblem | None:
+    def _problem(self, case: Case, rng: np.random.Generator, target_axis: np.ndarray | None = None,
+                 target_approach: np.ndarray | None = None) -> ReachProblem | None:
         problem = ReachProblem(case.robot, hand=case.hand, name=case.name)
         p, yaw = np.array(case.object_position), case.object_yaw
         support = None
@@ -259,7 +261,10 @@ class Placer:
             problem.add_object(obstacle)
         MotionWeights().add_motion_costs(problem)
         StanceSettings(stance=case.stance).add_stance(problem)
-        if case.goal == "exact":
+        if case.goal == "exact" and target_approach is not None:  # a grasp: its whole pose
+            problem.add_cost(PoseTarget(position=tuple(case.target), axis=tuple(target_axis),
+                                        approach=tuple(target_approach), weight=1e5))
+        elif case.goal == "exact":
             problem.add_cost(ExactTarget(position=tuple(case.target), axis=tuple(target_axis), weight=1e5))
         else:
             MapSettings().add_map_target(problem, MAP_OF[case.object], obj.name,

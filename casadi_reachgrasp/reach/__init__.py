@@ -15,6 +15,7 @@ from .costs import (
     JointLimits,
     JointRange,
     PathLength,
+    PoseTarget,
     StanceStep,
     SweptCollision,
 )
@@ -43,6 +44,7 @@ __all__ = [
     "JointRange",
     "MapPlacement",
     "MapSettings",
+    "PoseTarget",
     "MapSurface",
     "MapTarget",
     "MotionModel",

@@ -248,6 +248,36 @@ class ExactTarget(CostTerm):
         return ca.sumsqr(dp) + ctx.parameter(self, "axis_weight") * ca.sumsqr(da)
 
 
+@dataclass
+class PoseTarget(ExactTarget):
+    """An :class:`ExactTarget` that fixes the roll about the grasp axis as well: a whole grasp
+    pose, + w_n ‖n − n*‖² with n the approach direction (the palm normal,
+    ``RobotSpec.approach_axis``) of the hand at q_T. A grasp of a round object is its
+    position and axis only if every roll about it holds; a learned grasp's roll is part of it."""
+
+    approach: tuple[float, float, float] = (1.0, 0.0, 0.0)
+    approach_weight: float = 0.01  # w_n [m²]
+    name: str = "target"
+    parameter_fields: ClassVar[tuple[str, ...]] = ("position", "axis", "axis_weight", "approach",
+                                                   "approach_weight")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        n = np.asarray(self.approach, dtype=float)
+        if n.shape != (3,) or not np.isfinite(n).all() or np.linalg.norm(n) < 1e-9:
+            raise ProblemError(f"target approach must be a non-zero 3-vector; got {self.approach}")
+        self.approach = tuple(n / np.linalg.norm(n))
+        require(is_number(self.approach_weight) and self.approach_weight >= 0,
+                f"{self.name}: approach_weight must be a number ≥ 0; got {self.approach_weight!r}")
+
+    def trajectory(self, ctx, Q, X):
+        robot = ctx.tree.robot
+        base = super().trajectory(ctx, Q, X)  # its parameters first, in parameter_fields' order
+        R = ctx.tree.frame_pose(robot.hand_frame)(Q[:, -1])[1]
+        dn = R @ ca.DM(robot.approach_axis) - ctx.parameter(self, "approach")
+        return base + ctx.parameter(self, "approach_weight") * ca.sumsqr(dn)
+
+
 STANCE_ROWS = (0, 1, 5)  # base_x, base_y, base_yaw: the rows of q a stance moves
 
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..exceptions import ProblemError, require
-from .costs import ExactTarget
+from .costs import ExactTarget, PoseTarget
 
 
 class TaskPoints:
@@ -65,7 +65,8 @@ class TaskPoints:
         """Where the initial attractors lead: the exact target, else the grasped object."""
         targets = [t for t in self.problem.costs.terms if isinstance(t, ExactTarget)]
         if targets:
-            return self.task_point(np.asarray(targets[0].position), np.asarray(targets[0].axis))
+            approach = np.asarray(targets[0].approach) if isinstance(targets[0], PoseTarget) else None
+            return self.task_point(np.asarray(targets[0].position), np.asarray(targets[0].axis), approach)
         if self.placed_map is not None:
             return self.map_task_point(self._central_grasp())
         if self.problem.grasped_object is not None:
