@@ -348,7 +348,7 @@ def bench_main(args) -> int:
     from casadi_reachgrasp.bench.report import markdown, peer_markdown
 
     out = Path(args.out)
-    cmd = [shutil.which("reachgrasp") or "reachgrasp", "bench", "--count", str(args.count), "--seed",
+    cmd = [sys.executable, "-m", "casadi_reachgrasp", "bench", "--count", str(args.count), "--seed",
            str(args.seed), "--workers", str(args.workers), "--out", str(out)] + (["--no-compile"] if args.no_compile
                                                                                 else ["--compile", "--warm"])
     print("$ " + " ".join(cmd), flush=True)
