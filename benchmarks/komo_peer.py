@@ -290,7 +290,7 @@ def bench_peer(out: Path, workers: int, slices: int) -> dict:
     from multiprocessing import get_context
 
     rows = {int(r["id"]): r for r in csv.DictReader((out / "results.csv").open())}
-    scenes = sorted((out / "peer").glob("*.json"))
+    scenes = sorted((out / "peer").resolve().glob("*.json"))  # absolute: the workers run in a temporary folder
     work = tempfile.mkdtemp(prefix="komo_bench_")
     print(f"KOMO on {len(scenes)} G1 exact-target problems, {workers} worker(s) ...", flush=True)
     try:

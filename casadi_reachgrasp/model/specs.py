@@ -122,7 +122,9 @@ ROBOT_SPECS: dict[str, RobotSpec] = {
                               "right_hand_index_1_link", "right_hand_middle_0_link",
                               "right_hand_middle_1_link"),
             "right_thumb": ("right_hand_thumb_1_link", "right_hand_thumb_2_link"),
-            "right_forearm": ("right_elbow_link", "right_wrist_roll_link"),
+            # The wrist's pitch link too: left out, its mesh cut a stick and a basket's rim in
+            # 2 of the benchmark's 500 problems while every capsule stayed clear.
+            "right_forearm": ("right_elbow_link", "right_wrist_roll_link", "right_wrist_pitch_link"),
             "right_upper_arm": ("right_shoulder_yaw_link", "right_shoulder_roll_link"),
             "torso": ("torso_link",),
             "pelvis": ("pelvis_contour_link",),
