@@ -304,3 +304,23 @@ def test_the_reach_gradient_with_the_swept_paths_matches_finite_differences():
         assert float(np.sum(g * v)) == pytest.approx(fd, rel=1e-5)
     without = load_problem_module("basket").make_problem(bottle=0.34, w_swept=0)
     assert "swept_collision" not in [t.name for t in without.costs.terms]
+
+
+@pytest.mark.parametrize("side", ["right", "left"])
+def test_every_link_from_the_elbow_to_the_fingertips_is_in_a_capsule(side):
+    """The links nearest what a reach touches are all enclosed: a wrist link left out of
+    every capsule cut a stick and a basket while the capsules stayed clear (issue 43's
+    benchmark). The links from the elbow down that have a collision mesh are checked."""
+    import pinocchio as pin
+
+    from casadi_reachgrasp.model.robot import load_robot
+
+    robot = load_robot("g1_with_hands", active_hand=side)
+    full = robot.full_model
+    geom = pin.buildGeomFromUrdf(full, str(robot.urdf_path), pin.COLLISION, package_dirs=robot.package_dirs)
+    elbow = full.getJointId(f"{side}_elbow_joint")
+    below = robot.subtree(full, elbow)
+    meshed = {full.frames[g.parentFrame].name for g in geom.geometryObjects
+              if full.frames[g.parentFrame].parentJoint in below}
+    covered = {link for links in robot.capsule_segments().values() for link in links}
+    assert len(meshed) > 5 and meshed <= covered, sorted(meshed - covered)
