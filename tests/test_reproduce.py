@@ -1,4 +1,4 @@
-"""`reachgrasp reproduce`: the paper's claims hold on this build, and its outputs are written."""
+"""`reachgrasp reproduce`: the paper's claims on this build (all but one hold), and its outputs."""
 
 import json
 
@@ -11,7 +11,7 @@ from casadi_reachgrasp.scene.poses import rotation_z
 
 
 @pytest.mark.slow
-def test_reproduce_meets_every_claim_and_writes_figures_and_table(tmp_path, capsys, monkeypatch):
+def test_reproduce_meets_its_claims_and_writes_figures_and_table(tmp_path, capsys, monkeypatch):
     # Compiled, as a user runs it, when the machine has a C compiler: its three structures
     # compile in about 2 min into a cache of its own, and the whole run then takes about
     # 7 min, where on the virtual machine it took 12-14 min, the suite's long pole.
@@ -21,8 +21,13 @@ def test_reproduce_meets_every_claim_and_writes_figures_and_table(tmp_path, caps
     code = main(["reproduce", "--out", str(out), "--solver", "rprop", "--csv-dir", str(csv_dir),
                  "--compile" if compiled else "--no-compile"])
     printed = capsys.readouterr().out
-    assert "NOT MET" not in printed, printed
-    assert code == 0
+    # One claim is not met since the G1's forearm capsules enclose the wrist (issue 43: left
+    # out, the wrist's mesh cut objects in motions called converged): placement 2's hand
+    # travels 8.5 cm, not 10 (docs/limits.md). Every other claim must hold, and the command
+    # says the one that does not, with exit 1.
+    not_met = [line for line in printed.splitlines() if line.startswith("NOT MET")]
+    assert len(not_met) == 1 and "final hands travel ≥ 10 cm" in not_met[0], printed
+    assert code == 1
     for name in ("fig7_cylinder_exact_vs_map.png", "fig8_basket_pregrasp_travel.png",
                  "fig8_basket_bottle_travel.png", "fig8_basket_bottle_snapshots.png",
                  "fig9_basket_placements.png"):
@@ -30,7 +35,7 @@ def test_reproduce_meets_every_claim_and_writes_figures_and_table(tmp_path, caps
     results = (out / "RESULTS.md").read_text()
     assert ("compiled to C" in results) == compiled
     assert results.count("| basket placement=") == 3 and results.count("| cylinder_table goal=") == 2
-    assert "- [ ]" not in results and results.count("- [x]") == 18
+    assert results.count("- [ ]") == 1 and results.count("- [x]") == 17
     # Every run's trajectory is kept, with its sidecar, for `reachgrasp check`.
     assert len(list(csv_dir.glob("*.csv"))) == 9 and len(list(csv_dir.glob("*.json"))) == 9
     # With the bottle, from one seed: each placement's row, and the final hands' distances.
