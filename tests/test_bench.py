@@ -45,7 +45,7 @@ def test_the_draw_is_the_seed_and_covers_every_category():
     assert all(c.object == "point" for c in cases if c.robot == "talos")  # Talos has no evaluator
     assert 0.05 < np.mean([not c.feasible for c in cases]) < 0.15
     assert 0.25 < np.mean([c.obstacle != "none" for c in cases]) < 0.42
-    assert draw_category(1, 3).row() != draw_category(0, 3).row() or draw_category(1, 4).row() != draw_category(0, 4).row()
+    assert [draw_category(1, i).row() for i in range(5)] != [c.row() for c in cases[:5]]  # another seed
 
 
 def test_a_feasible_case_carries_a_motion_that_reaches_its_goal():
@@ -76,17 +76,14 @@ def test_a_map_case_is_placed_at_one_of_its_grasps():
     assert grasp["map_index"] == case.construction_grasp and grasp["map_distance_m"] < 0.01
 
 
-@pytest.fixture(scope="module")
-def run20(tmp_path_factory):
-    out = tmp_path_factory.mktemp("bench") / "seed0"
-    done = bench(out)
-    return out, done
-
-
 @pytest.mark.slow
 @pytest.mark.bullet
-def test_twenty_problems_end_in_honest_outcomes(run20):
-    out, done = run20
+@pytest.mark.ray
+def test_twenty_problems_end_in_honest_outcomes_on_either_executor(tmp_path):
+    """One test, so that the 20 problems run once under pytest-xdist: their outcomes and
+    files, the summary computed from the rows, and Ray's outcomes equal to the local ones."""
+    out = tmp_path / "seed0"
+    done = bench(out)
     assert done.returncode == 0, done.stderr[-3000:]
     rows = rows_of(out)
     assert [int(r["id"]) for r in rows] == list(range(20))
@@ -106,35 +103,22 @@ def test_twenty_problems_end_in_honest_outcomes(run20):
             _, robot, Q, dt = read_exported(path)
             assert check_robot(robot, Q, dt).passed and meta["reason"]
 
-
-@pytest.mark.slow
-@pytest.mark.bullet
-def test_the_summary_is_computed_from_the_rows(run20):
-    out, _ = run20
-    rows = rows_of(out)
     summary = json.loads((out / "summary.json").read_text())
     assert set(SUMMARY_KEYS) <= set(summary)
     typed = [{**r, "feasible": r["feasible"] == "True", "solve_s": float(r["solve_s"]),
               "replay_s": float(r["replay_s"]), "process_s": float(r["process_s"])} for r in rows]
     again = figures(typed)
     assert {k: summary[k] for k in SUMMARY_KEYS} == {k: again[k] for k in SUMMARY_KEYS}
-    assert summary["count"] == 20 and summary["categories"]["feasible"]["false"]["count"] == len(
-        [r for r in rows if r["feasible"] == "False"])
+    assert summary["count"] == 20 and summary["categories"]["feasible"]["false"]["count"] == len(infeasible)
     md = (out / "summary.md").read_text()
     assert "| false_converged | 0 |" in md and "robot_hand: talos right" in md
     assert (out / "summary.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
-
-@pytest.mark.slow
-@pytest.mark.ray
-def test_ray_gives_the_same_outcomes(run20, tmp_path):
     pytest.importorskip("ray")
-    out, _ = run20
     done = bench(tmp_path / "ray", "--executor", "ray", count=4)
     assert done.returncode == 0, done.stderr[-3000:]
     keys = ("id", "outcome", "object_x", "object_y", "object_z", "object_yaw", "iterations", "cost")
-    assert [{k: r[k] for k in keys} for r in rows_of(tmp_path / "ray")] == \
-        [{k: r[k] for k in keys} for r in rows_of(out)[:4]]
+    assert [{k: r[k] for k in keys} for r in rows_of(tmp_path / "ray")] == [{k: r[k] for k in keys} for r in rows[:4]]
 
 
 def test_bad_output_folder_is_refused_before_any_work(tmp_path):
