@@ -42,12 +42,12 @@ def test_reproduce_meets_its_claims_and_writes_figures_and_table(tmp_path, capsy
     assert "## With a bottle" in results and "Final hands pairwise" in results
     # Placement 0 with the bottle (paper Fig. 8's mechanism): the bottle blocks the
     # handle's middle, and from one seed there the hand slides along the map's continuum
-    # to a free stretch. The pull from there to the nearest learned grasp creeps past the
-    # bottle, so the snap heads for the learned grasps nearest that end in turn, and ends
-    # on one.
+    # to a free stretch, then the snap ends on a learned grasp there (directly since the
+    # wrist is in the forearm capsules; before, the pull crept past the bottle and the snap
+    # headed for the learned grasps nearest that end in turn).
     side = json.loads((csv_dir / "basket_bottle_placement0_rprop.json").read_text())
     grasp = side["grasp"]
-    assert side["converged"] and "moved toward grasp" in side["reason"], side["reason"]
+    assert side["converged"] and "then on its grasps" in side["reason"], side["reason"]
     assert grasp["map_distance_m"] <= 0.01
     R = rotation_z(grasp["object_yaw"])
     first = R.T @ (np.array(side["hand_history"][0][:3]) - grasp["object_position"])
