@@ -25,7 +25,6 @@ import numpy as np
 import pinocchio as pin
 
 from ..exceptions import ProblemError
-from ..model.specs import EVALUATED_ROBOTS
 from ..reach.costs import ExactTarget, PoseTarget
 from ..reach.parameters import MapSettings, MotionWeights, StanceSettings
 from ..reach.problem import ReachProblem
@@ -300,8 +299,7 @@ class Placer:
         grasp = grasp_report(graph, Q[:, -1]) if graph.placed_map is not None else {}
         if acceptance(graph, Q, grasp, D, held):
             return False
-        if self.replay is None or graph.problem.grasped_object is None \
-                or graph.problem.robot.name not in EVALUATED_ROBOTS:
+        if self.replay is None:
             return True
-        result = self.replay(graph, as_written(Q[:, -1]))
+        result = self.replay(graph, as_written(Q[:, -1]))  # a string: no grasp to replay (a point, no evaluator)
         return isinstance(result, str) or result.passes
