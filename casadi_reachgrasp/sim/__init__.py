@@ -1,0 +1,1 @@
+"""Execution of an exported motion on the whole simulated robot, in MuJoCo."""

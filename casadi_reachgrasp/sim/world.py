@@ -1,0 +1,247 @@
+"""The simulated world of an exported motion: the whole robot and its scene in MuJoCo.
+
+- **The robot** is its URDF, compiled by MuJoCo (collision meshes as convex hulls),
+  with a free joint at its root: it stands on a floor with friction, nothing holds it.
+  Every joint, the fingers' included, has one actuator whose force is limited to the
+  URDF's effort limit (:func:`joint_gains` sets its gains).
+- **The scene** is the sidecar's objects as rigid bodies: the object to grasp is free,
+  with the evaluator's mass and friction (``EvaluatorConfig``; a mesh object its own
+  density and friction), the others (tables, supports, obstacles) are fixed, as the
+  evaluator holds its fixtures.
+- The floor lies at the lowest point of the feet in the motion's first posture, so the
+  robot and the scene stay in the motion's own frame.
+"""
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from ..exceptions import ProblemError
+from ..learn.evaluator import EvaluatorConfig
+from ..model.robot import Robot
+from ..model.robot_files import find_mesh
+from ..scene.objects import MeshObject, SceneObject
+from ..scene.poses import matrix_quaternion
+
+TIMESTEP_S = 0.002
+# The controller's bandwidth: every joint's gains give it this natural frequency and
+# damping ratio against the inertia its motor feels (joint_gains).
+BANDWIDTH_HZ = 20.0
+DAMPING_RATIO = 1.0
+# A motor's rotor inertia reflected through its gearbox (MuJoCo's armature), estimated
+# from its torque class: about 1.5e-4 kg m² per N m of peak torque, the ratio of the
+# G1's published actuators (a 139 N m knee motor reflects about 0.02 kg m²).
+ARMATURE_PER_NM = 1.5e-4
+FLOOR_FRICTION = 1.0
+
+
+def wxyz(R: np.ndarray) -> list[float]:
+    x, y, z, w = matrix_quaternion(np.asarray(R, float))
+    return [float(w), float(x), float(y), float(z)]
+
+
+def robot_xml(robot: Robot) -> tuple[str, dict[str, float]]:
+    """The robot's URDF for MuJoCo: its mesh paths made absolute, the compiler told to keep
+    them and to drop the visual meshes; and each joint's effort limit [N m or N]."""
+    root = ET.fromstring(robot.urdf_path.read_bytes())
+    search = [Path(d) for d in robot.package_dirs] + list(robot.urdf_path.resolve().parents)
+    for mesh in root.iter("mesh"):
+        found = find_mesh(mesh.get("filename", ""), search)
+        if found is None:
+            raise ProblemError(f"the robot's mesh {mesh.get('filename')} was not found below "
+                               f"{robot.urdf_path.parent}; MuJoCo needs every collision mesh")
+        if found.suffix.lower() not in (".stl", ".obj", ".msh"):
+            raise ProblemError(f"MuJoCo reads STL and OBJ meshes, not {found.name}; convert the "
+                               "robot's collision meshes to STL to simulate it")
+        mesh.set("filename", str(found.resolve()))
+    for old in root.findall("mujoco"):
+        root.remove(old)
+    extension = ET.SubElement(root, "mujoco")
+    ET.SubElement(extension, "compiler", {"strippath": "false", "discardvisual": "true",
+                                          "fusestatic": "false", "balanceinertia": "true"})
+    effort = {}
+    for joint in root.findall("joint"):
+        limit = joint.find("limit")
+        if joint.get("type") in ("revolute", "continuous", "prismatic") and limit is not None:
+            effort[joint.get("name")] = float(limit.get("effort", "0") or 0)
+    return ET.tostring(root, encoding="unicode"), effort
+
+
+@dataclass
+class SimWorld:
+    """The compiled model and what the controller and the report need to read it."""
+
+    model: mujoco.MjModel
+    robot: Robot
+    joint_names: list[str]  # every actuated joint: the robot's joints, then the fingers
+    qpos_adr: np.ndarray
+    dof_adr: np.ndarray
+    effort: np.ndarray  # force limits [N m or N]
+    robot_bodies: dict[int, str]  # body id -> URDF link
+    object_bodies: dict[int, str]  # body id -> scene object
+    floor_geom: int
+    target_body: int | None  # the free object to grasp
+    root_body: int
+    floor_z: float = 0.0
+
+    def actuated(self, names) -> np.ndarray:
+        """Indices into :attr:`joint_names`."""
+        index = {n: k for k, n in enumerate(self.joint_names)}
+        return np.array([index[n] for n in names], int)
+
+
+def _add_object(spec: mujoco.MjSpec, obj: SceneObject, free: bool, config: EvaluatorConfig) -> None:
+    body = spec.worldbody.add_body(name=f"object:{obj.name}", pos=list(obj.p), quat=wxyz(obj.R))
+    if free:
+        body.add_freejoint()
+    friction = obj.friction if isinstance(obj, MeshObject) else config.friction
+    # The pieces share one density: build_world scales the body to the object's mass.
+    for k, prim in enumerate(obj.primitives()):
+        kw = dict(pos=list(prim.position), quat=wxyz(prim.rotation), friction=[friction, 0.005, 0.0001])
+        if prim.kind == "box":
+            body.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.5 * v for v in prim.size], **kw)
+        elif prim.kind in ("cylinder", "capsule"):
+            kind = mujoco.mjtGeom.mjGEOM_CYLINDER if prim.kind == "cylinder" else mujoco.mjtGeom.mjGEOM_CAPSULE
+            body.add_geom(type=kind, size=[prim.size[0], 0.5 * prim.size[1], 0], **kw)
+        elif prim.kind == "convex":
+            mesh = spec.add_mesh(name=f"{obj.name}_{k}", file=str(prim.mesh_file))
+            body.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=mesh.name, **kw)
+        else:
+            raise ProblemError(f"primitive kind {prim.kind} has no MuJoCo shape")
+
+
+def build_world(robot: Robot, objects: list[SceneObject], target: str | None, q0_joints: dict[str, float],
+                base0: np.ndarray, config: EvaluatorConfig = EvaluatorConfig()) -> SimWorld:
+    """Compile the robot and the scene; ``q0_joints`` and ``base0`` (x y z and a rotation
+    matrix's wxyz quaternion, 7 numbers) pose the robot to find the floor's height."""
+    xml, effort = robot_xml(robot)
+    spec = mujoco.MjSpec.from_string(xml)
+    spec.option.timestep = TIMESTEP_S
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    root = spec.worldbody.first_body()
+    root.add_freejoint()
+    # On a mocap body, so that its height can be set after compiling (_place_floor).
+    spec.worldbody.add_body(name="floor", mocap=True).add_geom(
+        name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 1], friction=[FLOOR_FRICTION, 0.005, 0.0001])
+    for obj in objects:
+        _add_object(spec, obj, obj.name == target, config)
+    joints = [j for j in spec.joints if j.type in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)]
+    for j in joints:
+        tau = effort.get(j.name, 0.0)
+        if tau <= 0:
+            raise ProblemError(f"joint {j.name} has no effort limit in the URDF; MuJoCo's motors need one")
+        j.armature = ARMATURE_PER_NM * tau
+        act = spec.add_actuator(name=j.name, target=j.name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        act.forcerange = [-tau, tau]
+        act.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+        act.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+    model = spec.compile()
+    names = [j.name for j in joints]
+    jid = [model.joint(n).id for n in names]
+    world = SimWorld(
+        model=model, robot=robot, joint_names=names,
+        qpos_adr=np.array([model.jnt_qposadr[i] for i in jid]), dof_adr=np.array([model.jnt_dofadr[i] for i in jid]),
+        effort=np.array([effort[n] for n in names]),
+        robot_bodies={}, object_bodies={}, floor_geom=model.geom("floor").id, target_body=None,
+        root_body=model.body(root.name).id)
+    for b in range(1, model.nbody):
+        name = model.body(b).name
+        if name == "floor":
+            continue
+        if name.startswith("object:"):
+            world.object_bodies[b] = name[len("object:"):]
+            if name[len("object:"):] == target:
+                world.target_body = b
+                obj = next(o for o in objects if o.name == target)
+                mass = obj.mass_kg if isinstance(obj, MeshObject) else config.object_mass_kg
+                scale = mass / model.body_mass[b]
+                model.body_mass[b] *= scale
+                model.body_inertia[b] *= scale
+        else:
+            world.robot_bodies[b] = name
+    mujoco.mj_setConst(model, mujoco.MjData(model))  # the solver's weights, for the new mass
+    _place_floor(world, q0_joints, base0)
+    return world
+
+
+def _place_floor(world: SimWorld, q0_joints: dict[str, float], base0: np.ndarray) -> None:
+    """Move the floor plane to the lowest point of the robot's collision geometry at the
+    first posture (the soles)."""
+    m = world.model
+    d = new_data(world)
+    set_robot_state(world, d, base0, q0_joints)
+    mujoco.mj_kinematics(m, d)
+    lowest = min((lowest_point(m, d, g) for g in range(m.ngeom) if m.geom_bodyid[g] in world.robot_bodies),
+                 default=np.inf)
+    if not np.isfinite(lowest):
+        raise ProblemError(f"robot {world.robot.name} has no collision geometry to stand on")
+    world.floor_z = lowest
+
+
+def new_data(world: SimWorld) -> mujoco.MjData:
+    """A fresh state of the world, the floor at its height."""
+    d = mujoco.MjData(world.model)
+    d.mocap_pos[0] = [0.0, 0.0, world.floor_z]
+    return d
+
+
+def lowest_point(m: mujoco.MjModel, d: mujoco.MjData, g: int) -> float:
+    """The lowest world z of a geom: a mesh's vertices, a box's corners, a sphere's,
+    capsule's or cylinder's bottom."""
+    R, p, size, kind = d.geom_xmat[g].reshape(3, 3), d.geom_xpos[g], m.geom_size[g], m.geom_type[g]
+    if kind == mujoco.mjtGeom.mjGEOM_MESH:
+        mesh = m.geom_dataid[g]
+        v = m.mesh_vert[m.mesh_vertadr[mesh]:m.mesh_vertadr[mesh] + m.mesh_vertnum[mesh]]
+        return float((v @ R[2] + p[2]).min())
+    if kind == mujoco.mjtGeom.mjGEOM_SPHERE:
+        return float(p[2] - size[0])
+    if kind == mujoco.mjtGeom.mjGEOM_BOX:
+        return float(p[2] - np.abs(R[2]) @ size)
+    if kind in (mujoco.mjtGeom.mjGEOM_CAPSULE, mujoco.mjtGeom.mjGEOM_CYLINDER):
+        axis = abs(R[2, 2]) * size[1]
+        rim = size[0] if kind == mujoco.mjtGeom.mjGEOM_CAPSULE else size[0] * np.hypot(R[2, 0], R[2, 1])
+        return float(p[2] - axis - rim)
+    return float(p[2] - m.geom_rbound[g])
+
+
+def set_robot_state(world: SimWorld, d: mujoco.MjData, base: np.ndarray, joints: dict[str, float]) -> None:
+    """The robot's root at ``base`` (x y z, quaternion w x y z) and its joints at ``joints``."""
+    m = world.model
+    adr = m.jnt_qposadr[m.body_jntadr[world.root_body]]
+    d.qpos[adr:adr + 7] = base
+    for name, value in joints.items():
+        d.qpos[m.jnt_qposadr[m.joint(name).id]] = value
+
+
+def joint_gains(world: SimWorld, d: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+    """Each joint's stiffness and damping from its reflected inertia I, the diagonal of
+    the joint-space mass matrix at the first posture: the links beyond the joint about
+    its axis, plus the rotor's armature. kp = I ω², kd = 2 ζ I ω, ω = 2π BANDWIDTH_HZ.
+
+    Measured on the basket's placement 1 (docs/design.md §14): 10 Hz left the ankles
+    compliant (0.125 rad of error as the body rocked); counting the whole robot as the
+    load of a stance leg's joints made the two legs fight through the floor, and the
+    robot fell."""
+    m = world.model
+    mujoco.mj_forward(m, d)
+    M = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(m, d, M)
+    inertia = np.diag(M)[world.dof_adr]
+    w = 2 * np.pi * BANDWIDTH_HZ
+    return inertia * w * w, 2 * DAMPING_RATIO * inertia * w
+
+
+def foot_jacobian(m: mujoco.MjModel, d: mujoco.MjData, feet: list[int]) -> np.ndarray:
+    """The feet's stacked 6-D body Jacobians (12 × nv)."""
+    rows = []
+    for b in feet:
+        jp, jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+        mujoco.mj_jacBody(m, d, jp, jr, b)
+        rows += [jp, jr]
+    return np.vstack(rows)
