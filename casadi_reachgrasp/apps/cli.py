@@ -5,7 +5,8 @@
                      [--hard-collisions] [--hard-map] [--quiet]
     reachgrasp learn-map OBJECT [--method rrt|frontier|grid] [--budget N] [--step M]
                      [--workers N] [--seed S] [--out PATH]
-    reachgrasp check TRAJ.csv
+    reachgrasp check TRAJ.csv [--simulate]
+    reachgrasp simulate TRAJ.csv [--json OUT] [--gif OUT] [--realtime]
     reachgrasp reproduce [--out DIR] [--solver rprop|ipopt ...] [--csv-dir DIR] [--[no-]compile]
     reachgrasp map-info PATH
     reachgrasp plot-map PATH --out PNG
@@ -25,7 +26,7 @@ import sys
 import traceback
 
 from ..exceptions import ReachGraspError
-from . import bench_commands, map_commands, output_commands, solve_commands
+from . import bench_commands, map_commands, output_commands, sim_commands, solve_commands
 from .cli_common import EXIT_BAD_INPUT, EXIT_BROKEN_PIPE, EXIT_INTERRUPTED
 
 
@@ -43,7 +44,7 @@ def build_parser() -> argparse.ArgumentParser:
     exported.add_argument("trajectory",
                           help="a CSV written by `reachgrasp solve --csv` (with its .json)")
     for add_parsers in (solve_commands.add_parsers, output_commands.add_parsers, map_commands.add_parsers,
-                        bench_commands.add_parsers):
+                        sim_commands.add_parsers, bench_commands.add_parsers):
         add_parsers(sub, common, exported)
     return parser
 

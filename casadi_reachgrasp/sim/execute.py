@@ -3,10 +3,15 @@
 The phases, after a settle of :attr:`SimSettings.settle_s` at the first posture:
 
 1. **follow** the motion at the controller's rate (its rows, linearly interpolated);
-2. **close** the grasping hand to the evaluator's closed posture;
-3. **lift**: a continuation of the same whole-body controller (feet and centre of mass
-   held) that takes the hand :attr:`SimSettings.lift_m` straight up;
-4. **hold** the last posture for :attr:`SimSettings.hold_s`.
+2. **approach**: as the evaluator does before it closes the hand, the hand moves along
+   its approach axis until it touches the object (at most the evaluator's 4 cm): the
+   motion ends at the *pregrasp* pose g that the map's grasps are;
+3. **close** the grasping hand to the evaluator's closed posture;
+4. **lift**: the hand :attr:`SimSettings.lift_m` straight up.
+5. **hold** the last posture for :attr:`SimSettings.hold_s`.
+
+The approach and the lift are continuations of the same whole-body controller (feet
+and centre of mass held), from where the robot's posture then is in the plan.
 
 Without a grasp (a point target, or a hand the evaluator does not know) the motion is
 followed and held, and the reach alone is judged.
@@ -40,6 +45,8 @@ from .world import SimWorld, build_world, foot_jacobian, joint_gains, new_data, 
 @dataclass(frozen=True)
 class SimSettings:
     settle_s: float = 0.3  # at the first posture, before the motion starts
+    approach_m: float = EvaluatorConfig.max_approach_m
+    approach_speed_m_s: float = 0.1
     lift_m: float = EvaluatorConfig.lift_m
     lift_s: float = EvaluatorConfig.lift_s
     close_s: float = EvaluatorConfig.close_s
@@ -58,7 +65,8 @@ class Trace:
     q_ref: list[np.ndarray] = field(default_factory=list)
     hand: list[np.ndarray] = field(default_factory=list)
     hand_ref: list[np.ndarray] = field(default_factory=list)
-    tilt_deg: list[float] = field(default_factory=list)
+    tilt_deg: list[float] = field(default_factory=list)  # from the plan's pelvis
+    lean_deg: list[float] = field(default_factory=list)  # from upright
     feet: list[np.ndarray] = field(default_factory=list)
     object_pose: list[tuple[np.ndarray, float]] = field(default_factory=list)  # position, yaw
     hand_touches: list[set[str]] = field(default_factory=list)  # hand links on the target
@@ -77,22 +85,26 @@ class Contact:
                 "depth_m": round(self.depth_m, 5)}
 
 
-def lift_plan(robot: Robot, q_T: np.ndarray, q0: np.ndarray, task_dim: int, lift_m: float,
-              steps: int) -> np.ndarray:
-    """The whole-body controller's continuation from ``q_T``: the hand task's attractor
-    raised ``lift_m`` in ``steps`` equal steps, its orientation kept, the feet and the
-    centre of mass held at their values at ``q0`` (nq × steps)."""
-    controller = WholeBodyController(KinematicTree(robot), ControllerConfig(hand_roll=task_dim == 6))
-    step = controller.step_function()
-    held = controller.held_targets(q0)
-    x_T = np.array(controller.hand_task(q_T)).ravel()
-    q, out = np.asarray(q_T, float), []
-    for k in range(1, steps + 1):
-        x = x_T.copy()
-        x[2] += lift_m * k / steps
-        q = np.array(step(q, x, held, np.zeros(0))).ravel()
-        out.append(q)
-    return np.array(out).T
+class Continuation:
+    """The whole-body controller that made the motion, continued: the hand task's
+    attractor moved in a straight line, its orientation kept, the feet and the centre
+    of mass held at their values at ``q0``."""
+
+    def __init__(self, robot: Robot, q0: np.ndarray, task_dim: int) -> None:
+        self.controller = WholeBodyController(KinematicTree(robot), ControllerConfig(hand_roll=task_dim == 6))
+        self.step = self.controller.step_function()
+        self.held = self.controller.held_targets(q0)
+
+    def moved(self, q_from: np.ndarray, shift: np.ndarray, steps: int) -> np.ndarray:
+        """The rows (nq × steps) that take the hand ``shift`` [m] (world) from ``q_from``."""
+        x0 = np.array(self.controller.hand_task(q_from)).ravel()
+        q, out = np.asarray(q_from, float), []
+        for k in range(1, steps + 1):
+            x = x0.copy()
+            x[:3] += np.asarray(shift) * k / steps
+            q = np.array(self.step(q, x, self.held, np.zeros(0))).ravel()
+            out.append(q)
+        return np.array(out).T
 
 
 def _link_body(world: SimWorld, frame: str) -> int:
@@ -134,11 +146,14 @@ class Execution:
             except ProblemError:
                 self.hand = None  # no evaluated hand: the reach alone
         self.grasps = self.hand is not None
-        task_dim = len(meta.get("attractor_rows") or [0] * 6)
-        self.n_lift = max(1, round(settings.lift_s / dt)) if self.grasps else 0
-        self.Q_lift = (lift_plan(robot, Q[:, -1], Q[:, 0], task_dim, settings.lift_m, self.n_lift)
-                       if self.grasps else np.zeros((robot.nq, 0)))
         q0 = Q[:, 0]
+        # The rows each phase follows: a phase of one row holds it. The approach's and the
+        # lift's are made when they start, from where the plan then stands.
+        self.rows: dict[str, np.ndarray] = {"settle": Q[:, :1], "follow": Q}
+        if self.grasps:
+            self.continuation = Continuation(robot, q0, len(meta.get("attractor_rows") or [0] * 6))
+            self.n_approach = max(1, round(settings.approach_m / settings.approach_speed_m_s / dt))
+            self.n_lift = max(1, round(settings.lift_s / dt))
         fingers = {n: robot.spec.preshape.get(n, 0.0) for n in robot.locked_joint_names}
         self.open_fingers = fingers
         self.world = build_world(robot, self.scene.objects, target.name if self.grasps else None,
@@ -190,35 +205,52 @@ class Execution:
         s = self.settings
         phases = [("settle", s.settle_s), ("follow", (self.Q.shape[1] - 1) * self.dt)]
         if self.grasps:
-            phases += [("close", s.close_s), ("lift", self.n_lift * self.dt)]
+            phases += [("approach", self.n_approach * self.dt), ("close", s.close_s),
+                       ("lift", self.n_lift * self.dt)]
         return phases + [("hold", s.hold_s)]
+
+    def _start(self, phase: str) -> None:
+        """Make the rows of a phase, from the last row of the one before."""
+        last = self.rows[self._previous][:, -1]
+        if phase == "approach":
+            data = self.continuation.controller.tree.robot.model.createData()
+            robot = self.robot
+            pin.framesForwardKinematics(robot.model, data, robot.to_pinocchio(last))
+            axis = data.oMf[robot.model.getFrameId(robot.hand_frame)].rotation @ robot.approach_axis
+            moved = self.continuation.moved(last, self.settings.approach_m * axis, self.n_approach)
+            self.rows[phase] = np.column_stack([last, moved])
+        elif phase == "lift":
+            moved = self.continuation.moved(last, [0.0, 0.0, self.settings.lift_m], self.n_lift)
+            self.rows[phase] = np.column_stack([last, moved])
+        elif phase not in self.rows:
+            self.rows[phase] = last[:, None]
+        self._previous = phase
+
+    def _stop(self, phase: str, tau: float) -> None:
+        """End a phase early (the approach, at the touch): its rows end where it is."""
+        k = min(int(round(tau / self.dt)), self.rows[phase].shape[1] - 1)
+        self.rows[phase] = self.rows[phase][:, :k + 1]
 
     def reference(self, phase: str, tau: float) -> tuple[np.ndarray, np.ndarray, bool]:
         """(q_ref, q̇_ref) of the robot's joints and whether the grasping hand is closed,
         ``tau`` seconds into ``phase``: the rows linearly interpolated, q̇ their difference."""
-        rows = {"settle": self.Q[:, :1], "follow": self.Q, "close": self.Q[:, -1:],
-                "lift": np.column_stack([self.Q[:, -1], self.Q_lift]) if self.grasps else self.Q[:, -1:],
-                "hold": self.Q_lift[:, -1:] if self.grasps else self.Q[:, -1:]}[phase]
+        rows = self.rows[phase]
         closed = phase in ("close", "lift", "hold") and self.grasps
-        zero = np.zeros(rows.shape[0] - 6)
         if rows.shape[1] == 1:
-            return rows[6:, 0], zero, closed
+            return rows[6:, 0], np.zeros(rows.shape[0] - 6), closed
         k = min(int(tau / self.dt), rows.shape[1] - 2)
         a = min(max(tau / self.dt - k, 0.0), 1.0)
         q = (1 - a) * rows[:, k] + a * rows[:, k + 1]
-        qd = (rows[:, k + 1] - rows[:, k]) / self.dt
-        return q[6:], qd[6:], closed
+        return q[6:], (rows[6:, k + 1] - rows[6:, k]) / self.dt, closed
 
-    def plan_at(self, phase: str, tau: float) -> np.ndarray | None:
-        """The plan's full q at this time (None in the phases the plan does not cover)."""
-        rows = {"follow": self.Q, "lift": np.column_stack([self.Q[:, -1], self.Q_lift]) if self.grasps else None}
-        if phase not in rows or rows[phase] is None:
-            return None
-        k = min(int(round(tau / self.dt)), rows[phase].shape[1] - 1)
-        return rows[phase][:, k]
+    def plan_at(self, phase: str, tau: float) -> np.ndarray:
+        """The plan's q at this time (a holding phase: the row it holds)."""
+        rows = self.rows[phase]
+        return rows[:, min(int(round(tau / self.dt)), rows.shape[1] - 1)]
 
     # -- the loop -----------------------------------------------------------------
-    def _set_controls(self, q_ref: np.ndarray, qd_ref: np.ndarray, closed: bool) -> None:
+    def _set_controls(self, q_ref: np.ndarray, qd_ref: np.ndarray, closed: float) -> None:
+        """``closed``: how far the grasping hand has closed, 0 (open) to 1."""
         m, d, w = self.world.model, self.data, self.world
         target = np.zeros(len(w.joint_names))
         vel = np.zeros(len(w.joint_names))
@@ -226,7 +258,8 @@ class Execution:
         vel[self.joint_idx] = qd_ref
         fingers = dict(self.open_fingers)
         if closed:
-            fingers.update(self.hand.closed)
+            for name, value in self.hand.closed.items():
+                fingers[name] = (1 - closed) * self.open_fingers[name] + closed * value
         target[self.finger_idx] = [fingers[n] for n in self.robot.locked_joint_names]
         # Gravity feed-forward, the feet's wrenches f carrying the base's rows. Not M q̈_ref:
         # the plan's second differences are spiky, and feeding them forward doubled the
@@ -289,7 +322,11 @@ class Execution:
         plan = self.plan_at(phase, tau)
         tr.q_ref.append(plan)
         tr.hand.append(self.hand_position())
-        tr.tilt_deg.append(float(np.degrees(np.arccos(np.clip(d.xmat[self.world.root_body][8], -1, 1)))))
+        # The pelvis' tilt away from the plan's (whose own lean is planned) and from upright.
+        z_sim = d.xmat[self.world.root_body].reshape(3, 3)[:, 2]
+        z_plan = pin.rpy.rpyToMatrix(*plan[3:6])[:, 2]
+        tr.tilt_deg.append(float(np.degrees(np.arccos(np.clip(z_sim @ z_plan, -1, 1)))))
+        tr.lean_deg.append(float(np.degrees(np.arccos(np.clip(z_sim[2], -1, 1)))))
         tr.feet.append(np.array([d.xpos[b].copy() for b in self.feet]))
         b = self.world.target_body
         if b is not None:
@@ -297,31 +334,47 @@ class Execution:
             tr.object_pose.append((d.xpos[b].copy(), float(np.arctan2(R[1, 0], R[0, 0]))))
         tr.hand_touches.append(touching)
 
-    def run(self, progress=None) -> None:
-        m, d = self.world.model, self.data
+    def run(self, progress=None, viewer=None) -> None:
+        """Simulate every phase; ``progress(phase, t, total)`` after each, ``viewer`` (MuJoCo's
+        passive viewer) synced at every logged row."""
+        m, d, s = self.world.model, self.data, self.settings
         mujoco.mj_forward(m, d)
         start = time.perf_counter()
-        t, every = -self.settings.settle_s, max(1, round(self.dt / m.opt.timestep))
+        t, every = -s.settle_s, max(1, round(self.dt / m.opt.timestep))
         schedule = self.schedule()
-        total = sum(s for _, s in schedule)
+        total = sum(span for _, span in schedule)
+        self._previous = "follow"
+        self.spans = []  # (phase, the time it took [s]): the approach ends at the touch
         for phase, span in schedule:
-            n = int(round(span / m.opt.timestep))
+            began = t
+            if phase not in ("settle", "follow"):
+                self._start(phase)
             if phase == "close":
                 self.closest_at_close = self._closest_to_target()
+            n = int(round(span / m.opt.timestep))
             for k in range(n + (phase == "hold")):
                 tau = k * m.opt.timestep
-                self._set_controls(*self.reference(phase, tau))
+                q_ref, qd_ref, closed = self.reference(phase, tau)
+                # The fingers close over half the close phase, as Bullet's motors do.
+                share = min(1.0, tau / (0.5 * s.close_s)) if phase == "close" else float(closed)
+                self._set_controls(q_ref, qd_ref, share)
                 mujoco.mj_step(m, d)
                 touching = self._log_contacts(t, phase)
                 if k % every == 0 and phase != "settle":
                     self._log_row(t, phase, tau, touching)
+                if viewer is not None and k % every == 0:
+                    viewer.sync()
                 t += m.opt.timestep
-                if self.settings.realtime:
-                    lag = t - (time.perf_counter() - start)
+                if s.realtime:
+                    lag = t + s.settle_s - (time.perf_counter() - start)
                     if lag > 0:
                         time.sleep(lag)
                 if not np.isfinite(d.qpos).all():
                     raise ProblemError(f"the simulation diverged at t = {t:.3f} s ({phase})")
+                if phase == "approach" and touching:
+                    self._stop(phase, tau)
+                    break
+            self.spans.append((phase, t - began))
             if progress is not None:
                 progress(phase, t, total)
         self.wall_s = time.perf_counter() - start

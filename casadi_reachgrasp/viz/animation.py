@@ -58,9 +58,14 @@ class RobotMeshes:
         if not self.meshes:
             raise ProblemError(f"robot {robot.name} has no visual meshes to draw")
 
-    def triangles(self, q: np.ndarray) -> np.ndarray:
-        """Every face at configuration q (the project's joints), world frame: F × 3 × 3."""
-        pin.framesForwardKinematics(self.robot.full_model, self.data, full_configuration(self.robot, q))
+    def triangles(self, q: np.ndarray, fingers: dict[str, float] | None = None) -> np.ndarray:
+        """Every face at configuration q (the project's joints), world frame: F × 3 × 3;
+        ``fingers`` sets locked joints (a simulated hand's) instead of their preshape."""
+        full = self.robot.full_model
+        q_full = full_configuration(self.robot, q)
+        for name, value in (fingers or {}).items():
+            q_full[full.joints[full.getJointId(name)].idx_q] = value
+        pin.framesForwardKinematics(full, self.data, q_full)
         pin.updateGeometryPlacements(self.robot.full_model, self.data, self.geom, self.gdata)
         out = []
         for i, v, f in self.meshes:
@@ -83,6 +88,23 @@ def shaded(triangles: np.ndarray, base: float = 0.78) -> np.ndarray:
 def animate(csv_path: str | os.PathLike, out: str | os.PathLike, *, frames: int = 30,
             fps: float = 10.0, view: tuple[float, float] = (18.0, -130.0)) -> int:
     """Write the motion of an exported CSV as an animated GIF; return the frame count."""
+    out = check_writable(out)
+    if Path(out).suffix.lower() != ".gif":
+        raise ProblemError(f"--out must name a .gif file; got {out}")
+    meta, robot, Q, dt = read_exported(csv_path)
+    scene = scene_from_meta(meta)
+    return write_gif(out, robot, scene.objects, Q, np.arange(Q.shape[1]) * dt, title=meta.get("problem", ""),
+                     target=scene.target.name if scene.target else None, frames=frames, fps=fps, view=view)
+
+
+def write_gif(out: str | os.PathLike, robot, objects: list, Q: np.ndarray, times: np.ndarray, *,
+              title: str = "", target: str | None = None, fingers: list[dict] | None = None,
+              moved: list[dict] | None = None, frames: int = 30, fps: float = 10.0,
+              view: tuple[float, float] = (18.0, -130.0)) -> int:
+    """An animated GIF of the robot's meshes at the columns of ``Q`` (at ``times`` [s]),
+    the scene's ``objects`` and the hand path; per column, ``fingers`` sets the locked
+    joints and ``moved`` replaces objects by name (a simulated robot's hand and object).
+    Returns the frame count."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -90,11 +112,6 @@ def animate(csv_path: str | os.PathLike, out: str | os.PathLike, *, frames: int 
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
     from PIL import Image
 
-    out = check_writable(out)
-    if Path(out).suffix.lower() != ".gif":
-        raise ProblemError(f"--out must name a .gif file; got {out}")
-    meta, robot, Q, dt = read_exported(csv_path)
-    scene = scene_from_meta(meta)
     meshes = RobotMeshes(robot)
     hand_id = robot.model.getFrameId(robot.hand_frame)
     data = robot.model.createData()
@@ -109,16 +126,16 @@ def animate(csv_path: str | os.PathLike, out: str | os.PathLike, *, frames: int 
     for row in rows:
         fig.clf()
         ax = fig.add_subplot(projection="3d", computed_zorder=False)
-        for obj in scene.objects:
-            colour = "tab:orange" if scene.target is not None and obj.name == scene.target.name else "tab:brown"
+        for obj in objects:
+            obj = (moved[row] if moved else {}).get(obj.name, obj)
+            colour = "tab:orange" if obj.name == target else "tab:brown"
             for ssv in obj.ssvs().values():
                 draw_ssv(ax, ssv, colour, alpha=0.5)
-        tris = meshes.triangles(Q[:, row])
+        tris = meshes.triangles(Q[:, row], fingers[row] if fingers else None)
         ax.add_collection3d(Poly3DCollection(tris, facecolors=shaded(tris), edgecolors="none",
                                              zorder=2))
         ax.plot(*hand[:row + 1].T, color="magenta", lw=2.5, zorder=5)
-        ax.set(xlabel="x [m]", ylabel="y [m]", zlabel="z [m]",
-               title=f"{meta.get('problem', '')}  t = {row * dt:.2f} s")
+        ax.set(xlabel="x [m]", ylabel="y [m]", zlabel="z [m]", title=f"{title}  t = {times[row]:.2f} s")
         centre = np.array([0.25, 0.0, 0.55])
         for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre):
             setter(c - 0.6, c + 0.6)

@@ -1,0 +1,181 @@
+"""The verdict of a simulated execution: its figures, its criteria, its JSON.
+
+The JSON's fields are stable (docs/formats.md, "The simulation's report"); a new field
+may be added, none is renamed or removed.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ..files import atomic_write
+from ..io.exported import read_exported
+from .execute import Execution, SimSettings
+
+TILT_LIMIT_DEG = 5.0  # standing: the pelvis never tilts more than this
+FEET_SLIP_LIMIT_M = 0.02  # the feet stay where they stood
+LIFT_MIN_M = 0.05  # half the lift, the evaluator's rule for an object that came up
+REACH_TOLERANCE_M = 0.02  # without a grasp: the hand ends this close to the plan's
+
+
+@dataclass
+class SimReport:
+    """What ``reachgrasp simulate`` prints and writes."""
+
+    success: bool
+    reasons: list[str]  # each failed criterion, in words; empty on success
+    standing: bool
+    base_tilt_max_deg: float  # the pelvis' tilt away from the plan's pelvis
+    base_lean_max_deg: float  # the pelvis' tilt from upright, the plan's own lean included
+    base_drift_max_m: float
+    feet_slip_max_m: float
+    hand_error_max_m: float
+    hand_error_rms_m: float
+    hand_error_final_m: float  # at the end of the follow phase
+    joint_error_max_rad: float
+    joint_error_rms_rad: float
+    worst_joint: str
+    unplanned_contacts: list[dict]
+    self_contacts: list[dict]
+    grasp: bool  # whether the grasp phases ran
+    object_lift_m: float | None
+    object_held: bool | None
+    hand_to_object_m: float | None  # the grasping hand's gap to the object as it closes
+    phases: list[dict]
+    sim_s: float
+    wall_s: float
+    timestep_s: float
+    settings: dict = field(default_factory=dict)
+
+    def as_dict(self) -> dict:
+        return dict(self.__dict__)
+
+    def write(self, path: str | Path) -> None:
+        atomic_write(path, json.dumps(self.as_dict(), indent=2) + "\n")
+
+    def lines(self) -> list[str]:
+        """The report on the console."""
+        out = [f"{'SUCCESS' if self.success else 'FAIL'}: simulated {self.sim_s:.2f} s in {self.wall_s:.2f} s "
+               f"of wall time (MuJoCo, timestep {1000 * self.timestep_s:g} ms)"]
+        out.append(f"  standing: {'yes' if self.standing else 'no'}; the pelvis tilts up to {self.base_tilt_max_deg:.1f}° "
+                   f"from the plan's (limit {TILT_LIMIT_DEG:g}°; {self.base_lean_max_deg:.1f}° from upright), "
+                   f"is off the plan by up to {100 * self.base_drift_max_m:.1f} cm; the feet slip "
+                   f"{1000 * self.feet_slip_max_m:.1f} mm")
+        out.append(f"  tracking: hand {100 * self.hand_error_max_m:.1f} cm max, {100 * self.hand_error_rms_m:.1f} cm "
+                   f"RMS, {100 * self.hand_error_final_m:.1f} cm at the motion's end; joints "
+                   f"{self.joint_error_max_rad:.3f} rad max ({self.worst_joint}), {self.joint_error_rms_rad:.4f} RMS")
+        if self.unplanned_contacts:
+            shown = "; ".join(f"{c['link']}–{c['object']} at t = {c['t_s']:.2f} s ({c['phase']}, "
+                              f"{1000 * c['depth_m']:.1f} mm deep)" for c in self.unplanned_contacts[:6])
+            more = len(self.unplanned_contacts) - 6
+            out.append(f"  unplanned contacts: {shown}" + (f"; and {more} more" if more > 0 else ""))
+        else:
+            out.append("  unplanned contacts: none")
+        if self.grasp:
+            gap = "" if self.hand_to_object_m is None else f"; the hand {1000 * self.hand_to_object_m:.1f} mm from it as it closed"
+            out.append(f"  object: lifted {100 * self.object_lift_m:.1f} cm, "
+                       f"{'held' if self.object_held else 'not held'} through the hold{gap}")
+        else:
+            out.append("  object: no grasp to execute (the reach alone is judged)")
+        for reason in self.reasons:
+            out.append(f"  failed: {reason}")
+        return out
+
+
+def report(run: Execution) -> SimReport:
+    """Judge a finished :class:`Execution`."""
+    tr, robot = run.trace, run.robot
+    phases = np.array(tr.phase)
+    planned = list(range(len(tr.t)))
+    hand_ref = _plan_hands(run, planned)
+    hand_err = np.array([np.linalg.norm(tr.hand[i] - h) for i, h in zip(planned, hand_ref)])
+    joint_err = np.array([np.abs(tr.q[i][6:] - tr.q_ref[i][6:]) for i in planned])
+    base_err = np.array([np.linalg.norm(tr.q[i][:2] - tr.q_ref[i][:2]) for i in planned])
+    follow = [k for k, i in enumerate(planned) if phases[i] == "follow"]
+    feet = np.array(tr.feet)
+    slip = float(np.linalg.norm(feet[:, :, :2] - feet[0, :, :2], axis=2).max())
+    tilt = float(max(tr.tilt_deg))
+    worst = np.unravel_index(int(np.argmax(joint_err)), joint_err.shape)
+    unplanned = sorted((c.as_dict() for c in run.contacts.values()), key=lambda c: c["t_s"])
+    reasons = []
+    standing = tilt <= TILT_LIMIT_DEG
+    if not standing:
+        k = int(np.argmax(np.array(tr.tilt_deg) > TILT_LIMIT_DEG))
+        reasons.append(f"the robot does not stay standing: its pelvis tilts {tilt:.1f}° from the plan's (past "
+                       f"{TILT_LIMIT_DEG:g}° from t = {tr.t[k]:.2f} s, {tr.phase[k]})")
+    if slip > FEET_SLIP_LIMIT_M:
+        reasons.append(f"the feet slip {1000 * slip:.0f} mm (limit {1000 * FEET_SLIP_LIMIT_M:g} mm)")
+    if unplanned:
+        c = unplanned[0]
+        reasons.append(f"unplanned contact: {c['link']} touches the {c['object']} at t = {c['t_s']:.2f} s "
+                       f"({c['phase']})" + (f", and {len(unplanned) - 1} more" if len(unplanned) > 1 else ""))
+    lift = held = gap = None
+    final_err = float(hand_err[follow[-1]]) if follow else 0.0
+    if run.grasps:
+        z = np.array([p[0][2] for p in tr.object_pose])
+        lift = float(z[-1] - z[0])
+        hold = [i for i, p in enumerate(tr.phase) if p == "hold"]
+        gripped = all(_grips(tr.hand_touches[i], run) for i in hold)
+        held = bool(gripped and lift >= LIFT_MIN_M)
+        gap = run.closest_at_close[0] if run.closest_at_close else None
+        if not held:
+            if gap is not None and gap > 0.005:
+                why = (f"the hand closes {1000 * gap:.0f} mm away from the {run.scene.target.name} "
+                       f"(nearest: {run.closest_at_close[1]})")
+            elif not gripped:
+                why = "the thumb and a finger do not keep hold of it through the hold"
+            else:
+                why = f"it rises {100 * lift:.1f} cm, less than {100 * LIFT_MIN_M:g} cm"
+            reasons.append(f"the object is not held: {why}")
+    elif final_err > REACH_TOLERANCE_M:
+        reasons.append(f"the hand ends {100 * final_err:.1f} cm from the plan's (tolerance "
+                       f"{100 * REACH_TOLERANCE_M:g} cm)")
+    return SimReport(
+        success=not reasons, reasons=reasons, standing=standing, base_tilt_max_deg=tilt,
+        base_lean_max_deg=float(max(tr.lean_deg)),
+        base_drift_max_m=float(base_err.max()), feet_slip_max_m=slip,
+        hand_error_max_m=float(hand_err.max()), hand_error_rms_m=float(np.sqrt(np.mean(hand_err ** 2))),
+        hand_error_final_m=final_err, joint_error_max_rad=float(joint_err.max()),
+        joint_error_rms_rad=float(np.sqrt(np.mean(joint_err ** 2))), worst_joint=robot.joint_names[worst[1]],
+        unplanned_contacts=unplanned,
+        self_contacts=sorted((c.as_dict() for c in run.self_contacts.values()), key=lambda c: c["t_s"]),
+        grasp=run.grasps, object_lift_m=lift, object_held=held, hand_to_object_m=gap,
+        phases=[{"phase": p, "duration_s": round(s, 4)} for p, s in run.spans],
+        sim_s=float(sum(s for _, s in run.spans)), wall_s=run.wall_s, timestep_s=float(run.world.model.opt.timestep),
+        settings=dict(run.settings.__dict__))
+
+
+def _grips(links: set[str], run: Execution) -> bool:
+    """The evaluator's rule: the thumb and the index or middle finger touch the object."""
+    return any(link in run.hand.thumb_links for link in links) and any(
+        "index" in link or "middle" in link for link in links)
+
+
+def _plan_hands(run: Execution, rows: list[int]) -> list[np.ndarray]:
+    """The plan's grasp-centre positions at the logged rows (Pinocchio)."""
+    robot = run.robot
+    data, frame = robot.model.createData(), robot.model.getFrameId(robot.hand_frame)
+    out = []
+    for i in rows:
+        pin.framesForwardKinematics(robot.model, data, robot.to_pinocchio(run.trace.q_ref[i]))
+        out.append(data.oMf[frame].translation.copy())
+    return out
+
+
+def simulate(csv_path: str | Path, settings: SimSettings | None = None, progress=None,
+             open_viewer=None) -> tuple[SimReport, Execution]:
+    """Execute an exported motion (CSV and sidecar, validated by :func:`read_exported`)
+    in MuJoCo and judge it. ``open_viewer(model, data)``: a context manager giving a
+    viewer to sync (MuJoCo's ``viewer.launch_passive``)."""
+    meta, robot, Q, dt = read_exported(csv_path)
+    run = Execution(meta, robot, Q, dt, settings or SimSettings())
+    if open_viewer is None:
+        run.run(progress=progress)
+    else:
+        with open_viewer(run.world.model, run.data) as viewer:
+            run.run(progress=progress, viewer=viewer)
+    return report(run), run
