@@ -12,7 +12,7 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "casadi_reachgrasp"
 # Each stage may import only the stages before it (and the shared top-level modules).
-STAGES = ["model", "scene", "taskmaps", "reach", "solvers", "learn", "io", "viz", "bench", "apps"]
+STAGES = ["model", "scene", "taskmaps", "reach", "solvers", "learn", "io", "sim", "viz", "bench", "apps"]
 SHARED = {"exceptions", "files", "progress"}
 # The optimiser proper. model/meshes, shared with the evaluator, calls pybullet's VHACD (a
 # geometry routine, not the simulation) when it first decomposes a mesh.

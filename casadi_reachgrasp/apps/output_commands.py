@@ -21,7 +21,11 @@ def add_parsers(sub: argparse._SubParsersAction, common: argparse.ArgumentParser
         parents=[exported],
         description="Independent checks of a trajectory: (a) the final grasp replayed in the "
                     "Bullet evaluator, (b) the URDF collision meshes against the scene at every "
-                    "step, (c) joint limits and feet / centre-of-mass drift. Exits 1 if one fails.")
+                    "step, (c) joint limits and feet / centre-of-mass drift; with --simulate, "
+                    "(d) the motion executed on the whole robot in MuJoCo (`reachgrasp simulate`). "
+                    "Exits 1 if one fails.")
+    p.add_argument("--simulate", action="store_true",
+                   help="also execute the motion in MuJoCo, grasp and lift (a fourth check)")
     p.set_defaults(func=cmd_check)
 
     p = sub.add_parser(
@@ -82,6 +86,12 @@ def add_parsers(sub: argparse._SubParsersAction, common: argparse.ArgumentParser
 def cmd_check(args: argparse.Namespace) -> int:
     verdicts = check_solution(args.trajectory)
     for v in verdicts:
+        print(f"{v.label} {v.name}: {v.detail}", flush=True)
+    if args.simulate:
+        from ..sim.report import simulation_verdict  # MuJoCo loads only when asked for
+
+        v, _ = simulation_verdict(args.trajectory)
+        verdicts.append(v)
         print(f"{v.label} {v.name}: {v.detail}", flush=True)
     return EXIT_OK if all(v.passed for v in verdicts) else EXIT_FAILED
 

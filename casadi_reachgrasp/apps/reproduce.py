@@ -40,6 +40,7 @@ from ..io.check import Verdict, check_solution
 from ..io.export import write_solution
 from ..progress import progress_bar
 from ..reach.graph import ReachGraph
+from ..sim.report import SimReport, markdown_table, simulation_verdict
 from ..solvers.solution import Solution
 from ..viz.plots import plot_exact_vs_map, plot_posture_snapshots, plot_postures, plot_pregrasp_travel
 from .api import solve
@@ -80,7 +81,8 @@ class Run:
     solver: str
     graph: ReachGraph
     solution: Solution
-    verdicts: list[Verdict] = field(default_factory=list)
+    verdicts: list[Verdict] = field(default_factory=list)  # check's three
+    executed: SimReport | None = None  # the motion executed in MuJoCo (simulate's verdict)
 
     @property
     def checks_passed(self) -> bool:
@@ -95,9 +97,10 @@ def _solve_and_check(label: str, problem: str, overrides: dict, graph: ReachGrap
         f"joint limits {solution.terms['joint_limits']:.4f}")
     csv_path, _ = write_solution(csv_dir / f"{label}.csv", solution, graph, problem)
     verdicts = check_solution(csv_path)
-    for v in verdicts:
+    simulated, executed = simulation_verdict(csv_path)
+    for v in verdicts + [simulated]:
         log(f"    {v.label} {v.name}: {v.detail}")
-    return Run(label, problem, overrides, solver, graph, solution, verdicts)
+    return Run(label, problem, overrides, solver, graph, solution, verdicts, executed)
 
 
 def run_cases(solvers: Sequence[str], csv_dir: Path, *, compile: bool = False,
@@ -318,6 +321,19 @@ def grasp_separation(a: Run, b: Run) -> float:
                                             b.solution.grasp["map_grasp_position_in_object"])))
 
 
+def executed_cell(e: SimReport) -> str:
+    """A run's execution in MuJoCo, for a table cell."""
+    return ("pass" if e.success else "**FAIL**") + (": executed" if e.success else ": " + "; ".join(e.reasons))
+
+
+def execution_claim(runs: Sequence[Run]) -> tuple[str, bool]:
+    """Every solution executes on the simulated robot."""
+    done = sum(r.executed is not None and r.executed.success for r in runs)
+    return (f"Every solution executes on the whole G1 in MuJoCo: standing (pelvis within 5° of the "
+            f"plan's), no unplanned contact, the object lifted ≥ 5 cm and held 1 s "
+            f"({done} of {len(runs)})", done == len(runs))
+
+
 def results_markdown(cylinder: list[Run], basket: list[Run], checks: list[tuple[str, bool]],
                      *, compiled: bool, command: str, single: Sequence[SingleSeed] = (),
                      bottle: Sequence[Run] = ()) -> str:
@@ -345,13 +361,15 @@ def results_markdown(cylinder: list[Run], basket: list[Run], checks: list[tuple[
         "",
         "| run | solver | iterations | converged | build [s] | solve [s] | joint-limit integral ∫H dt "
         "| ∫(H − H_standing) dt | initial choice: cheapest straight reach | grasp: map index "
-        "(position in object frame [m]), distance to it | grasp check | collision check | robot check |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "(position in object frame [m]), distance to it | grasp check | collision check | robot check "
+        "| executed in MuJoCo |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in cylinder + basket:
         s = r.solution
         case = ", ".join(f"{k}={v}" for k, v in r.overrides.items())
         verdicts = [("pass" if v.passed else "**FAIL**") + f": {v.detail}" for v in r.verdicts]
+        verdicts.append(executed_cell(r.executed))
         lines.append(f"| {r.problem} {case} | {r.solver} | {s.iterations} | "
                      f"{'yes' if s.converged else '**no**'} | {s.timings['build_s']:.1f} | "
                      f"{s.timings['solve_s']:.2f} | {s.terms['joint_limits']:.4f} | "
@@ -390,12 +408,13 @@ def results_markdown(cylinder: list[Run], basket: list[Run], checks: list[tuple[
                   "hand at every iteration.", "",
                   "| placement | basket | first iterate: cost | end: cost | converged | final hand's "
                   "net move [cm] | final hand along the handle, x [m] | nearest learned grasp | "
-                  "grasp check | collision check | robot check |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|"]
+                  "grasp check | collision check | robot check | executed in MuJoCo |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in bottle:
             s = r.solution
             x = s.grasp["hand_position_in_object"][0]  # along the handle
             verdicts = [("pass" if v.passed else "**FAIL**") + f": {v.detail}" for v in r.verdicts]
+            verdicts.append(executed_cell(r.executed))
             lines.append(f"| {r.overrides['placement']} | {basket_contents(r)} | "
                          f"{s.history[0]['total']:.4f} | {s.cost:.4f} | "
                          f"{'yes' if s.converged else '**no**'} | {100 * hand_travel_m(r):.1f} | "
@@ -409,6 +428,10 @@ def results_markdown(cylinder: list[Run], basket: list[Run], checks: list[tuple[
         lines += ["", f"Final hands pairwise (placements 0–1, 0–2, 1–2), Fig. 8's three runs: "
                       f"{pairwise(fig8_runs(bottle))} cm; all three with the bottle: "
                       f"{pairwise(with_bottle)} cm."]
+    lines += ["", "## Executed on the simulated robot", "",
+              "Every solution above executed by `reachgrasp simulate` (the whole G1 in MuJoCo on "
+              "its own feet; follow, approach, close, lift 10 cm, hold 1 s; docs/design.md §14).", ""]
+    lines += markdown_table([(r.label, r.executed) for r in [*cylinder, *basket, *bottle]])
     lines += ["", "## What must be shown", ""]
     lines += [f"- [{'x' if ok else ' '}] {text}" for text, ok in checks]
     lines += ["", "## Figures", "",
@@ -468,7 +491,7 @@ def reproduce(out_dir: str | os.PathLike = "plots", *, solvers: Sequence[str] = 
                     r.graph, r.solution) for r in b], out / "fig9_basket_placements.png",
                   title="Three basket placements and the chosen grasps (paper Fig. 9)",
                   view=(55, -100))  # from above: the placements side by side
-    checks = claims(cylinder, basket) + fig8_claims(bottle)
+    checks = claims(cylinder, basket) + fig8_claims(bottle) + [execution_claim([*cylinder, *basket, *bottle])]
     log("the basket from one seed (map_seeds=1):")
     single = single_seed_descents(basket, compile, log)
     atomic_write(out / "RESULTS.md", results_markdown(cylinder, basket, checks, compiled=compile,

@@ -33,6 +33,7 @@ class BuildContext:
     map_target: ca.MX | None = None  # the nearest map grasp, a parameter of the graph
     env: ca.MX | None = None  # the scene's SSVs as one vector, an input of the step and the cost
     scene_ssvs: dict[str, tuple[str, ...]] = field(default_factory=dict)  # object -> its SSVs' names
+    grasped: str | None = None  # the scene object the hand grasps (ReachProblem.grasped_object)
     # Numbers of one problem that a term's expression uses (a target pose): inputs
     # of the graph, not constants, so that a compiled graph serves any problem of
     # the same structure. name -> (symbol, value).
@@ -142,6 +143,53 @@ class Collision(CostTerm):
             raise ProblemError("the collision term needs collision pairs; add scene objects "
                                "or remove the term")
         return ctx.collision.penalty(q, ctx.env)
+
+
+@dataclass
+class JointAcceleration(CostTerm):
+    """Σ_t Δt ‖(q_{t+1} − 2 q_t + q_{t−1}) / Δt²‖² over the joints [rad²/s³].
+
+    The controller itself bounds only each step's size, so a motion may whip a joint at
+    100 rad/s² in its last 0.3 s; executed on a standing robot, the reaction tips it over
+    (measured in MuJoCo, docs/design.md §14). The base's rows are left out: the feet and
+    the centre of mass, held, decide them."""
+
+    name: str = "joint_acceleration"
+    weight: float = 1e-5
+
+    def trajectory(self, ctx, Q, X):
+        A = (Q[6:, 2:] - 2 * Q[6:, 1:-1] + Q[6:, :-2]) / ctx.dt ** 2
+        return ctx.dt * ca.sumsqr(A)
+
+
+@dataclass
+class ApproachClearance(CostTerm):
+    """Σ_{t < T − k} Δt · the swept penetration of the reaching hand's capsules into the
+    object it grasps [m²·s], k the steps of the motion's last ``free_s`` seconds.
+
+    :class:`Collision` leaves the hand and the object it grasps out (touching it is the
+    goal), so a motion could carry the hand through the object on its way and end at the
+    grasp all the same: executed on a robot, that knocks the object away before the hand
+    closes (measured in MuJoCo, docs/design.md §14). Here the hand may close in on the
+    object only at the end. Nothing to grasp: no cost."""
+
+    name: str = "approach_clearance"
+    weight: float = 1000.0
+    free_s: float = 0.2
+
+    def __post_init__(self) -> None:
+        require_positive(self, "free_s")
+
+    def trajectory(self, ctx, Q, X):
+        T = Q.size2() - 1
+        k = T - round(self.free_s / ctx.dt)
+        if ctx.collision is None or ctx.grasped is None or k <= 0:
+            return ca.MX(0)
+        robot = ctx.tree.robot
+        roles = robot.segment_roles({c.name: c.frame for c in ctx.collision.capsules.values()})
+        hand = [name for name, role in roles.items() if role == "hand"]
+        swept = ctx.collision.swept_penetration(hand, list(ctx.scene_ssvs[ctx.grasped]))
+        return ctx.dt * ca.sum2(swept.map(k)(Q[:, :k], Q[:, 1:k + 1], ca.repmat(ctx.env, 1, k)))
 
 
 @dataclass

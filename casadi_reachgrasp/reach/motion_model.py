@@ -211,7 +211,7 @@ class MotionModel:
         env = ca.MX.sym("env", self.env_dim)
         scene_ssvs = {name: tuple(obj.ssvs()) for name, obj in problem.scene.objects.items()}
         self.context = BuildContext(tree, controller, collision, problem.dt, hand_axis, env=env,
-                                    scene_ssvs=scene_ssvs)
+                                    scene_ssvs=scene_ssvs, grasped=problem.grasped_object)
         self._add_map_embedding(problem, hand_axis)
         terms = problem.costs.terms
         stage_rows = [i for i, t in enumerate(terms) if _is_stage_term(t)]

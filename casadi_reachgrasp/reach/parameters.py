@@ -27,7 +27,15 @@ from typing import Any
 from ..exceptions import ProblemError
 from ..model.specs import EVALUATED_ROBOTS
 from ..taskmaps.task_map import maps_dir
-from .costs import Collision, FinalHandVelocity, JointLimits, JointRange, PathLength
+from .costs import (
+    ApproachClearance,
+    Collision,
+    FinalHandVelocity,
+    JointAcceleration,
+    JointLimits,
+    JointRange,
+    PathLength,
+)
 from .map_cost import MapTarget
 from .problem import ReachProblem
 
@@ -102,6 +110,9 @@ class MotionWeights(Parameters):
     w_path: float = parameter(1e-3, "weight of the hand's path length")
     w_velocity: float = parameter(1e-3, "weight of the hand's final velocity")
     margin_m: float = parameter(0.03, "collision margin d_B [m]: pairs closer than this are penalised")
+    w_acceleration: float = parameter(1e-5, "weight of the joints' squared accelerations ∫‖q̈‖² dt")
+    w_approach: float = parameter(1e3, "weight of the hand's swept paths inside the object it grasps before "
+                                       "the motion's last 0.2 s (0: the hand may pass through it)")
 
     def add_motion_costs(self, problem: ReachProblem) -> None:
         """The motion terms, weighted by this group's keys."""
@@ -110,6 +121,10 @@ class MotionWeights(Parameters):
         problem.add_cost(Collision(weight=self.w_collision, margin_m=self.margin_m))
         problem.add_cost(PathLength(weight=self.w_path))
         problem.add_cost(FinalHandVelocity(weight=self.w_velocity))
+        if self.w_acceleration > 0:
+            problem.add_cost(JointAcceleration(weight=self.w_acceleration))
+        if self.w_approach > 0:
+            problem.add_cost(ApproachClearance(weight=self.w_approach))
 
 
 @dataclass(frozen=True)

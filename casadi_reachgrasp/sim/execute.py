@@ -349,8 +349,6 @@ class Execution:
             began = t
             if phase not in ("settle", "follow"):
                 self._start(phase)
-            if phase == "close":
-                self.closest_at_close = self._closest_to_target()
             n = int(round(span / m.opt.timestep))
             for k in range(n + (phase == "hold")):
                 tau = k * m.opt.timestep
@@ -374,6 +372,8 @@ class Execution:
                 if phase == "approach" and touching:
                     self._stop(phase, tau)
                     break
+            if phase == "close":  # the fingers closed: does the hand hold the object, or miss it?
+                self.closest_at_close = self._closest_to_target()
             self.spans.append((phase, t - began))
             if progress is not None:
                 progress(phase, t, total)

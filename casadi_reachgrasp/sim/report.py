@@ -13,6 +13,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..files import atomic_write
+from ..io.check import Verdict
 from ..io.exported import read_exported
 from .execute import Execution, SimSettings
 
@@ -44,7 +45,7 @@ class SimReport:
     grasp: bool  # whether the grasp phases ran
     object_lift_m: float | None
     object_held: bool | None
-    hand_to_object_m: float | None  # the grasping hand's gap to the object as it closes
+    hand_to_object_m: float | None  # the grasping hand's gap to the object, its fingers closed
     phases: list[dict]
     sim_s: float
     wall_s: float
@@ -61,8 +62,8 @@ class SimReport:
         """The report on the console."""
         out = [f"{'SUCCESS' if self.success else 'FAIL'}: simulated {self.sim_s:.2f} s in {self.wall_s:.2f} s "
                f"of wall time (MuJoCo, timestep {1000 * self.timestep_s:g} ms)"]
-        out.append(f"  standing: {'yes' if self.standing else 'no'}; the pelvis tilts up to {self.base_tilt_max_deg:.1f}° "
-                   f"from the plan's (limit {TILT_LIMIT_DEG:g}°; {self.base_lean_max_deg:.1f}° from upright), "
+        out.append(f"  standing: {'yes' if self.standing else 'no'}; the pelvis tilts up to "
+                   f"{self.base_tilt_max_deg:.1f}° from the plan's (limit {TILT_LIMIT_DEG:g}°; {self.base_lean_max_deg:.1f}° from upright), "
                    f"is off the plan by up to {100 * self.base_drift_max_m:.1f} cm; the feet slip "
                    f"{1000 * self.feet_slip_max_m:.1f} mm")
         out.append(f"  tracking: hand {100 * self.hand_error_max_m:.1f} cm max, {100 * self.hand_error_rms_m:.1f} cm "
@@ -76,7 +77,8 @@ class SimReport:
         else:
             out.append("  unplanned contacts: none")
         if self.grasp:
-            gap = "" if self.hand_to_object_m is None else f"; the hand {1000 * self.hand_to_object_m:.1f} mm from it as it closed"
+            gap = ("" if self.hand_to_object_m is None else
+                   f"; the closed hand {1000 * self.hand_to_object_m:.1f} mm from it")
             out.append(f"  object: lifted {100 * self.object_lift_m:.1f} cm, "
                        f"{'held' if self.object_held else 'not held'} through the hold{gap}")
         else:
@@ -179,3 +181,34 @@ def simulate(csv_path: str | Path, settings: SimSettings | None = None, progress
         with open_viewer(run.world.model, run.data) as viewer:
             run.run(progress=progress, viewer=viewer)
     return report(run), run
+
+
+def simulation_verdict(csv_path: str | Path) -> tuple[Verdict, SimReport]:
+    """``check --simulate``'s fourth check: the motion executed in MuJoCo must succeed."""
+    result, _ = simulate(csv_path)
+    held = ("" if not result.grasp else
+            f"; the object lifted {100 * result.object_lift_m:.1f} cm, {'held' if result.object_held else 'not held'}")
+    detail = (f"executed in MuJoCo: pelvis tilt {result.base_tilt_max_deg:.1f}° from the plan's, hand "
+              f"{100 * result.hand_error_max_m:.1f} cm off the plan at most, "
+              f"{len(result.unplanned_contacts)} unplanned contact(s){held}")
+    if result.reasons:
+        detail += "; " + "; ".join(result.reasons)
+    return Verdict("simulation", result.success, detail), result
+
+
+def markdown_table(runs: list[tuple[str, SimReport]]) -> list[str]:
+    """Executed motions as the rows of a Markdown table, one per (label, report)."""
+    lines = ["| run | success | pelvis tilt from the plan's [°] | hand off the plan, max / RMS [cm] "
+             "| joints off the plan, max [rad] | feet slip [mm] | unplanned contacts | object lifted [cm] "
+             "| held | wall time [s] |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for label, e in runs:
+        contacts = "; ".join(f"{c['link']}–{c['object']} at {c['t_s']:.2f} s"
+                             for c in e.unplanned_contacts[:3]) or "none"
+        lift = "–" if e.object_lift_m is None else f"{100 * e.object_lift_m:.1f}"
+        held = "–" if e.object_held is None else ("yes" if e.object_held else "**no**")
+        lines.append(f"| {label} | {'yes' if e.success else '**no**'} | {e.base_tilt_max_deg:.1f} | "
+                     f"{100 * e.hand_error_max_m:.1f} / {100 * e.hand_error_rms_m:.1f} | "
+                     f"{e.joint_error_max_rad:.3f} | {1000 * e.feet_slip_max_m:.1f} | {contacts} | {lift} | "
+                     f"{held} | {e.wall_s:.2f} |")
+    return lines

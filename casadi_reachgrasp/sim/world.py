@@ -37,6 +37,8 @@ DAMPING_RATIO = 1.0
 # G1's published actuators (a 139 N m knee motor reflects about 0.02 kg m²).
 ARMATURE_PER_NM = 1.5e-4
 FLOOR_FRICTION = 1.0
+OBJECT_CONDIM = 3  # sliding friction only, as Bullet's evaluator
+NOSLIP_ITERATIONS = 0
 
 
 def wxyz(R: np.ndarray) -> list[float]:
@@ -101,7 +103,8 @@ def _add_object(spec: mujoco.MjSpec, obj: SceneObject, free: bool, config: Evalu
     friction = obj.friction if isinstance(obj, MeshObject) else config.friction
     # The pieces share one density: build_world scales the body to the object's mass.
     for k, prim in enumerate(obj.primitives()):
-        kw = dict(pos=list(prim.position), quat=wxyz(prim.rotation), friction=[friction, 0.005, 0.0001])
+        kw = dict(pos=list(prim.position), quat=wxyz(prim.rotation), friction=[friction, 0.005, 0.0001],
+                  condim=OBJECT_CONDIM)
         if prim.kind == "box":
             body.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.5 * v for v in prim.size], **kw)
         elif prim.kind in ("cylinder", "capsule"):
@@ -123,6 +126,7 @@ def build_world(robot: Robot, objects: list[SceneObject], target: str | None, q0
     spec.option.timestep = TIMESTEP_S
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    spec.option.noslip_iterations = NOSLIP_ITERATIONS
     root = spec.worldbody.first_body()
     root.add_freejoint()
     # On a mocap body, so that its height can be set after compiling (_place_floor).
