@@ -81,10 +81,14 @@ def basket_motion(tmp_path_factory):
     return path
 
 
-def edited(path, out, shift_m, steps: int = 25):
+def edited(path, out, shift_m, steps: int = 25, without: str | None = None):
     """The motion at ``path`` continued by the whole-body controller: the hand moved by
-    ``shift_m`` [m] in ``steps`` more rows, written to ``out`` with its sidecar."""
+    ``shift_m`` [m] in ``steps`` more rows, written to ``out`` with its sidecar; ``without``
+    takes that object out of the scene."""
     meta, robot, Q, dt = read_exported(path)
+    if without:
+        meta["objects"] = [o for o in meta["objects"] if o["name"] != without]
+        meta["target_object"] = None
     extra = Continuation(robot, Q[:, 0], len(meta["attractor_rows"])).moved(Q[:, -1], np.asarray(shift_m), steps)
     Q = np.column_stack([Q, extra])
     data = robot.model.createData()
@@ -117,8 +121,8 @@ def test_a_known_good_motion_executes(basket_motion, tmp_path, capsys):
 
 @pytest.mark.slow
 def test_a_hand_driven_through_the_table_reports_that_contact(basket_motion, tmp_path, capsys):
-    # Out of the basket toward the robot's middle, then 30 cm down, through the table's top.
-    path = edited(basket_motion, tmp_path / "through_table.csv", [0.0, 0.2, -0.3])
+    # The basket taken away, the hand 25 cm down from its grasp, through the table's top.
+    path = edited(basket_motion, tmp_path / "through_table.csv", [0.0, 0.0, -0.25], steps=50, without="basket")
     result, _ = simulate(path)
     assert not result.success
     hits = [c for c in result.unplanned_contacts if c["object"] == "table"]

@@ -49,6 +49,9 @@ def add_parsers(sub, common: argparse.ArgumentParser, exported: argparse.Argumen
     p.add_argument("--warm", action="store_true",
                    help="first place one problem of each category, untimed, so that every compiled "
                         "library the draw needs is in the cache before the clock starts")
+    p.add_argument("--simulate", action="store_true",
+                   help="also execute every success on the whole robot in MuJoCo (`reachgrasp simulate`): "
+                        "the share that executes is reported")
     p.add_argument("--quiet", action="store_true", help="no progress, only the summary")
     p.set_defaults(func=cmd_bench)
 
@@ -79,7 +82,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
     out, made = output_folder(args.out)
     settings = BenchSettings(count=args.count, seed=args.seed, out=out, solver=args.solver,
                              workers=args.workers, executor=args.executor,
-                             compile=want_compile(args.compile), timeout_s=args.timeout, address=args.address)
+                             compile=want_compile(args.compile), timeout_s=args.timeout, address=args.address,
+                             simulate=args.simulate)
     command = "reachgrasp " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:] else "reachgrasp bench"
     if not args.quiet:
         print(f"bench: {args.count} problems of seed {args.seed}, {args.workers} {args.executor} worker(s), "

@@ -17,7 +17,7 @@ from ..files import atomic_write
 COLUMNS = ("id", "robot", "hand", "object", "goal", "stance", "obstacle", "feasible", "outcome", "iterations",
            "cost", "solve_s", "replay_s", "build_s", "process_s", "check_s", "case_s", "csv", "reason", "checks",
            "object_x", "object_y", "object_z", "object_yaw", "support_height", "construction_grasp", "attempts",
-           "converged")
+           "converged", "executed", "executed_reason", "sim_s")
 CATEGORIES = ("robot_hand", "object", "goal", "stance", "obstacle", "feasible")
 PERCENTILES = (50, 90, 98)
 
@@ -46,6 +46,10 @@ def figures(rows: list[dict]) -> dict:
                                      if feasible else None),
            "refusal_rate_infeasible": (round(sum(r["outcome"] == "refused" for r in infeasible) / len(infeasible), 4)
                                        if infeasible else None)}
+    simulated = [r for r in rows if r.get("executed") is not None]
+    out["executed"] = len(simulated)
+    out["executed_rate_success"] = (round(sum(bool(r["executed"]) for r in simulated) / len(simulated), 4)
+                                    if simulated else None)
     out.update(percentiles([r["solve_s"] for r in solved], "solve"))
     out.update(percentiles([r["solve_s"] + (r["replay_s"] or 0.0) for r in solved], "solve_and_replay"))
     out.update(percentiles([r["process_s"] for r in solved], "process"))
@@ -92,6 +96,8 @@ def markdown(s: dict, peer: dict | None = None) -> str:
              f"{s['infeasible']}) |",
              f"| false_converged | {s['false_converged']} |", f"| failed | {s['failed']} |",
              f"| errors | {s['errors']} |",
+             f"| executed in MuJoCo, of the successes | {_rate(s.get('executed_rate_success'))} "
+             f"(of {s.get('executed', 0)} simulated) |",
              f"| solve p50 / p90 / p98 | {_s(s['solve_p50_s'])} / {_s(s['solve_p90_s'])} / {_s(s['solve_p98_s'])} s |",
              f"| solve and the grasp's Bullet replay, p50 / p90 / p98 | {_s(s['solve_and_replay_p50_s'])} / "
              f"{_s(s['solve_and_replay_p90_s'])} / {_s(s['solve_and_replay_p98_s'])} s |",
@@ -116,6 +122,7 @@ AIMS = (("success, feasible problems", "success_rate_feasible", lambda v: v >= 0
         ("refused, infeasible problems", "refusal_rate_infeasible", lambda v: v >= 1.0, "100 %"),
         ("false_converged", "false_converged", lambda v: v == 0, "0"),
         ("errors", "errors", lambda v: v == 0, "0"),
+        ("executed in MuJoCo, of the successes (issue 44)", "executed_rate_success", lambda v: v >= 0.9, "≥ 90 %"),
         ("solve p50", "solve_p50_s", lambda v: v <= 0.15, "≤ 0.15 s"),
         ("solve p98", "solve_p98_s", lambda v: v <= 1.5, "≤ 1.5 s"),
         ("the whole run (500 problems, 2 workers)", "wall_s", lambda v: v <= 1800, "≤ 30 min"))
@@ -124,7 +131,7 @@ AIMS = (("success, feasible problems", "success_rate_feasible", lambda v: v >= 0
 def _value(key: str, v) -> str:
     if v is None:
         return "–"
-    if key.endswith("_rate_feasible") or key.endswith("_rate_infeasible"):
+    if key.endswith(("_rate_feasible", "_rate_infeasible", "_rate_success")):
         return _rate(v)
     if key == "wall_s":
         return f"{v / 60:.1f} min"

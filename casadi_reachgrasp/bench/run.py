@@ -11,6 +11,9 @@ it, and judged by ``reachgrasp check``'s own functions on the exported files:
 - ``failed``: not converged on a feasible case (or a refusal that breaks a limit);
 - ``error``: an exception or a timeout, with its traceback in the row.
 
+With ``simulate``, every ``success`` is then executed in MuJoCo as ``reachgrasp
+simulate`` does: ``executed`` says whether it succeeded there, ``executed_reason`` why not.
+
 A case depends on nothing but its seed and index, so its outcome is the same on any
 executor and with any number of workers.
 """
@@ -32,6 +35,7 @@ from ..io.export import write_solution
 from ..io.exported import read_exported
 from ..learn.replay import replay_final_pose
 from ..progress import progress_bar
+from ..sim.report import simulate
 from ..solvers.registry import solve
 from .cases import Case, Placer, draw_category
 from .peer_scene import peer_scene
@@ -53,6 +57,7 @@ class BenchSettings:
     compile: bool = True
     timeout_s: float = 300.0
     address: str | None = None  # a running Ray cluster (HOST:PORT)
+    simulate: bool = False  # execute every success in MuJoCo (reachgrasp simulate)
 
 
 class CaseTimeout(ReachGraspError):
@@ -121,7 +126,13 @@ class CaseRunner:
             verdicts = [check_robot(robot, Q, dt)]
             keeps = verdicts[0].passed and bool(solution.reason)
             outcome = "refused" if (keeps and not case.feasible) else "failed"
-        return {**case.row(), "outcome": outcome, "converged": solution.converged,
+        executed = {}
+        if self.settings.simulate and outcome == "success":
+            t_sim = time.perf_counter()
+            result, _ = simulate(csv)
+            executed = {"executed": result.success, "executed_reason": "; ".join(result.reasons),
+                        "sim_s": round(time.perf_counter() - t_sim, 3)}
+        return {**case.row(), **executed, "outcome": outcome, "converged": solution.converged,
                 "iterations": solution.iterations, "cost": round(float(solution.cost), 6),
                 "solve_s": round(solution.timings["solve_s"], 4),
                 "replay_s": round(solution.timings.get("replay_s", 0.0), 4),
