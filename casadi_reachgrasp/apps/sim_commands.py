@@ -82,7 +82,9 @@ def write_simulated_gif(run, out: str, frames: int) -> int:
     moved = None
     if run.grasps:
         obj = run.scene.target
-        moved = [{obj.name: replace(obj, position=tuple(p), yaw=yaw)} for p, yaw in tr.object_pose]
+        # Drawn at its simulated position and heading (its tilt is not drawn).
+        moved = [{obj.name: replace(obj, position=tuple(p), yaw=float(np.arctan2(R[1, 0], R[0, 0])))}
+                 for p, R in tr.object_pose]
     return write_gif(out, run.robot, run.scene.objects, Q, np.array(tr.t), target=target,
                      title=f"simulated: {run.meta.get('problem', '')}", fingers=tr.fingers, moved=moved,
                      frames=frames)

@@ -68,7 +68,7 @@ class Trace:
     tilt_deg: list[float] = field(default_factory=list)  # from the plan's pelvis
     lean_deg: list[float] = field(default_factory=list)  # from upright
     feet: list[np.ndarray] = field(default_factory=list)
-    object_pose: list[tuple[np.ndarray, float]] = field(default_factory=list)  # position, yaw
+    object_pose: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)  # position, rotation
     hand_touches: list[set[str]] = field(default_factory=list)  # hand links on the target
 
 
@@ -330,8 +330,7 @@ class Execution:
         tr.feet.append(np.array([d.xpos[b].copy() for b in self.feet]))
         b = self.world.target_body
         if b is not None:
-            R = d.xmat[b].reshape(3, 3)
-            tr.object_pose.append((d.xpos[b].copy(), float(np.arctan2(R[1, 0], R[0, 0]))))
+            tr.object_pose.append((d.xpos[b].copy(), d.xmat[b].reshape(3, 3).copy()))
         tr.hand_touches.append(touching)
 
     def run(self, progress=None, viewer=None) -> None:

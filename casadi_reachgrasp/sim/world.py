@@ -4,10 +4,11 @@
   with a free joint at its root: it stands on a floor with friction, nothing holds it.
   Every joint, the fingers' included, has one actuator whose force is limited to the
   URDF's effort limit (:func:`joint_gains` sets its gains).
-- **The scene** is the sidecar's objects as rigid bodies: the object to grasp is free,
-  with the evaluator's mass and friction (``EvaluatorConfig``; a mesh object its own
-  density and friction), the others (tables, supports, obstacles) are fixed, as the
-  evaluator holds its fixtures.
+- **The scene** is the sidecar's objects as rigid bodies with the evaluator's friction:
+  the tables are fixed; every other object is free, with the evaluator's object mass
+  (``EvaluatorConfig``; a mesh object its own density): the object to grasp, and what
+  stands on or in it (a bottle in the basket lifts with it; fixed, it held the basket
+  down, measured), and obstacles, which a robot can knock over.
 - The floor lies at the lowest point of the feet in the motion's first posture, so the
   robot and the scene stay in the motion's own frame.
 """
@@ -24,7 +25,7 @@ from ..exceptions import ProblemError
 from ..learn.evaluator import EvaluatorConfig
 from ..model.robot import Robot
 from ..model.robot_files import find_mesh
-from ..scene.objects import MeshObject, SceneObject
+from ..scene.objects import MeshObject, SceneObject, Table
 from ..scene.poses import matrix_quaternion
 
 TIMESTEP_S = 0.002
@@ -97,6 +98,7 @@ class SimWorld:
 
 
 def _add_object(spec: mujoco.MjSpec, obj: SceneObject, free: bool, config: EvaluatorConfig) -> None:
+    """The object's primitives as one body; ``free``: with a free joint."""
     body = spec.worldbody.add_body(name=f"object:{obj.name}", pos=list(obj.p), quat=wxyz(obj.R))
     if free:
         body.add_freejoint()
@@ -133,7 +135,7 @@ def build_world(robot: Robot, objects: list[SceneObject], target: str | None, q0
     spec.worldbody.add_body(name="floor", mocap=True).add_geom(
         name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 1], friction=[FLOOR_FRICTION, 0.005, 0.0001])
     for obj in objects:
-        _add_object(spec, obj, obj.name == target, config)
+        _add_object(spec, obj, not isinstance(obj, Table), config)
     joints = [j for j in spec.joints if j.type in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)]
     for j in joints:
         tau = effort.get(j.name, 0.0)
@@ -160,9 +162,10 @@ def build_world(robot: Robot, objects: list[SceneObject], target: str | None, q0
             continue
         if name.startswith("object:"):
             world.object_bodies[b] = name[len("object:"):]
-            if name[len("object:"):] == target:
+            obj = next(o for o in objects if o.name == name[len("object:"):])
+            if obj.name == target:
                 world.target_body = b
-                obj = next(o for o in objects if o.name == target)
+            if not isinstance(obj, Table):  # free: the evaluator's mass, the pieces' density uniform
                 mass = obj.mass_kg if isinstance(obj, MeshObject) else config.object_mass_kg
                 scale = mass / model.body_mass[b]
                 model.body_mass[b] *= scale
