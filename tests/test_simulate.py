@@ -10,6 +10,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 import pytest
+from conftest import random_configurations
 
 from casadi_reachgrasp.apps.cli import main
 from casadi_reachgrasp.io.export import trajectory_table, write_solution
@@ -18,8 +19,6 @@ from casadi_reachgrasp.model.robot import load_robot
 from casadi_reachgrasp.sim.execute import Continuation
 from casadi_reachgrasp.sim.report import simulate
 from casadi_reachgrasp.sim.world import build_world, new_data, set_robot_state
-
-from conftest import random_configurations
 
 
 def test_mujoco_kinematics_are_pinocchio_s(g1):

@@ -430,7 +430,7 @@ def results_markdown(cylinder: list[Run], basket: list[Run], checks: list[tuple[
                       f"{pairwise(with_bottle)} cm."]
     lines += ["", "## Executed on the simulated robot", "",
               "Every solution above executed by `reachgrasp simulate` (the whole G1 in MuJoCo on "
-              "its own feet; follow, approach, close, lift 10 cm, hold 1 s; docs/design.md §14).", ""]
+              "its own feet; follow, approach, close, lift 10 cm, hold 1 s; docs/design.md §12).", ""]
     lines += markdown_table([(r.label, r.executed) for r in [*cylinder, *basket, *bottle]])
     lines += ["", "## What must be shown", ""]
     lines += [f"- [{'x' if ok else ' '}] {text}" for text, ok in checks]

@@ -151,7 +151,7 @@ class JointAcceleration(CostTerm):
 
     The controller itself bounds only each step's size, so a motion may whip a joint at
     100 rad/s² in its last 0.3 s; executed on a standing robot, the reaction tips it over
-    (measured in MuJoCo, docs/design.md §14). The base's rows are left out: the feet and
+    (measured in MuJoCo, docs/design.md §12). The base's rows are left out: the feet and
     the centre of mass, held, decide them."""
 
     name: str = "joint_acceleration"
@@ -170,7 +170,7 @@ class ApproachClearance(CostTerm):
     :class:`Collision` leaves the hand and the object it grasps out (touching it is the
     goal), so a motion could carry the hand through the object on its way and end at the
     grasp all the same: executed on a robot, that knocks the object away before the hand
-    closes (measured in MuJoCo, docs/design.md §14). Here the hand may close in on the
+    closes (measured in MuJoCo, docs/design.md §12). Here the hand may close in on the
     object only at the end. Nothing to grasp: no cost."""
 
     name: str = "approach_clearance"

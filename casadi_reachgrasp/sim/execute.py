@@ -263,7 +263,7 @@ class Execution:
         target[self.finger_idx] = [fingers[n] for n in self.robot.locked_joint_names]
         # Gravity feed-forward, the feet's wrenches f carrying the base's rows. Not M q̈_ref:
         # the plan's second differences are spiky, and feeding them forward doubled the
-        # largest joint error (docs/design.md §14).
+        # largest joint error (docs/design.md §12).
         need = d.qfrc_bias
         J = foot_jacobian(m, d, self.feet)
         f = np.linalg.lstsq(J[:, :6].T, need[:6], rcond=None)[0]

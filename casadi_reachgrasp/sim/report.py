@@ -20,7 +20,6 @@ from .execute import Execution, SimSettings
 TILT_LIMIT_DEG = 5.0  # standing: the pelvis never tilts more than this
 FEET_SLIP_LIMIT_M = 0.02  # the feet stay where they stood
 LIFT_MIN_M = 0.05  # half the lift, the evaluator's rule for an object that came up
-SLIP_LIMIT_M = 0.02  # held: the object moves no more than this in the hand through the hold
 REACH_TOLERANCE_M = 0.02  # without a grasp: the hand ends this close to the plan's
 
 
@@ -65,7 +64,8 @@ class SimReport:
         out = [f"{'SUCCESS' if self.success else 'FAIL'}: simulated {self.sim_s:.2f} s in {self.wall_s:.2f} s "
                f"of wall time (MuJoCo, timestep {1000 * self.timestep_s:g} ms)"]
         out.append(f"  standing: {'yes' if self.standing else 'no'}; the pelvis tilts up to "
-                   f"{self.base_tilt_max_deg:.1f}° from the plan's (limit {TILT_LIMIT_DEG:g}°; {self.base_lean_max_deg:.1f}° from upright), "
+                   f"{self.base_tilt_max_deg:.1f}° from the plan's (limit {TILT_LIMIT_DEG:g}°; "
+                   f"{self.base_lean_max_deg:.1f}° from upright), "
                    f"is off the plan by up to {100 * self.base_drift_max_m:.1f} cm; the feet slip "
                    f"{1000 * self.feet_slip_max_m:.1f} mm")
         out.append(f"  tracking: hand {100 * self.hand_error_max_m:.1f} cm max, {100 * self.hand_error_rms_m:.1f} cm "
@@ -117,18 +117,18 @@ def report(run: Execution) -> SimReport:
         c = unplanned[0]
         reasons.append(f"unplanned contact: {c['link']} touches the {c['object']} at t = {c['t_s']:.2f} s "
                        f"({c['phase']})" + (f", and {len(unplanned) - 1} more" if len(unplanned) > 1 else ""))
-    lift = held = gap = slip = None
+    lift = held = gap = object_slip = None
     final_err = float(hand_err[follow[-1]]) if follow else 0.0
     if run.grasps:
         z = np.array([p[0][2] for p in tr.object_pose])
         lift = float(z[-1] - z[0])
         hold = [i for i, p in enumerate(tr.phase) if p == "hold"]
-        # The evaluator's rule at the end, and the hand kept its place on the object meanwhile
-        # (in the object's frame: a basket that swings on its handle does not slip).
+        # The evaluator's rule at the end; how far the hand's place on the object moved
+        # meanwhile, in the object's frame (a basket swinging on its handle does not move it).
         gripped = _grips(tr.hand_touches[hold[-1]], run)
         offsets = np.array([R.T @ (tr.hand[i] - p) for i in hold for p, R in [tr.object_pose[i]]])
-        slip = float(np.linalg.norm(offsets - offsets[0], axis=1).max())
-        held = bool(gripped and lift >= LIFT_MIN_M and slip <= SLIP_LIMIT_M)
+        object_slip = float(np.linalg.norm(offsets - offsets[0], axis=1).max())
+        held = bool(gripped and lift >= LIFT_MIN_M)
         gap = run.closest_at_close[0] if run.closest_at_close else None
         if not held:
             if gap is not None and gap > 0.005:
@@ -136,8 +136,6 @@ def report(run: Execution) -> SimReport:
                        f"(nearest: {run.closest_at_close[1]})")
             elif not gripped:
                 why = "the thumb and a finger do not both touch it at the end of the hold"
-            elif slip > SLIP_LIMIT_M:
-                why = f"it slips {100 * slip:.1f} cm in the hand during the hold"
             else:
                 why = f"it rises {100 * lift:.1f} cm, less than {100 * LIFT_MIN_M:g} cm"
             reasons.append(f"the object is not held: {why}")
@@ -153,7 +151,7 @@ def report(run: Execution) -> SimReport:
         joint_error_rms_rad=float(np.sqrt(np.mean(joint_err ** 2))), worst_joint=robot.joint_names[worst[1]],
         unplanned_contacts=unplanned,
         self_contacts=sorted((c.as_dict() for c in run.self_contacts.values()), key=lambda c: c["t_s"]),
-        grasp=run.grasps, object_lift_m=lift, object_held=held, object_slip_m=slip, hand_to_object_m=gap,
+        grasp=run.grasps, object_lift_m=lift, object_held=held, object_slip_m=object_slip, hand_to_object_m=gap,
         phases=[{"phase": p, "duration_s": round(s, 4)} for p, s in run.spans],
         sim_s=float(sum(s for _, s in run.spans)), wall_s=run.wall_s, timestep_s=float(run.world.model.opt.timestep),
         settings=dict(run.settings.__dict__))

@@ -231,7 +231,7 @@ def joint_gains(world: SimWorld, d: mujoco.MjData) -> tuple[np.ndarray, np.ndarr
     the joint-space mass matrix at the first posture: the links beyond the joint about
     its axis, plus the rotor's armature. kp = I ω², kd = 2 ζ I ω, ω = 2π BANDWIDTH_HZ.
 
-    Measured on the basket's placement 1 (docs/design.md §14): 10 Hz left the ankles
+    Measured on the basket's placement 1 (docs/design.md §12): 10 Hz left the ankles
     compliant (0.125 rad of error as the body rocked); counting the whole robot as the
     load of a stance leg's joints made the two legs fight through the floor, and the
     robot fell."""
