@@ -1,4 +1,4 @@
-"""`reachgrasp reproduce`: the paper's claims on this build (all but one hold), and its outputs."""
+"""`reachgrasp reproduce`: the paper's claims on this build (all but three hold), and its outputs."""
 
 import json
 
@@ -21,12 +21,15 @@ def test_reproduce_meets_its_claims_and_writes_figures_and_table(tmp_path, capsy
     code = main(["reproduce", "--out", str(out), "--solver", "rprop", "--csv-dir", str(csv_dir),
                  "--compile" if compiled else "--no-compile"])
     printed = capsys.readouterr().out
-    # One claim is not met since the G1's forearm capsules enclose the wrist (issue 43: left
-    # out, the wrist's mesh cut objects in motions called converged): placement 2's hand
-    # travels 8.5 cm, not 10 (docs/limits.md). Every other claim must hold, and the command
-    # says the one that does not, with exit 1.
+    # Three claims are not met (docs/limits.md): with the costs that made the motions execute
+    # (issue 44: the hand kept out of its object, the accelerations priced) placements 1 and
+    # 2 grasp 2.8 cm apart, not 3, and one Fig. 8 hand travels 9.5 cm, not 10; and 3 of the 9
+    # solutions do not execute in MuJoCo (a wrist on the basket as the hand closes, the
+    # bottle in the basket knocked out). Every other claim must hold, and the command says
+    # those that do not, with exit 1.
     not_met = [line for line in printed.splitlines() if line.startswith("NOT MET")]
-    assert len(not_met) == 1 and "final hands travel ≥ 10 cm" in not_met[0], printed
+    expected = ("placements 1 and 2 grasp", "final hands travel ≥ 10 cm", "executes on the whole G1")
+    assert len(not_met) == 3 and all(any(e in line for line in not_met) for e in expected), printed
     assert code == 1
     for name in ("fig7_cylinder_exact_vs_map.png", "fig8_basket_pregrasp_travel.png",
                  "fig8_basket_bottle_travel.png", "fig8_basket_bottle_snapshots.png",
@@ -35,7 +38,8 @@ def test_reproduce_meets_its_claims_and_writes_figures_and_table(tmp_path, capsy
     results = (out / "RESULTS.md").read_text()
     assert ("compiled to C" in results) == compiled
     assert results.count("| basket placement=") == 3 and results.count("| cylinder_table goal=") == 2
-    assert results.count("- [ ]") == 1 and results.count("- [x]") == 17
+    assert results.count("- [ ]") == 3 and results.count("- [x]") == 16
+    assert "## Executed on the simulated robot" in results and results.count("| **no** |") >= 1
     # Every run's trajectory is kept, with its sidecar, for `reachgrasp check`.
     assert len(list(csv_dir.glob("*.csv"))) == 9 and len(list(csv_dir.glob("*.json"))) == 9
     # With the bottle, from one seed: each placement's row, and the final hands' distances.

@@ -155,7 +155,7 @@ class JointAcceleration(CostTerm):
     the centre of mass, held, decide them."""
 
     name: str = "joint_acceleration"
-    weight: float = 1e-5
+    weight: float = 1e-4
 
     def trajectory(self, ctx, Q, X):
         A = (Q[6:, 2:] - 2 * Q[6:, 1:-1] + Q[6:, :-2]) / ctx.dt ** 2

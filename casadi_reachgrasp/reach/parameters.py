@@ -110,7 +110,7 @@ class MotionWeights(Parameters):
     w_path: float = parameter(1e-3, "weight of the hand's path length")
     w_velocity: float = parameter(1e-3, "weight of the hand's final velocity")
     margin_m: float = parameter(0.03, "collision margin d_B [m]: pairs closer than this are penalised")
-    w_acceleration: float = parameter(1e-5, "weight of the joints' squared accelerations ∫‖q̈‖² dt")
+    w_acceleration: float = parameter(1e-4, "weight of the joints' squared accelerations ∫‖q̈‖² dt")
     w_approach: float = parameter(1e3, "weight of the hand's swept paths inside the object it grasps before "
                                        "the motion's last 0.2 s (0: the hand may pass through it)")
 

@@ -97,7 +97,7 @@ class SimWorld:
         return np.array([index[n] for n in names], int)
 
 
-def _add_object(spec: mujoco.MjSpec, obj: SceneObject, free: bool, config: EvaluatorConfig) -> None:
+def add_object(spec: mujoco.MjSpec, obj: SceneObject, free: bool, config: EvaluatorConfig) -> None:
     """The object's primitives as one body; ``free``: with a free joint."""
     body = spec.worldbody.add_body(name=f"object:{obj.name}", pos=list(obj.p), quat=wxyz(obj.R))
     if free:
@@ -135,7 +135,7 @@ def build_world(robot: Robot, objects: list[SceneObject], target: str | None, q0
     spec.worldbody.add_body(name="floor", mocap=True).add_geom(
         name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 1], friction=[FLOOR_FRICTION, 0.005, 0.0001])
     for obj in objects:
-        _add_object(spec, obj, not isinstance(obj, Table), config)
+        add_object(spec, obj, not isinstance(obj, Table), config)
     joints = [j for j in spec.joints if j.type in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)]
     for j in joints:
         tau = effort.get(j.name, 0.0)
