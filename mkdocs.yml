@@ -41,5 +41,7 @@ nav:
   - Benchmarks: benchmarks.md
   - Benchmark of random problems: bench.md
   - Benchmark history: history.md
+  - Grasps in MuJoCo: map-in-mujoco.md
+  - Plans executed, fixes on and off: sim-ablation.md
   - Known limits: limits.md
   - API reference: reference.md

@@ -1,7 +1,7 @@
 """Why plans and their execution disagreed: the reproduce cases solved with the two plan-side
 fixes of the simulation issue on and off, each executed in MuJoCo (`reachgrasp simulate`).
 
-    python benchmarks/sim_ablation.py [--out benchmarks/results/sim_ablation.md]
+    python benchmarks/sim_ablation.py [--out benchmarks/results/sim_ablation.md] [--no-compile]
 
 For each case and each setting it prints (and writes as Markdown) whether the solve
 converged and whether the motion executes, with the first reason it does not. The settings:
@@ -29,9 +29,8 @@ CASES = [
     ("stick, exact, rprop", "cylinder_table", {"goal": "exact", "stick_y": 0.25}, "rprop"),
     ("stick, exact, ipopt", "cylinder_table", {"goal": "exact", "stick_y": 0.25}, "ipopt"),
     ("stick, map, rprop", "cylinder_table", {"goal": "map", "stick_y": 0.25}, "rprop"),
-    ("stick, default problem", "cylinder_table", {}, "rprop"),
+    ("stick, the default problem", "cylinder_table", {}, "rprop"),
     *[(f"basket {p}, rprop", "basket", {"placement": p}, "rprop") for p in (0, 1, 2)],
-    *[(f"basket {p}, ipopt", "basket", {"placement": p}, "ipopt") for p in (0, 1, 2)],
 ]
 SETTINGS = [("both off", {"w_approach": 0.0, "w_acceleration": 0.0}),
             ("approach only", {"w_acceleration": 0.0}),
@@ -42,6 +41,8 @@ SETTINGS = [("both off", {"w_approach": 0.0, "w_acceleration": 0.0}),
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="benchmarks/results/sim_ablation.md")
+    parser.add_argument("--compile", action=argparse.BooleanOptionalAction, default=True,
+                        help="compile the graphs to C (default; each setting has its own)")
     args = parser.parse_args()
     t0 = time.perf_counter()
     cells: dict[tuple[str, str], str] = {}
@@ -49,7 +50,7 @@ def main() -> int:
         for label, problem, overrides, solver in CASES:
             module = load_problem_module(problem)
             for name, weights in SETTINGS:
-                graph = module.make_problem(**overrides, **weights).build()
+                graph = module.make_problem(**overrides, **weights).build(compile=args.compile)
                 solution = solve(graph, solver)
                 csv, _ = write_solution(Path(tmp) / "motion.csv", solution, graph, problem)
                 result, _ = simulate(csv)
@@ -59,7 +60,8 @@ def main() -> int:
                 print(f"{label} | {name} | {cell}", flush=True)
     done = {name: sum(c.endswith("executes") for (_, n), c in cells.items() if n == name) for name, _ in SETTINGS}
     lines = ["# Plans executed in MuJoCo, with the plan-side fixes on and off", "",
-             f"`python benchmarks/sim_ablation.py`, {time.perf_counter() - t0:.0f} s.", "",
+             f"`python benchmarks/sim_ablation.py`{'' if args.compile else ' --no-compile'}, "
+             f"{time.perf_counter() - t0:.0f} s.", "",
              "| case | " + " | ".join(name for name, _ in SETTINGS) + " |",
              "|---|" + "---|" * len(SETTINGS)]
     for label, *_ in CASES:

@@ -145,12 +145,14 @@ def test_a_hand_that_ends_5_cm_short_does_not_hold_the_object(basket_motion, tmp
     assert any("not held" in r and "away from the basket" in r for r in result.reasons)
 
 
-def test_standing_still_with_nothing_to_grasp_is_the_reach_alone(tmp_path):
-    """No object: the grasp phases are skipped, and a robot that stands still succeeds."""
-    robot = load_robot("g1_with_hands")
+@pytest.mark.parametrize("name", ["g1_with_hands", "talos"])
+def test_standing_still_with_nothing_to_grasp_is_the_reach_alone(tmp_path, name):
+    """No object: the grasp phases are skipped, and a robot that stands still succeeds (Talos:
+    its grippers' hulls touch its wrists, neighbours the simulation leaves out)."""
+    robot = load_robot(name)
     Q = np.repeat(robot.q_default[:, None], 26, axis=1)
     (tmp_path / "still.csv").write_text(trajectory_table(robot.names, 0.02, Q, np.zeros((6, 26))))
-    (tmp_path / "still.json").write_text(json.dumps({"robot": "g1_with_hands", "dt_s": 0.02, "steps": 25}))
+    (tmp_path / "still.json").write_text(json.dumps({"robot": name, "dt_s": 0.02, "steps": 25}))
     result, _ = simulate(tmp_path / "still.csv")
     assert result.success and not result.grasp and result.object_held is None
     assert [p["phase"] for p in result.phases] == ["settle", "follow", "hold"]

@@ -123,6 +123,23 @@ def _link_body(world: SimWorld, frame: str) -> int:
     raise ProblemError(f"frame {frame} of {world.robot.name} is on no link MuJoCo knows")
 
 
+def _rigid_group(m: mujoco.MjModel, body: int) -> set[int]:
+    """The body and those welded to it (URDF fixed joints: no joint between them), as a foot
+    link and its sole link."""
+    group, grew = {body}, True
+    while grew:
+        grew = False
+        for b in range(1, m.nbody):
+            if b in group:
+                continue
+            p = m.body_parentid[b]
+            if (p in group and m.body_jntnum[b] == 0) or \
+                    (any(m.body_parentid[g] == b and m.body_jntnum[g] == 0 for g in group)):
+                group.add(b)
+                grew = True
+    return group
+
+
 def _descendants(m: mujoco.MjModel, body: int) -> set[int]:
     out = {body}
     for b in range(body + 1, m.nbody):
@@ -156,11 +173,12 @@ class Execution:
             self.n_lift = max(1, round(settings.lift_s / dt))
         fingers = {n: robot.spec.preshape.get(n, 0.0) for n in robot.locked_joint_names}
         self.open_fingers = fingers
-        self.world = build_world(robot, self.scene.objects, target.name if self.grasps else None,
+        self.world = build_world(robot, self.scene.objects, None if target is None else target.name,
                                  self._joint_dict(q0), self._base(q0))
         m = self.world.model
         self.data = new_data(self.world)
         self.feet = [_link_body(self.world, f) for f in robot.feet_frames]
+        self.soles = set().union(*(_rigid_group(m, b) for b in self.feet))  # may stand on the floor
         self.palm = _link_body(self.world, robot.palm_frame)
         self.hand_bodies = _descendants(m, self.palm)
         self.joint_idx = self.world.actuated(robot.joint_names)
@@ -286,7 +304,7 @@ class Execution:
                 key, book = (link, w.robot_bodies[b2]), self.self_contacts
             else:
                 other = "floor" if g2 == w.floor_geom else w.object_bodies[b2]
-                if other == "floor" and b1 in self.feet:
+                if other == "floor" and b1 in self.soles:
                     continue
                 if b2 == w.target_body and b1 in self.hand_bodies:
                     touching.add(link)

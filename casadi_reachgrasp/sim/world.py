@@ -147,15 +147,29 @@ def build_world(robot: Robot, objects: list[SceneObject], target: str | None, q0
         act.forcerange = [-tau, tau]
         act.gaintype = mujoco.mjtGain.mjGAIN_FIXED
         act.biastype = mujoco.mjtBias.mjBIAS_AFFINE
-    model = spec.compile()
     names = [j.name for j in joints]
+    world = _compiled(spec, robot, root.name, names, effort, objects, target, config)
+    # Links whose hulls already overlap in the first posture (Talos's grippers and wrists) are
+    # neighbours, not a collision: their contact pushed the wrists into their torque limits.
+    neighbours = _touching_links(world, q0_joints, base0)
+    if neighbours:
+        for first, second in neighbours:
+            spec.add_exclude(bodyname1=first, bodyname2=second)
+        world = _compiled(spec, robot, root.name, names, effort, objects, target, config)
+    _place_floor(world, q0_joints, base0)
+    return world
+
+
+def _compiled(spec: mujoco.MjSpec, robot: Robot, root: str, names: list[str], effort: dict[str, float],
+              objects: list[SceneObject], target: str | None, config: EvaluatorConfig) -> SimWorld:
+    model = spec.compile()
     jid = [model.joint(n).id for n in names]
     world = SimWorld(
         model=model, robot=robot, joint_names=names,
         qpos_adr=np.array([model.jnt_qposadr[i] for i in jid]), dof_adr=np.array([model.jnt_dofadr[i] for i in jid]),
         effort=np.array([effort[n] for n in names]),
         robot_bodies={}, object_bodies={}, floor_geom=model.geom("floor").id, target_body=None,
-        root_body=model.body(root.name).id)
+        root_body=model.body(root).id)
     for b in range(1, model.nbody):
         name = model.body(b).name
         if name == "floor":
@@ -173,8 +187,21 @@ def build_world(robot: Robot, objects: list[SceneObject], target: str | None, q0
         else:
             world.robot_bodies[b] = name
     mujoco.mj_setConst(model, mujoco.MjData(model))  # the solver's weights, for the new mass
-    _place_floor(world, q0_joints, base0)
     return world
+
+
+def _touching_links(world: SimWorld, q0_joints: dict[str, float], base0: np.ndarray) -> list[tuple[str, str]]:
+    """The pairs of the robot's links in contact at the first posture."""
+    m = world.model
+    d = new_data(world)
+    set_robot_state(world, d, base0, q0_joints)
+    mujoco.mj_forward(m, d)
+    pairs = set()
+    for c in d.contact[:d.ncon]:
+        b1, b2 = m.geom_bodyid[c.geom1], m.geom_bodyid[c.geom2]
+        if b1 in world.robot_bodies and b2 in world.robot_bodies:
+            pairs.add(tuple(sorted((world.robot_bodies[b1], world.robot_bodies[b2]))))
+    return sorted(pairs)
 
 
 def _place_floor(world: SimWorld, q0_joints: dict[str, float], base0: np.ndarray) -> None:

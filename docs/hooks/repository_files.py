@@ -1,5 +1,5 @@
-"""mkdocs hook: the repository's figures, plots/RESULTS.md, benchmarks/HISTORY.md and the
-committed benchmark run's summary in the site.
+"""mkdocs hook: the repository's figures, plots/RESULTS.md, benchmarks/HISTORY.md, the
+committed benchmark run's summary and the simulation's measurements in the site.
 
 They live beside the code that writes them (``reachgrasp reproduce``, the benchmarks), not
 in docs/; this adds them to the site as they are, so that the pages link to one copy.
@@ -11,8 +11,10 @@ from mkdocs.structure.files import File
 ROOT = Path(__file__).resolve().parents[2]
 # site path -> the repository's file
 BENCH = ROOT / "benchmarks" / "results" / "bench_s0"  # `benchmarks/komo_peer.py --bench --seed 0`'s folder
+RESULTS = ROOT / "benchmarks" / "results"
 EXTRA = {"results.md": ROOT / "plots" / "RESULTS.md", "history.md": ROOT / "benchmarks" / "HISTORY.md",
-         "bench.md": BENCH / "summary.md"}
+         "bench.md": BENCH / "summary.md", "map-in-mujoco.md": RESULTS / "map_in_mujoco.md",
+         "sim-ablation.md": RESULTS / "sim_ablation.md"}
 
 
 def on_files(files, config):
