@@ -21,9 +21,10 @@ def add_parsers(sub: argparse._SubParsersAction, common: argparse.ArgumentParser
         parents=[exported],
         description="Execute a trajectory on the whole simulated robot in MuJoCo: its URDF with a "
                     "free base standing on a floor, every joint a force-limited motor (the URDF's "
-                    "effort limits) tracking the motion; then close the hand, lift the object "
-                    "10 cm with the same whole-body controller (feet and centre of mass held) and "
-                    "hold it 1 s. Reports the tracking errors, the pelvis' tilt, the feet's slip, "
+                    "effort limits) tracking the motion; then, as the grasp evaluator does, the "
+                    "hand approaches the object along its approach axis (at most 4 cm) and "
+                    "closes; the same whole-body controller (feet and centre of mass held) lifts "
+                    "the object 10 cm, and holds it 1 s. Reports the tracking errors, the pelvis' tilt, the feet's slip, "
                     "every unplanned contact, the object's lift and whether it stays held. "
                     "Exits 0 on success, 1 if a criterion fails (the reason is printed), 2 on bad "
                     "input.")
