@@ -11,6 +11,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from conftest import random_configurations
+from test_user_robot import ROMEO
 
 from casadi_reachgrasp.apps.cli import main
 from casadi_reachgrasp.io.export import trajectory_table, write_solution
@@ -145,14 +146,17 @@ def test_a_hand_that_ends_5_cm_short_does_not_hold_the_object(basket_motion, tmp
     assert any("not held" in r and "away from the basket" in r for r in result.reasons)
 
 
-@pytest.mark.parametrize("name", ["g1_with_hands", "talos"])
+@pytest.mark.parametrize("name", ["g1_with_hands", "talos", "romeo"])
 def test_standing_still_with_nothing_to_grasp_is_the_reach_alone(tmp_path, name):
-    """No object: the grasp phases are skipped, and a robot that stands still succeeds (Talos:
-    its grippers' hulls touch its wrists, neighbours the simulation leaves out)."""
-    robot = load_robot(name)
+    """No object: the grasp phases are skipped, and a robot that stands still succeeds. Talos:
+    its grippers' hulls touch its wrists, neighbours the simulation leaves out. Romeo, a user's
+    robot (test_user_robot's spec): Collada meshes, and hand joints without an effort limit."""
+    robot = load_robot(name, spec=ROMEO) if name == "romeo" else load_robot(name)
     Q = np.repeat(robot.q_default[:, None], 26, axis=1)
     (tmp_path / "still.csv").write_text(trajectory_table(robot.names, 0.02, Q, np.zeros((6, 26))))
-    (tmp_path / "still.json").write_text(json.dumps({"robot": name, "dt_s": 0.02, "steps": 25}))
+    (tmp_path / "still.json").write_text(json.dumps({
+        "robot": name, "robot_source": robot.source, "robot_spec": robot.spec.to_dict(), "dt_s": 0.02,
+        "steps": 25}))
     result, _ = simulate(tmp_path / "still.csv")
     assert result.success and not result.grasp and result.object_held is None
     assert [p["phase"] for p in result.phases] == ["settle", "follow", "hold"]

@@ -321,11 +321,6 @@ def grasp_separation(a: Run, b: Run) -> float:
                                             b.solution.grasp["map_grasp_position_in_object"])))
 
 
-def executed_cell(e: SimReport) -> str:
-    """A run's execution in MuJoCo, for a table cell."""
-    return ("pass" if e.success else "**FAIL**") + (": executed" if e.success else ": " + "; ".join(e.reasons))
-
-
 def execution_claim(runs: Sequence[Run]) -> tuple[str, bool]:
     """Every solution executes on the simulated robot."""
     done = sum(r.executed is not None and r.executed.success for r in runs)
@@ -369,7 +364,7 @@ def results_markdown(cylinder: list[Run], basket: list[Run], checks: list[tuple[
         s = r.solution
         case = ", ".join(f"{k}={v}" for k, v in r.overrides.items())
         verdicts = [("pass" if v.passed else "**FAIL**") + f": {v.detail}" for v in r.verdicts]
-        verdicts.append(executed_cell(r.executed))
+        verdicts.append(r.executed.cell())
         lines.append(f"| {r.problem} {case} | {r.solver} | {s.iterations} | "
                      f"{'yes' if s.converged else '**no**'} | {s.timings['build_s']:.1f} | "
                      f"{s.timings['solve_s']:.2f} | {s.terms['joint_limits']:.4f} | "
@@ -414,7 +409,7 @@ def results_markdown(cylinder: list[Run], basket: list[Run], checks: list[tuple[
             s = r.solution
             x = s.grasp["hand_position_in_object"][0]  # along the handle
             verdicts = [("pass" if v.passed else "**FAIL**") + f": {v.detail}" for v in r.verdicts]
-            verdicts.append(executed_cell(r.executed))
+            verdicts.append(r.executed.cell())
             lines.append(f"| {r.overrides['placement']} | {basket_contents(r)} | "
                          f"{s.history[0]['total']:.4f} | {s.cost:.4f} | "
                          f"{'yes' if s.converged else '**no**'} | {100 * hand_travel_m(r):.1f} | "

@@ -171,18 +171,20 @@ class Execution:
             self.continuation = Continuation(robot, q0, len(meta.get("attractor_rows") or [0] * 6))
             self.n_approach = max(1, round(settings.approach_m / settings.approach_speed_m_s / dt))
             self.n_lift = max(1, round(settings.lift_s / dt))
-        fingers = {n: robot.spec.preshape.get(n, 0.0) for n in robot.locked_joint_names}
-        self.open_fingers = fingers
+        self.open_fingers = {n: robot.spec.preshape.get(n, 0.0) for n in robot.locked_joint_names}
         self.world = build_world(robot, self.scene.objects, None if target is None else target.name,
                                  self._joint_dict(q0), self._base(q0))
         m = self.world.model
+        # The locked joints MuJoCo moves (a locked joint without a motor is welded).
+        self.locked = [n for n in robot.locked_joint_names if n in self.world.joint_names]
+        self.open_fingers = {n: v for n, v in self.open_fingers.items() if n in self.locked}
         self.data = new_data(self.world)
         self.feet = [_link_body(self.world, f) for f in robot.feet_frames]
         self.soles = set().union(*(_rigid_group(m, b) for b in self.feet))  # may stand on the floor
         self.palm = _link_body(self.world, robot.palm_frame)
         self.hand_bodies = _descendants(m, self.palm)
         self.joint_idx = self.world.actuated(robot.joint_names)
-        self.finger_idx = self.world.actuated(robot.locked_joint_names)
+        self.finger_idx = self.world.actuated(self.locked)
         set_robot_state(self.world, self.data, self._base(q0), self._joint_dict(q0))
         self.kp, self.kd = joint_gains(self.world, self.data)
         m.actuator_gainprm[:, 0] = self.kp
@@ -278,7 +280,7 @@ class Execution:
         if closed:
             for name, value in self.hand.closed.items():
                 fingers[name] = (1 - closed) * self.open_fingers[name] + closed * value
-        target[self.finger_idx] = [fingers[n] for n in self.robot.locked_joint_names]
+        target[self.finger_idx] = [fingers[n] for n in self.locked]
         # Gravity feed-forward, the feet's wrenches f carrying the base's rows. Not M q̈_ref:
         # the plan's second differences are spiky, and feeding them forward doubled the
         # largest joint error (docs/design.md §12).
@@ -335,7 +337,7 @@ class Execution:
         tr.t.append(t)
         tr.phase.append(phase)
         tr.q.append(self.measured_q())
-        tr.fingers.append(dict(zip(self.robot.locked_joint_names,
+        tr.fingers.append(dict(zip(self.locked,
                                    d.qpos[self.world.qpos_adr[self.finger_idx]])))
         plan = self.plan_at(phase, tau)
         tr.q_ref.append(plan)

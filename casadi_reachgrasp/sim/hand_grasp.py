@@ -43,7 +43,7 @@ class MujocoGraspEvaluator:
         spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
         palm = spec.worldbody.first_body()
         palm.add_freejoint()
-        holder = spec.worldbody.add_body(name="holder", mocap=True)
+        spec.worldbody.add_body(name="holder", mocap=True)
         weld = spec.add_equality(type=mujoco.mjtEq.mjEQ_WELD, name1="holder", name2=palm.name,
                                  objtype=mujoco.mjtObj.mjOBJ_BODY)
         # As stiff as MuJoCo allows (a time constant of two steps): at 0.01 s the palm gave way

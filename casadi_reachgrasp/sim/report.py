@@ -56,6 +56,10 @@ class SimReport:
     def as_dict(self) -> dict:
         return dict(self.__dict__)
 
+    def cell(self) -> str:
+        """The verdict in a table's cell."""
+        return "pass: executed" if self.success else "**FAIL**: " + "; ".join(self.reasons)
+
     def write(self, path: str | Path) -> None:
         atomic_write(path, json.dumps(self.as_dict(), indent=2) + "\n")
 

@@ -20,9 +20,12 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+import pinocchio as pin
 
 from ..exceptions import ProblemError
+from ..files import atomic_write, cache_dir
 from ..learn.evaluator import EvaluatorConfig
+from ..model.capsules import loaded_mesh
 from ..model.robot import Robot
 from ..model.robot_files import find_mesh
 from ..scene.objects import MeshObject, SceneObject, Table
@@ -48,19 +51,29 @@ def wxyz(R: np.ndarray) -> list[float]:
 
 
 def robot_xml(robot: Robot) -> tuple[str, dict[str, float]]:
-    """The robot's URDF for MuJoCo: its mesh paths made absolute, the compiler told to keep
-    them and to drop the visual meshes; and each joint's effort limit [N m or N]."""
+    """The robot's URDF for MuJoCo: its visual meshes dropped, its collision meshes' paths
+    made absolute (a mesh MuJoCo cannot read, as Collada, written as OBJ from what coal
+    loaded), the compiler told to keep the paths; and each joint's effort limit [N m or N]."""
     root = ET.fromstring(robot.urdf_path.read_bytes())
     search = [Path(d) for d in robot.package_dirs] + list(robot.urdf_path.resolve().parents)
-    for mesh in root.iter("mesh"):
-        found = find_mesh(mesh.get("filename", ""), search)
-        if found is None:
-            raise ProblemError(f"the robot's mesh {mesh.get('filename')} was not found below "
-                               f"{robot.urdf_path.parent}; MuJoCo needs every collision mesh")
-        if found.suffix.lower() not in (".stl", ".obj", ".msh"):
-            raise ProblemError(f"MuJoCo reads STL and OBJ meshes, not {found.name}; convert the "
-                               "robot's collision meshes to STL to simulate it")
-        mesh.set("filename", str(found.resolve()))
+    converted = None
+    for link in root.findall("link"):
+        for visual in link.findall("visual"):
+            link.remove(visual)
+        for mesh in link.iter("mesh"):
+            found = find_mesh(mesh.get("filename", ""), search)
+            if found is None:
+                raise ProblemError(f"the robot's mesh {mesh.get('filename')} was not found below "
+                                   f"{robot.urdf_path.parent}; MuJoCo needs every collision mesh")
+            if found.suffix.lower() not in (".stl", ".obj", ".msh"):
+                converted = converted if converted is not None else _meshes_as_obj(robot)
+                key = (str(found.resolve()), " ".join(f"{float(v):g}" for v in (mesh.get("scale") or "1 1 1").split()))
+                if key not in converted:
+                    raise ProblemError(f"the robot's mesh {found.name} is not one Pinocchio loaded; "
+                                       "convert it to STL to simulate the robot")
+                found = converted[key]
+                mesh.attrib.pop("scale", None)  # the OBJ's vertices are scaled already
+            mesh.set("filename", str(found.resolve()))
     for old in root.findall("mujoco"):
         root.remove(old)
     extension = ET.SubElement(root, "mujoco")
@@ -69,9 +82,39 @@ def robot_xml(robot: Robot) -> tuple[str, dict[str, float]]:
     effort = {}
     for joint in root.findall("joint"):
         limit = joint.find("limit")
-        if joint.get("type") in ("revolute", "continuous", "prismatic") and limit is not None:
-            effort[joint.get("name")] = float(limit.get("effort", "0") or 0)
+        if joint.get("type") not in ("revolute", "continuous", "prismatic"):
+            continue
+        tau = float(limit.get("effort", "0") or 0) if limit is not None else 0.0
+        if tau > 0:
+            effort[joint.get("name")] = tau
+        elif joint.get("name") in robot.locked_joint_names:
+            joint.set("type", "fixed")  # a locked joint without a motor (Romeo's hands): welded at 0
+        else:
+            raise ProblemError(f"joint {joint.get('name')} has no effort limit in the URDF; MuJoCo's "
+                               "motors need one: add <limit effort=...> to simulate the robot")
     return ET.tostring(root, encoding="unicode"), effort
+
+
+def _meshes_as_obj(robot: Robot) -> dict[tuple[str, str], Path]:
+    """Every collision mesh of the robot as an OBJ in the cache, from the vertices coal (through
+    assimp) loaded: (the mesh file, the URDF's scale) -> the OBJ."""
+    geom = pin.buildGeomFromUrdf(robot.full_model, str(robot.urdf_path), pin.COLLISION,
+                                 package_dirs=robot.package_dirs)
+    folder = cache_dir() / f"mujoco_meshes_{robot.content_hash()[:16]}"
+    folder.mkdir(parents=True, exist_ok=True)
+    out = {}
+    for g in geom.geometryObjects:
+        if not type(g.geometry).__name__.startswith("BVHModel"):
+            continue
+        scale = " ".join(f"{v:g}" for v in np.asarray(g.meshScale))
+        path = folder / f"{Path(g.meshPath).stem}_{scale.replace(' ', '_')}.obj"
+        if not path.is_file():
+            v, f = loaded_mesh(g)
+            text = "".join(f"v {a:.9g} {b:.9g} {c:.9g}\n" for a, b, c in v)
+            text += "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in f)
+            atomic_write(path, text)
+        out[str(Path(g.meshPath).resolve()), scale] = path
+    return out
 
 
 @dataclass
@@ -138,9 +181,7 @@ def build_world(robot: Robot, objects: list[SceneObject], target: str | None, q0
         add_object(spec, obj, not isinstance(obj, Table), config)
     joints = [j for j in spec.joints if j.type in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)]
     for j in joints:
-        tau = effort.get(j.name, 0.0)
-        if tau <= 0:
-            raise ProblemError(f"joint {j.name} has no effort limit in the URDF; MuJoCo's motors need one")
+        tau = effort[j.name]
         j.armature = ARMATURE_PER_NM * tau
         act = spec.add_actuator(name=j.name, target=j.name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
         act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
@@ -245,12 +286,15 @@ def lowest_point(m: mujoco.MjModel, d: mujoco.MjData, g: int) -> float:
 
 
 def set_robot_state(world: SimWorld, d: mujoco.MjData, base: np.ndarray, joints: dict[str, float]) -> None:
-    """The robot's root at ``base`` (x y z, quaternion w x y z) and its joints at ``joints``."""
+    """The robot's root at ``base`` (x y z, quaternion w x y z) and its joints at ``joints``
+    (a joint welded in the model, a locked one without a motor, is skipped)."""
     m = world.model
     adr = m.jnt_qposadr[m.body_jntadr[world.root_body]]
     d.qpos[adr:adr + 7] = base
     for name, value in joints.items():
-        d.qpos[m.jnt_qposadr[m.joint(name).id]] = value
+        j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
+        if j >= 0:
+            d.qpos[m.jnt_qposadr[j]] = value
 
 
 def joint_gains(world: SimWorld, d: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
