@@ -43,7 +43,7 @@ def main() -> int:
     parser.add_argument("--out", default="benchmarks/results/map_in_mujoco.md")
     args = parser.parse_args()
     lines = ["# Task-map grasps learned in Bullet, replayed in MuJoCo", "",
-             f"`python benchmarks/map_in_mujoco.py`; the evaluator's sequence and pass rule in MuJoCo "
+             "`python benchmarks/map_in_mujoco.py`; the evaluator's sequence and pass rule in MuJoCo "
              "(`casadi_reachgrasp.sim.hand_grasp`).", "",
              "| map | grasps | hold in MuJoCo too | of those with Bullet robustness ≥ 0.75 | below 0.75 "
              "| spread of the map's grasps [cm] | spread of those that hold in both [cm] | seconds |",
