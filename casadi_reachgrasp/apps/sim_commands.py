@@ -25,7 +25,8 @@ def add_parsers(sub: argparse._SubParsersAction, common: argparse.ArgumentParser
                     "hand approaches the object along its approach axis (at most 4 cm) and "
                     "closes; the same whole-body controller (feet and centre of mass held) lifts "
                     "the object 10 cm, and holds it 1 s. Reports the tracking errors, the "
-                    "pelvis' tilt, the feet's slip, every unplanned contact, the object's lift and whether it stays held. "
+                    "pelvis' tilt, the feet's slip, every unplanned contact, the object's lift "
+                    "and whether it stays held. "
                     "Exits 0 on success, 1 if a criterion fails (the reason is printed), 2 on bad "
                     "input.")
     p.add_argument("--json", metavar="FILE", help="write the report as JSON (docs/formats.md)")
