@@ -52,7 +52,8 @@ def test_no_grasp_holds_no_convergence(map_graph):
 def test_exact_grasp_that_does_not_hold_is_not_converged(cylinder_problem_module):
     graph = cylinder_problem_module.make_problem(steps=40, attractors=6).build()
     replay, calls = replay_failing(None)
-    solution = solve(graph, "rprop", max_iter=60, replay=replay)
+    # 65 iterations to converge since the hand is kept out of the stick on its way (issue 44).
+    solution = solve(graph, "rprop", max_iter=150, replay=replay)
     assert calls == [None] and not solution.converged and "does not hold" in solution.reason
 
 
