@@ -351,6 +351,7 @@ def bench_main(args) -> int:
     cmd = [sys.executable, "-m", "casadi_reachgrasp", "bench", "--count", str(args.count), "--seed",
            str(args.seed), "--workers", str(args.workers), "--out", str(out)] + (["--no-compile"] if args.no_compile
                                                                                 else ["--compile", "--warm"])
+    cmd += ["--simulate"] if args.simulate else []
     print("$ " + " ".join(cmd), flush=True)
     code = subprocess.run(cmd).returncode
     if not (out / "results.csv").is_file():
@@ -425,6 +426,8 @@ def main() -> int:
     bench.add_argument("--workers", type=int, default=2, help="processes on each side (default 2)")
     bench.add_argument("--out", default="bench_out", help="the bench's results folder (new or empty)")
     bench.add_argument("--no-compile", action="store_true", help="the bench's solves uncompiled")
+    bench.add_argument("--simulate", action="store_true",
+                       help="the bench also executes its successes in MuJoCo (reachgrasp bench --simulate)")
     bench.add_argument("--history", action="store_true", help="add the run to benchmarks/HISTORY.md")
     args = parser.parse_args()
     if args.komo:  # the KOMO process: one build and solve, a JSON line
