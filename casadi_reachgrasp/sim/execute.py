@@ -7,7 +7,7 @@ The phases, after a settle of :attr:`SimSettings.settle_s` at the first posture:
    its approach axis until it touches the object (at most the evaluator's 4 cm): the
    motion ends at the *pregrasp* pose g that the map's grasps are;
 3. **close** the grasping hand to the evaluator's closed posture;
-4. **lift**: the hand :attr:`SimSettings.lift_m` straight up.
+4. **lift**: the hand :attr:`SimSettings.lift_m` straight up;
 5. **hold** the last posture for :attr:`SimSettings.hold_s`.
 
 The approach and the lift are continuations of the same whole-body controller (feet
@@ -44,6 +44,8 @@ from .world import SimWorld, build_world, foot_jacobian, joint_gains, new_data, 
 
 @dataclass(frozen=True)
 class SimSettings:
+    """The phases' lengths and speeds [s, m, m/s]; the grasp's as the evaluator's."""
+
     settle_s: float = 0.3  # at the first posture, before the motion starts
     approach_m: float = EvaluatorConfig.max_approach_m
     approach_speed_m_s: float = 0.1
@@ -64,7 +66,6 @@ class Trace:
     fingers: list[dict[str, float]] = field(default_factory=list)
     q_ref: list[np.ndarray] = field(default_factory=list)
     hand: list[np.ndarray] = field(default_factory=list)
-    hand_ref: list[np.ndarray] = field(default_factory=list)
     tilt_deg: list[float] = field(default_factory=list)  # from the plan's pelvis
     lean_deg: list[float] = field(default_factory=list)  # from upright
     feet: list[np.ndarray] = field(default_factory=list)
@@ -233,8 +234,8 @@ class Execution:
         """Make the rows of a phase, from the last row of the one before."""
         last = self.rows[self._previous][:, -1]
         if phase == "approach":
-            data = self.continuation.controller.tree.robot.model.createData()
             robot = self.robot
+            data = robot.model.createData()
             pin.framesForwardKinematics(robot.model, data, robot.to_pinocchio(last))
             axis = data.oMf[robot.model.getFrameId(robot.hand_frame)].rotation @ robot.approach_axis
             moved = self.continuation.moved(last, self.settings.approach_m * axis, self.n_approach)
