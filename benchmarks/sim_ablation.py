@@ -60,7 +60,7 @@ def main() -> int:
                 print(f"{label} | {name} | {cell}", flush=True)
     done = {name: sum(c.endswith("executes") for (_, n), c in cells.items() if n == name) for name, _ in SETTINGS}
     lines = ["# Plans executed in MuJoCo, with the plan-side fixes on and off", "",
-             f"`python benchmarks/sim_ablation.py`{'' if args.compile else ' --no-compile'}, "
+             f"`python benchmarks/sim_ablation.py{'' if args.compile else ' --no-compile'}`, "
              f"{time.perf_counter() - t0:.0f} s.", "",
              "| case | " + " | ".join(name for name, _ in SETTINGS) + " |",
              "|---|" + "---|" * len(SETTINGS)]
