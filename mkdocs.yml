@@ -40,6 +40,7 @@ nav:
   - Verification: verification.md
   - Benchmarks: benchmarks.md
   - Benchmark of random problems: bench.md
+  - Random problems executed in MuJoCo: bench-sim/index.md
   - Benchmark history: history.md
   - Grasps in MuJoCo: map-in-mujoco.md
   - Plans executed, fixes on and off: sim-ablation.md
