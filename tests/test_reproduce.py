@@ -23,10 +23,10 @@ def test_reproduce_meets_its_claims_and_writes_figures_and_table(tmp_path, capsy
     printed = capsys.readouterr().out
     # Three claims are not met (docs/limits.md): with the costs that made the motions execute
     # (issue 44: the hand kept out of its object, the accelerations priced) placements 1 and
-    # 2 grasp 2.8 cm apart, not 3, and one Fig. 8 hand travels 9.5 cm, not 10; and 3 of the 9
-    # solutions do not execute in MuJoCo (a wrist on the basket as the hand closes, the
-    # bottle in the basket knocked out). Every other claim must hold, and the command says
-    # those that do not, with exit 1.
+    # 2 grasp 2.8 cm apart, not 3, and one Fig. 8 hand travels 9.5 cm, not 10; and not every
+    # solution executes in MuJoCo (RESULTS.md says why: a wrist on the basket as the hand
+    # closes, the bottle in the basket knocked out). Every other claim must hold, and the
+    # command says those that do not, with exit 1.
     not_met = [line for line in printed.splitlines() if line.startswith("NOT MET")]
     expected = ("placements 1 and 2 grasp", "final hands travel ≥ 10 cm", "executes on the whole G1")
     assert len(not_met) == 3 and all(any(e in line for line in not_met) for e in expected), printed
