@@ -194,8 +194,11 @@ class Block(SceneObject):
         thin = int(np.argmin(sizes))  # swept by the sphere; the other two span the core
         r = 0.5 * sizes[thin]
         u, v = [k for k in range(3) if k != thin]
+        # The core spans the whole face, so that the swept sphere encloses the box: a core
+        # shrunk by r left the box's edges r(√2 − 1) outside it, and a Talos gripper cut an
+        # obstacle's edge by 5.9 mm in a motion the SSVs cleared (benchmark seed 0, case 48).
         return {self.name: Rss(self.to_world([0, 0, 0.5 * self.height]), self.R[:, u], self.R[:, v],
-                               0.5 * sizes[u] - r, 0.5 * sizes[v] - r, r)}
+                               0.5 * sizes[u], 0.5 * sizes[v], r)}
 
     def primitives(self) -> list[Primitive]:
         return [Primitive("box", (self.size_x, self.size_y, self.height),

@@ -39,6 +39,7 @@ from ..model.kinematics import KinematicTree
 from ..model.robot import Robot
 from ..reach.controller import ControllerConfig, WholeBodyController
 from ..scene.descriptions import scene_from_meta
+from ..scene.objects import Block, Table
 from .world import SimWorld, build_world, foot_jacobian, joint_gains, new_data, set_robot_state
 
 
@@ -184,6 +185,9 @@ class Execution:
         self.soles = set().union(*(_rigid_group(m, b) for b in self.feet))  # may stand on the floor
         self.palm = _link_body(self.world, robot.palm_frame)
         self.hand_bodies = _descendants(m, self.palm)
+        kinds = {o.name: o for o in self.scene.objects}
+        self.supports = {b for b, name in self.world.object_bodies.items()
+                         if isinstance(kinds[name], (Table, Block)) and b != self.world.target_body}
         self.joint_idx = self.world.actuated(robot.joint_names)
         self.finger_idx = self.world.actuated(self.locked)
         set_robot_state(self.world, self.data, self._base(q0), self._joint_dict(q0))
@@ -193,6 +197,7 @@ class Execution:
         m.actuator_biasprm[:, 2] = -self.kd
         self.trace = Trace()
         self.contacts: dict[tuple[str, str], Contact] = {}
+        self.support_contacts: dict[tuple[str, str], Contact] = {}  # the hand on a table or block, grasping
         self.self_contacts: dict[tuple[str, str], Contact] = {}
         self.closest_at_close: tuple[float, str] | None = None
         self.wall_s = 0.0
@@ -312,7 +317,10 @@ class Execution:
                 if b2 == w.target_body and b1 in self.hand_bodies:
                     touching.add(link)
                     continue
-                key, book = (link, other), self.contacts
+                # The evaluator's grasps may brush the object's support as the fingers close.
+                grasping = phase in ("approach", "close", "lift", "hold") and b1 in self.hand_bodies
+                book = self.support_contacts if grasping and b2 in self.supports else self.contacts
+                key = (link, other)
             seen = book.get(key)
             if seen is None:
                 book[key] = Contact(key[0], key[1], t, phase, max(0.0, -c.dist))

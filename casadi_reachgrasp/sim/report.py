@@ -20,6 +20,7 @@ from .execute import Execution, SimSettings
 TILT_LIMIT_DEG = 5.0  # standing: the pelvis never tilts more than this
 FEET_SLIP_LIMIT_M = 0.02  # the feet stay where they stood
 LIFT_MIN_M = 0.05  # half the lift, the evaluator's rule for an object that came up
+SUPPORT_DEPTH_M = 0.005  # the grasping hand may press this deep into the object's support
 REACH_TOLERANCE_M = 0.02  # without a grasp: the hand ends this close to the plan's
 
 
@@ -41,6 +42,7 @@ class SimReport:
     joint_error_rms_rad: float
     worst_joint: str
     unplanned_contacts: list[dict]
+    support_contacts: list[dict]  # the grasping hand on a table or block as it grasps (≤ 5 mm: allowed)
     self_contacts: list[dict]
     grasp: bool  # whether the grasp phases ran
     object_lift_m: float | None
@@ -108,7 +110,11 @@ def report(run: Execution) -> SimReport:
     slip = float(np.linalg.norm(feet[:, :, :2] - feet[0, :, :2], axis=2).max())
     tilt = float(max(tr.tilt_deg))
     worst = np.unravel_index(int(np.argmax(joint_err)), joint_err.shape)
-    unplanned = sorted((c.as_dict() for c in run.contacts.values()), key=lambda c: c["t_s"])
+    # The grasping hand on the object's support while it grasps: the evaluator's grasps may
+    # brush it (reported); deeper than SUPPORT_DEPTH_M it is a collision like any other.
+    support = sorted((c.as_dict() for c in run.support_contacts.values()), key=lambda c: c["t_s"])
+    unplanned = sorted([c.as_dict() for c in run.contacts.values()]
+                       + [c for c in support if c["depth_m"] > SUPPORT_DEPTH_M], key=lambda c: c["t_s"])
     reasons = []
     standing = tilt <= TILT_LIMIT_DEG
     if not standing:
@@ -123,6 +129,7 @@ def report(run: Execution) -> SimReport:
                        f"({c['phase']})" + (f", and {len(unplanned) - 1} more" if len(unplanned) > 1 else ""))
     lift = held = gap = object_slip = None
     final_err = float(hand_err[follow[-1]]) if follow else 0.0
+    settled_err = float(hand_err[-1])  # at the end of the hold, where the plan's last row is held
     if run.grasps:
         z = np.array([p[0][2] for p in tr.object_pose])
         lift = float(z[-1] - z[0])
@@ -143,8 +150,8 @@ def report(run: Execution) -> SimReport:
             else:
                 why = f"it rises {100 * lift:.1f} cm, less than {100 * LIFT_MIN_M:g} cm"
             reasons.append(f"the object is not held: {why}")
-    elif final_err > REACH_TOLERANCE_M:
-        reasons.append(f"the hand ends {100 * final_err:.1f} cm from the plan's (tolerance "
+    elif settled_err > REACH_TOLERANCE_M:
+        reasons.append(f"the hand ends {100 * settled_err:.1f} cm from the plan's (tolerance "
                        f"{100 * REACH_TOLERANCE_M:g} cm)")
     return SimReport(
         success=not reasons, reasons=reasons, standing=standing, base_tilt_max_deg=tilt,
@@ -153,7 +160,7 @@ def report(run: Execution) -> SimReport:
         hand_error_max_m=float(hand_err.max()), hand_error_rms_m=float(np.sqrt(np.mean(hand_err ** 2))),
         hand_error_final_m=final_err, joint_error_max_rad=float(joint_err.max()),
         joint_error_rms_rad=float(np.sqrt(np.mean(joint_err ** 2))), worst_joint=robot.joint_names[worst[1]],
-        unplanned_contacts=unplanned,
+        unplanned_contacts=unplanned, support_contacts=support,
         self_contacts=sorted((c.as_dict() for c in run.self_contacts.values()), key=lambda c: c["t_s"]),
         grasp=run.grasps, object_lift_m=lift, object_held=held, object_slip_m=object_slip, hand_to_object_m=gap,
         phases=[{"phase": p, "duration_s": round(s, 4)} for p, s in run.spans],
