@@ -149,8 +149,8 @@ class Collision(CostTerm):
 class JointAcceleration(CostTerm):
     """Σ_t Δt ‖(q_{t+1} − 2 q_t + q_{t−1}) / Δt²‖² over the joints [rad²/s³].
 
-    The controller itself bounds only each step's size, so a motion may whip a joint at
-    100 rad/s² in its last 0.3 s; executed on a standing robot, the reaction tips it over
+    The controller itself bounds only each step's size, so a motion may whip a joint in its
+    last few tenths of a second; executed on a standing robot, the reaction tips it over
     (measured in MuJoCo, docs/design.md §12). The base's rows are left out: the feet and
     the centre of mass, held, decide them."""
 

@@ -40,7 +40,7 @@ class RpropOptions:
     Δ < ``step_tol``, when the best cost improved by less than ``cost_rtol`` over
     ``window`` iterations, or at ``max_iter``."""
 
-    # 200: with the joints' accelerations priced, a descent may take 65–170 iterations.
+    # 200: with the joints' accelerations priced, descents take longer (at 100 some ended unconverged).
     max_iter: int = field(default=200, metadata={"help": "iteration cap, ≥ 1"})
     initial_step: float | np.ndarray = field(default=0.02, metadata={
         "help": "the first step Δ₀ [task units: m, rad]; an array of the decision's shape gives "
