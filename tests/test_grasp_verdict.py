@@ -60,8 +60,10 @@ def test_exact_grasp_that_does_not_hold_is_not_converged(cylinder_problem_module
 @pytest.mark.slow
 @pytest.mark.bullet
 def test_the_issues_mug_is_no_longer_falsely_converged(tmp_path, mug_problem_module):
-    """mug_table at the issue's first placement: grasp #71 fails its replay, the solve moves
-    on, and what it calls converged passes ``check``."""
+    """mug_table at the issue's first placement (issue 43): what the solve calls converged
+    passes ``check``. Then its descent ended at grasp #71, which fails its replay, and moved
+    on; with the hand kept out of the mug on its way (issue 44) it ends at a grasp that holds
+    at once. Either way the verdict is the replay's."""
     from casadi_reachgrasp import solve as front_solve
     from casadi_reachgrasp.io.check import check_solution
     from casadi_reachgrasp.io.export import write_solution
@@ -69,7 +71,7 @@ def test_the_issues_mug_is_no_longer_falsely_converged(tmp_path, mug_problem_mod
     problem = mug_problem_module.make_problem(mug_x=0.40, mug_y=-0.319, mug_yaw=-0.61, table_height=0.469)
     graph = problem.build()
     solution = front_solve(graph, "rprop")
-    assert "#71 converged but the grasp does not hold" in solution.reason
+    assert solution.grasp_replay is not None and solution.grasp_replay["holds"] == solution.converged
     csv, _ = write_solution(tmp_path / "mug.csv", solution, graph, "mug_table")
     grasp = next(v for v in check_solution(csv) if v.name == "grasp")
     assert solution.converged == grasp.passed, grasp.detail

@@ -87,7 +87,7 @@ def cmd_check(args: argparse.Namespace) -> int:
     verdicts = check_solution(args.trajectory)
     for v in verdicts:
         print(f"{v.label} {v.name}: {v.detail}", flush=True)
-    if args.simulate:
+    if getattr(args, "simulate", False):  # `solve --check` runs the three checks only
         from ..sim.report import simulation_verdict  # MuJoCo loads only when asked for
 
         v, _ = simulation_verdict(args.trajectory)

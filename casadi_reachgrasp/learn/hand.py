@@ -83,6 +83,13 @@ def extract_hand_urdf(robot_urdf: Path, palm_link: str, out_path: Path) -> Path:
     return out_path
 
 
+def _mesh_files(urdf: Path) -> list[str]:
+    try:
+        return [m.get("filename", "") for m in ET.parse(urdf).getroot().iter("mesh")]
+    except (ET.ParseError, OSError):
+        return [""]  # unreadable: extract it again
+
+
 def load_hand(robot: str = "g1_with_hands", side: str = "right") -> HandModel:
     """The hand of an example-robot-data robot, extracted into a cached URDF."""
     if robot not in EVALUATED_ROBOTS:
@@ -97,7 +104,9 @@ def load_hand(robot: str = "g1_with_hands", side: str = "right") -> HandModel:
     arm = load_robot(robot, active_hand=side)
     # Keyed by the robot's files: a changed URDF or mesh extracts the hand again.
     out = cache_dir() / f"hand_{robot}_{side}_{arm.content_hash()[:16]}.urdf"
-    if not out.is_file():
+    # The extracted URDF names its meshes by absolute path: extracted from another install of
+    # the same files (another venv, since removed), its paths lead nowhere, and Bullet fails.
+    if not out.is_file() or not all(Path(m).is_file() for m in _mesh_files(out)):
         extract_hand_urdf(urdf, palm, out)
     s = side
     # Dex3: index and middle close toward palm +y (positive angles), the thumb toward +x.
