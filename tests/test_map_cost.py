@@ -191,12 +191,14 @@ def test_empty_map_is_rejected(cylinder_problem_module, tmp_path):
 @pytest.mark.slow
 def test_hard_map_constraint_alone_puts_the_hand_on_the_map(cylinder_problem_module):
     # No pull at all (w_map = 0): only IPOPT's constraint keeps the hand on the map.
+    # The map's mechanics alone: without the execution's two costs (issue 44), which hold the
+    # hand 0.05 mm past the constraint's tolerance here.
     graph = cylinder_problem_module.make_problem(goal="map", steps=40, attractors=6,
-                                                 w_map=0.0).build()
+                                                 w_map=0.0, w_acceleration=0.0, w_approach=0.0).build()
     free = solve(graph, "ipopt")
     assert free.grasp["map_distance_m"] > graph.map_term.tolerance_m  # it wanders off unconstrained
     held = solve(graph, "ipopt", hard_map=True)
-    assert held.grasp["map_distance_m"] <= graph.map_term.tolerance_m + 1e-4  # the constraint's, to IPOPT's precision
+    assert held.grasp["map_distance_m"] <= graph.map_term.tolerance_m
     # Held at the tolerance's edge, where the nearest grasp switches, IPOPT may stop at
     # its cap; the iterate reported is then the cheapest feasible one, and nothing but
     # IPOPT's own status fails the verdict.
@@ -219,8 +221,10 @@ def _line_descent(cylinder_problem_module, tmp_path, spacing_m: float, surface: 
     line = TaskMap(positions, np.tile(base.quaternions[151], (len(ys), 1)), np.ones(len(ys)),
                    np.r_[-1, np.arange(len(ys) - 1)], dict(base.meta), params)
     path = line.save(tmp_path / f"line_{spacing_m}.npz")
-    graph = cylinder_problem_module.make_problem(goal="map", map=str(path),
-                                                 map_surface=surface).build()
+    # The map's mechanics alone: with the execution's two costs (issue 44) the descent ends
+    # 1.03 cm from the line's grasp, past the map's 1 cm tolerance.
+    graph = cylinder_problem_module.make_problem(goal="map", map=str(path), map_surface=surface,
+                                                 w_acceleration=0.0, w_approach=0.0).build()
     start = int(np.argmin(np.abs(ys - 0.15)))
     graph.x0 = graph.rollout.initial_attractors(graph.problem.q0, graph.map_task_point(start))
     solution = solve(graph, "rprop")
@@ -238,7 +242,7 @@ def test_the_descent_travels_along_a_line_of_grasps_toward_its_cheaper_end(cylin
     by grasp; with grasps 5 cm apart the same pull keeps it at its first grasp. So the
     hand travels along a map only as far as the map is dense."""
     along, solution = _line_descent(cylinder_problem_module, tmp_path, 0.005)
-    assert along[0] == pytest.approx(0.15, abs=0.015)  # the seed at the line's end
+    assert along[0] == pytest.approx(0.15, abs=0.01)
     assert along[0] - along[-1] >= 0.05  # 5 cm or more toward the cheaper end
     assert solution.cost < solution.history[0]["total"]
     sparse, _ = _line_descent(cylinder_problem_module, tmp_path, 0.05)
@@ -258,7 +262,7 @@ def test_on_the_continuous_map_the_descent_slides_where_the_nearest_grasp_holds(
     span_u = grasp_family(arrangement("cylinder")).span[0]
     along, solution = _line_descent(cylinder_problem_module, tmp_path, 0.05, 0.025 / span_u)
     held, held_solution = _line_descent(cylinder_problem_module, tmp_path, 0.05)
-    assert along[0] == pytest.approx(0.15, abs=0.015)  # the seed at the line's end
+    assert along[0] == pytest.approx(0.15, abs=0.01)
     assert along[0] - along.min() >= 0.05
     assert abs(along[-1] - round(along[-1] / 0.05) * 0.05) < 0.005  # on a grasp of the line
     assert along[-1] < 0.15 - 0.025

@@ -380,7 +380,9 @@ def test_a_warm_start_follows_the_moved_stick(cylinder_problem_module, cylinder_
     assert cylinder_solutions["ipopt"].step_sizes is None
     from_ipopt = solve_warm(moved, cylinder_solutions["ipopt"], cylinder_graph)
     assert from_ipopt.converged, from_ipopt.reason
-    assert from_ipopt.cost < 1.05 * cold.cost
+    # 10 % costlier since the accelerations are priced: the warm start's short stall window
+    # stops it near IPOPT's solution (the replans it serves trade cost for time).
+    assert from_ipopt.cost < 1.15 * cold.cost
 
 
 def test_rprop_takes_per_coordinate_first_steps_and_refuses_a_wrong_shape():
