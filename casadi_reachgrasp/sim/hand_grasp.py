@@ -22,7 +22,7 @@ from ..learn.evaluator import EvaluatorConfig
 from ..learn.hand import HandModel
 from ..scene.arrangements import Arrangement
 from ..scene.poses import quaternion_matrices
-from .world import ARMATURE_PER_NM, BANDWIDTH_HZ, DAMPING_RATIO, add_object, wxyz
+from .world import ARMATURE_PER_NM, add_object, mujoco_compiler, pd_gains, wxyz
 
 STEPS_PER_TICK = 4  # MuJoCo steps of 2 ms per evaluator tick of 1/120 s
 
@@ -34,9 +34,7 @@ class MujocoGraspEvaluator:
                  config: EvaluatorConfig = EvaluatorConfig()) -> None:
         self.arrangement, self.hand, self.config = arrangement, hand, config
         root = ET.parse(hand.urdf_path).getroot()
-        extension = ET.SubElement(root, "mujoco")
-        ET.SubElement(extension, "compiler", {"strippath": "false", "discardvisual": "true",
-                                              "fusestatic": "false", "balanceinertia": "true"})
+        mujoco_compiler(root)
         spec = mujoco.MjSpec.from_string(ET.tostring(root, encoding="unicode"))
         spec.option.timestep = config.timestep_s / STEPS_PER_TICK
         spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
@@ -78,10 +76,8 @@ class MujocoGraspEvaluator:
         mujoco.mj_fullM(m, d, M)
         dofs = [m.jnt_dofadr[m.joint(n).id] for n in self.fingers]
         inertia = M[dofs, dofs]
-        w = 2 * np.pi * BANDWIDTH_HZ
-        m.actuator_gainprm[:, 0] = inertia * w * w
-        m.actuator_biasprm[:, 1] = -inertia * w * w
-        m.actuator_biasprm[:, 2] = -2 * DAMPING_RATIO * inertia * w
+        kp, kd = pd_gains(inertia)
+        m.actuator_gainprm[:, 0], m.actuator_biasprm[:, 1], m.actuator_biasprm[:, 2] = kp, -kp, -kd
         self.qadr = np.array([m.jnt_qposadr[m.joint(n).id] for n in self.fingers])
 
     def _below_palm(self, b: int) -> bool:
