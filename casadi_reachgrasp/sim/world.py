@@ -5,10 +5,10 @@
   Every joint, the fingers' included, has one actuator whose force is limited to the
   URDF's effort limit (:func:`joint_gains` sets its gains).
 - **The scene** is the sidecar's objects as rigid bodies with the evaluator's friction:
-  the tables are fixed; every other object is free, with the evaluator's object mass
-  (``EvaluatorConfig``; a mesh object its own density): the object to grasp, and what
-  stands on or in it (a bottle in the basket lifts with it; fixed, it held the basket
-  down, measured), and obstacles, which a robot can knock over.
+  the supports (tables, blocks) are fixed, as the evaluator holds them; the object to
+  grasp and the others are free, with the evaluator's object mass (``EvaluatorConfig``; a
+  mesh object its own density): a bottle in the basket lifts with it (fixed, it held the
+  basket down), and obstacles can be knocked over (:func:`is_free`).
 - The floor lies at the lowest point of the feet in the motion's first posture, so the
   robot and the scene stay in the motion's own frame.
 """
@@ -28,7 +28,7 @@ from ..learn.evaluator import EvaluatorConfig
 from ..model.capsules import loaded_mesh
 from ..model.robot import Robot
 from ..model.robot_files import find_mesh
-from ..scene.objects import MeshObject, SceneObject, Table
+from ..scene.objects import Block, MeshObject, SceneObject, Table
 from ..scene.poses import matrix_quaternion
 
 TIMESTEP_S = 0.002
@@ -74,11 +74,7 @@ def robot_xml(robot: Robot) -> tuple[str, dict[str, float]]:
                 found = converted[key]
                 mesh.attrib.pop("scale", None)  # the OBJ's vertices are scaled already
             mesh.set("filename", str(found.resolve()))
-    for old in root.findall("mujoco"):
-        root.remove(old)
-    extension = ET.SubElement(root, "mujoco")
-    ET.SubElement(extension, "compiler", {"strippath": "false", "discardvisual": "true",
-                                          "fusestatic": "false", "balanceinertia": "true"})
+    mujoco_compiler(root)
     effort = {}
     for joint in root.findall("joint"):
         limit = joint.find("limit")
@@ -93,6 +89,22 @@ def robot_xml(robot: Robot) -> tuple[str, dict[str, float]]:
             raise ProblemError(f"joint {joint.get('name')} has no effort limit in the URDF; MuJoCo's "
                                "motors need one: add <limit effort=...> to simulate the robot")
     return ET.tostring(root, encoding="unicode"), effort
+
+
+def mujoco_compiler(root: ET.Element) -> None:
+    """Tell MuJoCo's URDF compiler (a URDF's <mujoco> element) to keep the mesh paths as
+    given, drop the visual meshes and keep every link its own body."""
+    for old in root.findall("mujoco"):
+        root.remove(old)
+    ET.SubElement(ET.SubElement(root, "mujoco"), "compiler",
+                  {"strippath": "false", "discardvisual": "true", "fusestatic": "false",
+                   "balanceinertia": "true"})
+
+
+def pd_gains(inertia: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """kp = I ω², kd = 2 ζ I ω for the reflected inertias I, ω = 2π BANDWIDTH_HZ."""
+    w = 2 * np.pi * BANDWIDTH_HZ
+    return inertia * w * w, 2 * DAMPING_RATIO * inertia * w
 
 
 def _meshes_as_obj(robot: Robot) -> dict[tuple[str, str], Path]:
@@ -140,6 +152,13 @@ class SimWorld:
         return np.array([index[n] for n in names], int)
 
 
+def is_free(obj: SceneObject, target: str | None) -> bool:
+    """Whether the simulation lets an object move: the object to grasp, and what is not a
+    support (tables and blocks stay fixed, as the evaluator holds them: a stick on free
+    blocks rolled off them before the hand came)."""
+    return obj.name == target or not isinstance(obj, (Table, Block))
+
+
 def add_object(spec: mujoco.MjSpec, obj: SceneObject, free: bool, config: EvaluatorConfig) -> None:
     """The object's primitives as one body; ``free``: with a free joint."""
     body = spec.worldbody.add_body(name=f"object:{obj.name}", pos=list(obj.p), quat=wxyz(obj.R))
@@ -178,7 +197,7 @@ def build_world(robot: Robot, objects: list[SceneObject], target: str | None, q0
     spec.worldbody.add_body(name="floor", mocap=True).add_geom(
         name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 1], friction=[FLOOR_FRICTION, 0.005, 0.0001])
     for obj in objects:
-        add_object(spec, obj, not isinstance(obj, Table), config)
+        add_object(spec, obj, is_free(obj, target), config)
     joints = [j for j in spec.joints if j.type in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE)]
     for j in joints:
         tau = effort[j.name]
@@ -220,7 +239,7 @@ def _compiled(spec: mujoco.MjSpec, robot: Robot, root: str, names: list[str], ef
             obj = next(o for o in objects if o.name == name[len("object:"):])
             if obj.name == target:
                 world.target_body = b
-            if not isinstance(obj, Table):  # free: the evaluator's mass, the pieces' density uniform
+            if is_free(obj, target):  # the evaluator's mass, the pieces' density uniform
                 mass = obj.mass_kg if isinstance(obj, MeshObject) else config.object_mass_kg
                 scale = mass / model.body_mass[b]
                 model.body_mass[b] *= scale
@@ -303,16 +322,14 @@ def joint_gains(world: SimWorld, d: mujoco.MjData) -> tuple[np.ndarray, np.ndarr
     its axis, plus the rotor's armature. kp = I ω², kd = 2 ζ I ω, ω = 2π BANDWIDTH_HZ.
 
     Measured on the basket's placement 1 (docs/design.md §12): 10 Hz left the ankles
-    compliant (0.125 rad of error as the body rocked); counting the whole robot as the
+    compliant (the body rocked on them); counting the whole robot as the
     load of a stance leg's joints made the two legs fight through the floor, and the
     robot fell."""
     m = world.model
     mujoco.mj_forward(m, d)
     M = np.zeros((m.nv, m.nv))
     mujoco.mj_fullM(m, d, M)
-    inertia = np.diag(M)[world.dof_adr]
-    w = 2 * np.pi * BANDWIDTH_HZ
-    return inertia * w * w, 2 * DAMPING_RATIO * inertia * w
+    return pd_gains(np.diag(M)[world.dof_adr])
 
 
 def foot_jacobian(m: mujoco.MjModel, d: mujoco.MjData, feet: list[int]) -> np.ndarray:
